@@ -1,0 +1,27 @@
+//! `isph-solver`: a 2D projection Incompressible SPH solver of free-surface
+//! flows in the manner of Shao & Lo (2003) and Shao (2010), as restated in
+//! the project's METHOD.md. Physics only: it reads no files and draws no
+//! progress bars; callers watch a run through [`Observer`].
+
+pub mod geometry;
+pub mod kernel;
+pub mod linear_solver;
+pub mod neighbours;
+pub mod output;
+pub mod particles;
+pub mod pressure_poisson;
+pub mod probes;
+pub mod scene;
+pub mod solver;
+
+pub use kernel::KernelKind;
+pub use output::{
+    Observer, ParticleCounts, PhaseTimes, Quiet, RunFault, RunOutput, RunSettings, Sample,
+    Snapshot, Stat, StepRecord, Summary,
+};
+pub use particles::ParticleKind;
+pub use scene::{Scene, SceneError};
+pub use solver::run;
+
+/// Solver version recorded in every summary and hashed into case ids.
+pub const SOLVER_VERSION: &str = concat!("isph-solver ", env!("CARGO_PKG_VERSION"));

@@ -1,0 +1,630 @@
+//! A scene: tank, water column, gate, obstacles, probes, fluid constants and
+//! numerical settings, as plain data. Scene files (TOML) are read by the
+//! `isph-io` crate; the solver only sees this struct.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short identifier used in reports and file names.
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Physical end time of a run (s).
+    pub end_time_s: f64,
+    pub tank: Tank,
+    pub column: Column,
+    #[serde(default)]
+    pub gate: Gate,
+    #[serde(default)]
+    pub obstacles: Vec<Obstacle>,
+    #[serde(default)]
+    pub fluid: Fluid,
+    #[serde(default)]
+    pub probes: Probes,
+    #[serde(default)]
+    pub snapshots: Snapshots,
+    #[serde(default)]
+    pub numerics: Numerics,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Tank {
+    /// Inner length (m): the left wall face at x = 0, the right at x = length.
+    pub length_m: f64,
+    /// Wall height (m), measured from the bottom face y = 0.
+    pub height_m: f64,
+    /// What happens to water that leaves the tank over its walls.
+    #[serde(default)]
+    pub outflow: Outflow,
+}
+
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Outflow {
+    /// Remove the particle and count it (and its mass) in the summary.
+    #[default]
+    Remove,
+    /// Stop the run with an error naming the particle.
+    Error,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Column {
+    pub width_m: f64,
+    pub height_m: f64,
+    /// Left edge of the column (m); 0 puts it against the left wall.
+    #[serde(default)]
+    pub x0_m: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Gate {
+    pub kind: GateKind,
+    /// Lift speed (m/s), for `kind = "lifted"`.
+    #[serde(default)]
+    pub speed_m_s: Option<f64>,
+    /// Height of the gate plate (m); default: the column height plus 4 spacings.
+    #[serde(default)]
+    pub height_m: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum GateKind {
+    /// No gate at all.
+    #[default]
+    None,
+    /// The gate vanishes at t = 0 (experiment 1).
+    Instant,
+    /// A plate of gate particles at the column's right face lifted at a
+    /// constant speed (experiment 2).
+    Lifted,
+}
+
+/// A solid rectangle of wall particles standing on the bottom or anywhere in
+/// the tank.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    pub x0_m: f64,
+    pub y0_m: f64,
+    pub width_m: f64,
+    pub height_m: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    #[serde(default = "default_rho0")]
+    pub density_kg_m3: f64,
+    #[serde(default = "default_nu")]
+    pub kinematic_viscosity_m2_s: f64,
+    #[serde(default = "default_g")]
+    pub gravity_m_s2: f64,
+}
+
+fn default_rho0() -> f64 {
+    1000.0
+}
+fn default_nu() -> f64 {
+    1e-6
+}
+fn default_g() -> f64 {
+    9.81
+}
+
+impl Default for Fluid {
+    fn default() -> Self {
+        Fluid {
+            density_kg_m3: default_rho0(),
+            kinematic_viscosity_m2_s: default_nu(),
+            gravity_m_s2: default_g(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Probes {
+    /// Interval between samples of every probe (s).
+    #[serde(default = "default_sample_interval")]
+    pub sample_interval_s: f64,
+    /// Surge front: leading edge of the connected water body (`front_x_m`).
+    #[serde(default = "yes")]
+    pub front: bool,
+    /// Residual water height at the left wall (`left_wall_height_m`).
+    #[serde(default = "yes")]
+    pub left_wall_height: bool,
+    /// Water height at these x positions (`gauge_x0.300_height_m`).
+    #[serde(default)]
+    pub gauges_x_m: Vec<f64>,
+    /// Pressure sensors (`pressure_<name>_pa`).
+    #[serde(default)]
+    pub pressure: Vec<PressureSensor>,
+}
+
+fn default_sample_interval() -> f64 {
+    0.005
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for Probes {
+    fn default() -> Self {
+        Probes {
+            sample_interval_s: default_sample_interval(),
+            front: true,
+            left_wall_height: true,
+            gauges_x_m: Vec::new(),
+            pressure: Vec::new(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PressureSensor {
+    pub name: String,
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Snapshots {
+    /// Physical times at which the particle state is written (s).
+    #[serde(default)]
+    pub times_s: Vec<f64>,
+}
+
+/// Numerical settings; every constant of the time-step rule and the PPE.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Numerics {
+    /// Smoothing length over particle spacing.
+    #[serde(default = "d_h_over_dr")]
+    pub h_over_dr: f64,
+    /// Free-surface threshold beta of eq. 17 (rho* < beta rho0 gives p = 0).
+    #[serde(default = "d_beta")]
+    pub free_surface_beta: f64,
+    /// dt <= cfl h / |u|max.
+    #[serde(default = "d_cfl")]
+    pub cfl: f64,
+    /// dt <= viscous_number h^2 / nu.
+    #[serde(default = "d_visc")]
+    pub viscous_number: f64,
+    /// dt <= force_number sqrt(h / |f|max).
+    #[serde(default = "d_force")]
+    pub force_number: f64,
+    /// Upper bound on dt (s).
+    #[serde(default = "d_dt_max")]
+    pub dt_max_s: f64,
+    /// A time step below this floor is a fault (s).
+    #[serde(default = "d_dt_min")]
+    pub dt_min_s: f64,
+    /// Relative residual tolerance of the PPE solve, ||b - A p|| / ||b||.
+    #[serde(default = "d_tol")]
+    pub ppe_tolerance: f64,
+    #[serde(default = "d_maxit")]
+    pub ppe_max_iterations: usize,
+    /// Time shift added to the simulated time when probes are written (s):
+    /// an explicit, reported gate-release delay; 0 by default.
+    #[serde(default)]
+    pub time_shift_s: f64,
+}
+
+fn d_h_over_dr() -> f64 {
+    1.2
+}
+fn d_beta() -> f64 {
+    0.98
+}
+fn d_cfl() -> f64 {
+    0.2
+}
+fn d_visc() -> f64 {
+    0.125
+}
+fn d_force() -> f64 {
+    0.25
+}
+fn d_dt_max() -> f64 {
+    1e-3
+}
+fn d_dt_min() -> f64 {
+    1e-8
+}
+fn d_tol() -> f64 {
+    1e-6
+}
+fn d_maxit() -> usize {
+    2000
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Numerics {
+            h_over_dr: d_h_over_dr(),
+            free_surface_beta: d_beta(),
+            cfl: d_cfl(),
+            viscous_number: d_visc(),
+            force_number: d_force(),
+            dt_max_s: d_dt_max(),
+            dt_min_s: d_dt_min(),
+            ppe_tolerance: d_tol(),
+            ppe_max_iterations: d_maxit(),
+            time_shift_s: 0.0,
+        }
+    }
+}
+
+/// One problem in a scene: the dotted path of the field and what is allowed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneError {
+    pub field: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "field `{}`: {}", self.field, self.message)
+    }
+}
+
+impl Scene {
+    /// Name of every probe column in the time series, in order.
+    pub fn probe_names(&self) -> Vec<String> {
+        let mut names = Vec::new();
+        if self.probes.front {
+            names.push("front_x_m".to_string());
+        }
+        for x in &self.probes.gauges_x_m {
+            names.push(gauge_name(*x));
+        }
+        if self.probes.left_wall_height {
+            names.push("left_wall_height_m".to_string());
+        }
+        for s in &self.probes.pressure {
+            names.push(format!("pressure_{}_pa", s.name));
+        }
+        names
+    }
+
+    /// Physical checks of the scene itself (no spacing needed).
+    pub fn validate(&self) -> Result<(), Vec<SceneError>> {
+        let mut errs = Vec::new();
+        let mut need = |ok: bool, field: &str, msg: String| {
+            if !ok {
+                errs.push(SceneError {
+                    field: field.to_string(),
+                    message: msg,
+                });
+            }
+        };
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        need(
+            !self.name.trim().is_empty(),
+            "name",
+            "must be a non-empty string".into(),
+        );
+        need(
+            pos(self.end_time_s) && self.end_time_s <= 100.0,
+            "end_time_s",
+            format!("is {}; allowed: 0 < end_time_s <= 100", self.end_time_s),
+        );
+        let t = &self.tank;
+        need(
+            pos(t.length_m) && t.length_m <= 100.0,
+            "tank.length_m",
+            format!("is {}; allowed: 0 < length_m <= 100", t.length_m),
+        );
+        need(
+            pos(t.height_m) && t.height_m <= 100.0,
+            "tank.height_m",
+            format!("is {}; allowed: 0 < height_m <= 100", t.height_m),
+        );
+        let c = &self.column;
+        need(
+            pos(c.width_m),
+            "column.width_m",
+            format!("is {}; allowed: > 0", c.width_m),
+        );
+        need(
+            pos(c.height_m),
+            "column.height_m",
+            format!("is {}; allowed: > 0", c.height_m),
+        );
+        need(
+            c.x0_m.is_finite() && c.x0_m >= 0.0 && c.x0_m + c.width_m <= t.length_m + 1e-12,
+            "column.x0_m",
+            format!(
+                "column spans x = {} .. {} m; allowed: inside the tank, 0 .. {} m",
+                c.x0_m,
+                c.x0_m + c.width_m,
+                t.length_m
+            ),
+        );
+        need(
+            c.height_m <= t.height_m + 1e-12,
+            "column.height_m",
+            format!(
+                "is {} m; allowed: at most the tank height {} m",
+                c.height_m, t.height_m
+            ),
+        );
+        match self.gate.kind {
+            GateKind::Lifted => {
+                let s = self.gate.speed_m_s.unwrap_or(f64::NAN);
+                need(
+                    pos(s) && s <= 100.0,
+                    "gate.speed_m_s",
+                    format!(
+                        "is {:?}; a lifted gate needs 0 < speed_m_s <= 100",
+                        self.gate.speed_m_s
+                    ),
+                );
+                need(
+                    c.x0_m + c.width_m < t.length_m,
+                    "gate.kind",
+                    "a lifted gate stands at the column's right face, which must be inside the tank"
+                        .into(),
+                );
+            }
+            GateKind::None | GateKind::Instant => need(
+                self.gate.speed_m_s.is_none(),
+                "gate.speed_m_s",
+                "only a gate of kind \"lifted\" has a speed".into(),
+            ),
+        }
+        if let Some(hg) = self.gate.height_m {
+            need(
+                pos(hg),
+                "gate.height_m",
+                format!("is {hg}; allowed: > 0"),
+            );
+        }
+        for (k, o) in self.obstacles.iter().enumerate() {
+            let f = |n: &str| format!("obstacles[{k}].{n}");
+            need(pos(o.width_m), &f("width_m"), format!("is {}; allowed: > 0", o.width_m));
+            need(pos(o.height_m), &f("height_m"), format!("is {}; allowed: > 0", o.height_m));
+            need(
+                o.x0_m >= 0.0 && o.x0_m + o.width_m <= t.length_m && o.y0_m >= 0.0,
+                &f("x0_m"),
+                format!(
+                    "obstacle spans x = {} .. {} m, y from {} m; allowed: inside the tank",
+                    o.x0_m,
+                    o.x0_m + o.width_m,
+                    o.y0_m
+                ),
+            );
+            let overlap = o.x0_m < c.x0_m + c.width_m
+                && o.x0_m + o.width_m > c.x0_m
+                && o.y0_m < c.height_m
+                && o.y0_m + o.height_m > 0.0;
+            need(
+                !overlap,
+                &f("x0_m"),
+                "obstacle overlaps the water column; allowed: disjoint bodies".into(),
+            );
+        }
+        let f = &self.fluid;
+        need(
+            pos(f.density_kg_m3),
+            "fluid.density_kg_m3",
+            format!("is {}; allowed: > 0", f.density_kg_m3),
+        );
+        need(
+            f.kinematic_viscosity_m2_s.is_finite() && f.kinematic_viscosity_m2_s >= 0.0,
+            "fluid.kinematic_viscosity_m2_s",
+            format!("is {}; allowed: >= 0", f.kinematic_viscosity_m2_s),
+        );
+        need(
+            f.gravity_m_s2.is_finite() && f.gravity_m_s2 >= 0.0,
+            "fluid.gravity_m_s2",
+            format!("is {}; allowed: >= 0 (pointing down)", f.gravity_m_s2),
+        );
+        let p = &self.probes;
+        need(
+            pos(p.sample_interval_s) && p.sample_interval_s <= self.end_time_s.max(0.0),
+            "probes.sample_interval_s",
+            format!(
+                "is {}; allowed: 0 < sample_interval_s <= end_time_s",
+                p.sample_interval_s
+            ),
+        );
+        for (k, x) in p.gauges_x_m.iter().enumerate() {
+            need(
+                x.is_finite() && *x >= 0.0 && *x <= t.length_m,
+                &format!("probes.gauges_x_m[{k}]"),
+                format!("is {x} m; allowed: inside the tank, 0 .. {} m", t.length_m),
+            );
+        }
+        let mut seen = std::collections::HashSet::new();
+        for (k, s) in p.pressure.iter().enumerate() {
+            need(
+                s.x_m >= 0.0 && s.x_m <= t.length_m && s.y_m >= 0.0 && s.y_m <= t.height_m,
+                &format!("probes.pressure[{k}]"),
+                format!(
+                    "sensor at ({}, {}) m; allowed: inside the tank, 0 .. {} by 0 .. {} m",
+                    s.x_m, s.y_m, t.length_m, t.height_m
+                ),
+            );
+            need(
+                !s.name.is_empty()
+                    && s.name
+                        .chars()
+                        .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '.'),
+                &format!("probes.pressure[{k}].name"),
+                format!("is '{}'; allowed: letters, digits, '_' and '.'", s.name),
+            );
+            need(
+                seen.insert(s.name.clone()),
+                &format!("probes.pressure[{k}].name"),
+                format!("'{}' is used twice; names must be unique", s.name),
+            );
+        }
+        for (k, ts) in self.snapshots.times_s.iter().enumerate() {
+            need(
+                ts.is_finite() && *ts >= 0.0 && *ts <= self.end_time_s,
+                &format!("snapshots.times_s[{k}]"),
+                format!("is {ts}; allowed: 0 .. end_time_s = {}", self.end_time_s),
+            );
+        }
+        let n = &self.numerics;
+        need(
+            n.h_over_dr.is_finite() && n.h_over_dr >= 0.8 && n.h_over_dr <= 2.5,
+            "numerics.h_over_dr",
+            format!("is {}; allowed: 0.8 ..= 2.5", n.h_over_dr),
+        );
+        need(
+            n.free_surface_beta > 0.5 && n.free_surface_beta < 1.0,
+            "numerics.free_surface_beta",
+            format!("is {}; allowed: 0.5 < beta < 1", n.free_surface_beta),
+        );
+        need(
+            n.cfl > 0.0 && n.cfl <= 1.0,
+            "numerics.cfl",
+            format!("is {}; allowed: 0 < cfl <= 1", n.cfl),
+        );
+        need(
+            n.viscous_number > 0.0 && n.viscous_number <= 1.0,
+            "numerics.viscous_number",
+            format!("is {}; allowed: 0 < viscous_number <= 1", n.viscous_number),
+        );
+        need(
+            n.force_number > 0.0 && n.force_number <= 1.0,
+            "numerics.force_number",
+            format!("is {}; allowed: 0 < force_number <= 1", n.force_number),
+        );
+        need(
+            pos(n.dt_max_s) && pos(n.dt_min_s) && n.dt_min_s < n.dt_max_s,
+            "numerics.dt_min_s",
+            format!(
+                "dt_min_s = {}, dt_max_s = {}; allowed: 0 < dt_min_s < dt_max_s",
+                n.dt_min_s, n.dt_max_s
+            ),
+        );
+        need(
+            n.ppe_tolerance > 0.0 && n.ppe_tolerance < 1.0,
+            "numerics.ppe_tolerance",
+            format!("is {}; allowed: 0 < ppe_tolerance < 1", n.ppe_tolerance),
+        );
+        need(
+            n.ppe_max_iterations >= 1,
+            "numerics.ppe_max_iterations",
+            "allowed: >= 1".into(),
+        );
+        need(
+            n.time_shift_s.is_finite() && n.time_shift_s.abs() < self.end_time_s.max(0.0) + 1.0,
+            "numerics.time_shift_s",
+            format!("is {}; allowed: |shift| below end_time_s + 1 s", n.time_shift_s),
+        );
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(errs)
+        }
+    }
+
+    /// Checks that need the particle spacing.
+    pub fn validate_spacing(&self, spacing_m: f64) -> Result<(), SceneError> {
+        let bad = |message: String| SceneError {
+            field: "spacing".into(),
+            message,
+        };
+        if !(spacing_m.is_finite() && spacing_m > 0.0) {
+            return Err(bad(format!("is {spacing_m}; allowed: a positive length in m")));
+        }
+        let c = &self.column;
+        let min_side = c.width_m.min(c.height_m);
+        if spacing_m > min_side / 4.0 {
+            return Err(bad(format!(
+                "{spacing_m} m is too coarse for a {} x {} m column; allowed: at most {:.6} m \
+                 (4 particles across its smaller side)",
+                c.width_m,
+                c.height_m,
+                min_side / 4.0
+            )));
+        }
+        let cells = (self.tank.length_m / spacing_m) * (self.tank.height_m / spacing_m);
+        if cells > 2.0e7 {
+            return Err(bad(format!(
+                "{spacing_m} m gives {cells:.3e} lattice sites in the tank; allowed: at most 2e7 \
+                 (choose a spacing of at least {:.2e} m)",
+                (self.tank.length_m * self.tank.height_m / 2.0e7).sqrt()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Column name of a gauge probe.
+pub fn gauge_name(x_m: f64) -> String {
+    format!("gauge_x{x_m:.3}_height_m")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn base() -> Scene {
+        toml::from_str(
+            r#"
+            name = "t"
+            end_time_s = 1.0
+            [tank]
+            length_m = 0.584
+            height_m = 0.3
+            [column]
+            width_m = 0.146
+            height_m = 0.292
+            [probes]
+            gauges_x_m = [0.3]
+            "#,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let s = base();
+        assert_eq!(s.fluid.density_kg_m3, 1000.0);
+        assert_eq!(s.fluid.kinematic_viscosity_m2_s, 1e-6);
+        assert_eq!(s.numerics.h_over_dr, 1.2);
+        assert_eq!(s.numerics.free_surface_beta, 0.98);
+        assert!(s.validate().is_ok());
+        assert_eq!(
+            s.probe_names(),
+            ["front_x_m", "gauge_x0.300_height_m", "left_wall_height_m"]
+        );
+    }
+
+    #[test]
+    fn bad_values_name_their_field() {
+        let mut s = base();
+        s.end_time_s = -1.0;
+        s.numerics.cfl = 1.5;
+        s.probes.gauges_x_m = vec![0.9];
+        let errs = s.validate().unwrap_err();
+        let fields: Vec<_> = errs.iter().map(|e| e.field.as_str()).collect();
+        assert!(fields.contains(&"end_time_s"));
+        assert!(fields.contains(&"numerics.cfl"));
+        assert!(fields.contains(&"probes.gauges_x_m[0]"));
+    }
+
+    #[test]
+    fn spacing_checks() {
+        let s = base();
+        assert!(s.validate_spacing(0.003).is_ok());
+        assert!(s.validate_spacing(0.0).is_err());
+        assert!(s.validate_spacing(-0.01).is_err());
+        assert!(s.validate_spacing(0.05).unwrap_err().message.contains("too coarse"));
+        assert!(s.validate_spacing(1e-6).unwrap_err().message.contains("lattice sites"));
+    }
+}
