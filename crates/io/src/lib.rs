@@ -8,8 +8,9 @@ pub mod locate;
 pub mod run_dir;
 pub mod scene_file;
 
+pub use atomic::{publish_dir, write_atomic, PartialDir};
 pub use error::{InputError, OutputError, Problem};
-#[cfg(any())]
+
 pub use run_dir::{
     read_steps, read_summary, read_summary_value, read_timeseries, write_run_dir, CsvSampleWriter,
     Fanout, FaultRecord, SnapshotWriter, SummaryFile,
