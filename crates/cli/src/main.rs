@@ -253,11 +253,9 @@ impl Progress {
         };
         let bar = ProgressBar::with_draw_target(Some(ms(end_time_s)), target);
         bar.set_style(
-            ProgressStyle::with_template(
-                "t = {pos:>5}/{len} ms [{bar:30}] {msg} ({elapsed}, eta {eta})",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
+            ProgressStyle::with_template("t = {pos}/{len} ms, {msg} [{wide_bar}] {elapsed}<{eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
         );
         Progress {
             bar,
@@ -281,8 +279,8 @@ impl Observer for Progress {
         self.bar.set_position(ms(record.t_s));
         let rate = self.steps as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
         self.bar.set_message(format!(
-            "step {}, {rate:.1} steps/s, PPE {} it",
-            record.step, record.ppe_iterations
+            "{rate:.1} steps/s, PPE {} it",
+            record.ppe_iterations
         ));
     }
 }

@@ -261,7 +261,7 @@ fn cases() -> Vec<Case> {
         Case {
             name: "check_reports_every_problem",
             scene: edit("cfl = 0.2", "cfl = 1.5")
-                .and_then(|s| Some(s.replace("end_time_s = 0.5", "end_time_s = -2"))),
+                .map(|s| s.replace("end_time_s = 0.5", "end_time_s = -2")),
             args: "check {scene}",
             code: 2,
             says: &[
@@ -417,4 +417,40 @@ fn short_run_writes_its_folder() {
     assert!(summary.summary.steps > 0 && summary.summary.t_reached_s > 0.019);
     let steps = isph_io::read_steps(&out_dir.join("steps.csv")).unwrap();
     assert_eq!(steps.len(), summary.summary.steps);
+}
+
+#[test]
+fn a_fault_keeps_what_the_run_had() {
+    let dir = case_dir("fault");
+    let out_dir = dir.join("out");
+    let scene = workspace().join("studies/scenes/koshizuka_oka_1996.toml");
+    // A tiny CFL number drives dt below a high floor within a few steps.
+    let args: Vec<String> = [
+        "run",
+        &scene.display().to_string(),
+        "--spacing",
+        "0.008",
+        "--end-time",
+        "0.1",
+        "--set",
+        "numerics.cfl=0.01",
+        "--set",
+        "numerics.dt_min_s=9e-4",
+        "--out",
+        &out_dir.display().to_string(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let out = isph(&args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("stopped on a fault at step"), "{stderr}");
+    let summary = isph_io::read_summary(&out_dir.join("summary.json")).unwrap();
+    let fault = summary.fault.expect("summary.json names the fault");
+    assert!(fault.cause.contains("dt_min_s"), "{}", fault.cause);
+    assert!(summary.summary.t_reached_s < 0.1);
+    let (_, cols) = isph_io::read_timeseries(&out_dir.join("timeseries.csv")).unwrap();
+    assert!(!cols[0].is_empty());
+    assert!(cols[0].iter().all(|t| *t <= fault.t_s + 1e-12));
 }
