@@ -182,10 +182,12 @@ fn run(args: RunArgs) -> ExitCode {
         Ok(o) => o,
         Err(errs) => {
             let _ = std::fs::remove_file(samples.partial_path());
+            let text = std::fs::read_to_string(&scene_path).unwrap_or_default();
             let lines: Vec<String> = errs
                 .iter()
                 .map(|e| {
-                    InputError::new(&scene_path, None, Some(e.field.clone()), &e.message)
+                    let line = isph_io::locate::find_line(&text, &e.field);
+                    InputError::new(&scene_path, line, Some(e.field.clone()), &e.message)
                         .to_string()
                 })
                 .collect();

@@ -16,6 +16,6 @@ pub use run_dir::{
     Fanout, FaultRecord, SnapshotWriter, SummaryFile,
 };
 pub use scene_file::{
-    apply_overrides, load_scene, load_scene_value, load_scene_with_overrides, parse_override,
-    scene_from_value, scene_from_value_with_overrides,
+    apply_overrides, load_scene, load_scene_source, load_scene_value, load_scene_with_overrides,
+    parse_override, scene_from_value, scene_from_value_with_overrides,
 };

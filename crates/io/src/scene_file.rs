@@ -126,6 +126,13 @@ pub fn parse_override(text: &str) -> Result<(String, toml::Value), String> {
     Ok((key.to_string(), value))
 }
 
+/// The file's text and its parsed document: for callers that apply
+/// overrides themselves and still want line numbers in errors (pass the
+/// text to [`scene_from_value_with_overrides`]).
+pub fn load_scene_source(path: &Path) -> Result<(String, toml::Value), InputError> {
+    read_source(path)
+}
+
 fn read_source(path: &Path) -> Result<(String, toml::Value), InputError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| InputError::whole_file(path, format!("cannot read scene file: {e}")))?;
