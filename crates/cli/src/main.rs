@@ -172,12 +172,20 @@ fn run(args: RunArgs) -> ExitCode {
     let end_time = args.scene.end_time.unwrap_or(scene.end_time_s);
     let mut progress = Progress::new(end_time);
     let started = Instant::now();
-    let result = {
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut observers = Fanout(vec![&mut progress, &mut samples, &mut snapshots]);
         isph_solver::run(&scene, &settings, &mut observers)
-    };
+    }));
     let wall_s = started.elapsed().as_secs_f64();
     progress.bar.finish_and_clear();
+    let Ok(result) = result else {
+        // The panic message is already on stderr; say what survived.
+        eprintln!(
+            "isph: the solver crashed; the samples it had streamed are in {}",
+            samples.partial_path().display()
+        );
+        return ExitCode::from(101);
+    };
     let output = match result {
         Ok(o) => o,
         Err(errs) => {
