@@ -219,7 +219,7 @@ fn run(args: RunArgs) -> ExitCode {
     let s = &output.summary;
     let p = &s.particles;
     println!(
-        "{} ({}, spacing {} m, h {} m): t = {} of {} s in {} steps",
+        "{} ({}, spacing {} m, h {} m): t = {:.4} of {} s in {} steps",
         s.scene, s.kernel, s.spacing_m, s.h_m, s.t_reached_s, s.end_time_s, s.steps
     );
     println!(
