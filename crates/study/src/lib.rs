@@ -1,1 +1,207 @@
-//! (in progress)
+//! `isph-study`: parameter studies over the ISPH solver. A study file
+//! (TOML, `studies/<name>.toml`) declares experiments x spacings x kernels x
+//! override sweeps and the reference series each probe is scored against;
+//! this crate plans the cases, runs them in parallel into atomic, cached case
+//! folders, scores them (METHOD.md eq. 20-21), estimates convergence, and
+//! writes `reports/<study>/` (README.md, results.csv/.parquet, figures).
+
+pub mod analysis;
+pub mod case;
+pub mod convergence;
+pub mod error;
+pub mod metrics;
+pub mod nightly;
+pub mod plots;
+pub mod reference;
+pub mod report;
+pub mod results;
+pub mod runner;
+pub mod spec;
+pub mod store;
+
+use crate::analysis::ResultRow;
+use crate::runner::{CaseResult, Outcome, RunFn};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub use error::{StudyError, StudyErrors};
+pub use spec::Study;
+
+/// What `cargo xtask study` was asked.
+#[derive(Clone, Debug)]
+pub struct StudyOptions {
+    /// The repository: studies/ and reports/ are under it.
+    pub root: PathBuf,
+    pub name: String,
+    pub quick: bool,
+    pub force: bool,
+    /// (K, N), 1-based.
+    pub shard: Option<(usize, usize)>,
+    /// Cases run at once.
+    pub jobs: usize,
+    /// Progress bars / per-case lines on stderr.
+    pub progress: bool,
+}
+
+/// What a study run produced.
+#[derive(Clone, Debug)]
+pub struct StudyOutcome {
+    pub out_dir: PathBuf,
+    pub report: PathBuf,
+    pub rows: Vec<ResultRow>,
+    pub cases: Vec<CaseResult>,
+    pub planned: usize,
+    pub wall_s: f64,
+}
+
+impl StudyOutcome {
+    pub fn failures(&self) -> Vec<&CaseResult> {
+        self.cases
+            .iter()
+            .filter(|c| {
+                matches!(
+                    c.outcome,
+                    Outcome::Failed(_) | Outcome::Ran { fault: Some(_), .. }
+                )
+            })
+            .collect()
+    }
+}
+
+pub fn study_file(root: &Path, name: &str) -> PathBuf {
+    root.join("studies").join(format!("{name}.toml"))
+}
+
+pub fn output_dir(root: &Path, name: &str, quick: bool) -> PathBuf {
+    root.join("reports").join(if quick {
+        format!("{name}-quick")
+    } else {
+        name.to_string()
+    })
+}
+
+fn available_studies(root: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(root.join("studies"))
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().to_string()))
+                .filter(|s| s != "nightly_thresholds")
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// Load and check a study by name, before anything runs.
+pub fn load_study(root: &Path, name: &str) -> Result<Study, StudyErrors> {
+    let file = study_file(root, name);
+    if !file.is_file() {
+        return Err(StudyError::new(
+            &file,
+            format!(
+                "no such study '{name}'; available: {}",
+                available_studies(root).join(", ")
+            ),
+        )
+        .into());
+    }
+    Study::load(&file, root)
+}
+
+/// Run a study with the real solver.
+pub fn run_study(opts: &StudyOptions) -> Result<StudyOutcome, Box<dyn std::error::Error>> {
+    run_study_with(opts, &isph_solver::run)
+}
+
+/// Run a study with a given solver entry point.
+pub fn run_study_with(
+    opts: &StudyOptions,
+    run: &RunFn<'_>,
+) -> Result<StudyOutcome, Box<dyn std::error::Error>> {
+    let start = Instant::now();
+    let study = load_study(&opts.root, &opts.name)?;
+    let cases = case::plan(&study, opts.quick)?;
+    let selected = match opts.shard {
+        Some((k, n)) => case::shard(&cases, k, n),
+        None => cases.clone(),
+    };
+    let out_dir = output_dir(&opts.root, &study.name, opts.quick);
+    let cases_root = out_dir.join("cases");
+    std::fs::create_dir_all(&cases_root)?;
+    let results = runner::run_cases(
+        &selected,
+        &cases_root,
+        opts.force,
+        opts.jobs,
+        run,
+        opts.progress,
+    );
+    let failures: BTreeMap<String, String> = results
+        .iter()
+        .filter_map(|r| match &r.outcome {
+            Outcome::Failed(m) => Some((r.id.clone(), m.clone())),
+            _ => None,
+        })
+        .collect();
+    // Every planned case present on disk counts, whichever shard ran it.
+    let mut data = BTreeMap::new();
+    for c in &cases {
+        if store::is_complete(&cases_root, &c.id) {
+            match store::read_case(&store::case_dir(&cases_root, &c.id)) {
+                Ok(d) => {
+                    data.insert(c.id.clone(), d);
+                }
+                Err(e) => eprintln!("warning: case folder {} unreadable: {e}", c.id),
+            }
+        }
+    }
+    let rows = analysis::result_rows(&study, &cases, &data, &failures);
+    let mut df = results::results_frame(&rows)?;
+    results::write_results(&mut df, &out_dir)?;
+    let ctx = report::ReportInput {
+        study: &study,
+        quick: opts.quick,
+        cases: &cases,
+        data: &data,
+        failures: &failures,
+        rows: &rows,
+        frame: &df,
+        results: &results,
+        invocation_wall_s: start.elapsed().as_secs_f64(),
+        shard: opts.shard,
+    };
+    let report = report::write_report(&ctx, &out_dir)?;
+    Ok(StudyOutcome {
+        out_dir,
+        report,
+        rows,
+        cases: results,
+        planned: cases.len(),
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// `cargo xtask nightly`: the full study, then the thresholds. Ok(true) when
+/// every check passes; the table is returned for printing.
+pub fn nightly(
+    opts: &StudyOptions,
+    thresholds: &Path,
+) -> Result<(bool, String, StudyOutcome), Box<dyn std::error::Error>> {
+    let t = nightly::Thresholds::load(thresholds)?;
+    if t.study != opts.name {
+        return Err(StudyError::new(
+            thresholds,
+            format!("is for study '{}', not '{}'", t.study, opts.name),
+        )
+        .field("study")
+        .into());
+    }
+    let outcome = run_study(opts)?;
+    let lines = nightly::evaluate(&t, &outcome.rows);
+    let pass = lines.iter().all(|l| l.pass);
+    Ok((pass, nightly::render(&lines), outcome))
+}

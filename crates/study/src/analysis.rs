@@ -1,0 +1,414 @@
+//! From case folders to numbers: one result row per (case, probe,
+//! reference), and the convergence estimates of each quantity.
+
+use crate::case::Case;
+use crate::convergence::{gci, loglog_slope, pairwise_order, Gci, GciFailure};
+use crate::metrics::{error_metrics, interp, paired};
+use crate::spec::{Experiment, ProbeSpec, Reference, Study};
+use crate::store::CaseData;
+use isph_solver::Scene;
+use std::collections::BTreeMap;
+
+/// One row of results.csv.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResultRow {
+    pub experiment: String,
+    pub scene: String,
+    pub variant: String,
+    pub kernel: String,
+    pub spacing_m: f64,
+    pub probe: String,
+    /// Reference name, or "none" where no published reference exists.
+    pub reference: String,
+    pub reference_file: String,
+    pub role: String,
+    pub mre_pct: f64,
+    pub nrmse_pct: f64,
+    pub n_points: usize,
+    /// Largest model value of the probe over the run (m, or Pa).
+    pub model_max: f64,
+    pub wall_s: f64,
+    pub particles: usize,
+    pub steps: usize,
+    pub ppe_iters_mean: f64,
+    pub t_reached_s: f64,
+    /// "complete", "fault: ...", "failed: ..." or "not run".
+    pub status: String,
+    pub case_id: String,
+}
+
+/// The model series of one probe in a reference's units.
+pub fn model_in_reference_units(
+    data: &CaseData,
+    probe: &str,
+    r: &Reference,
+    scene: &Scene,
+) -> Option<(Vec<f64>, Vec<f64>)> {
+    let v = data.probe(probe)?;
+    let l = scene.column.width_m;
+    let g = scene.fluid.gravity_m_s2;
+    let ft = r.time_unit.factor(l, g);
+    let fv = r.value_unit.factor(l);
+    let (t, v): (Vec<f64>, Vec<f64>) = data
+        .t
+        .iter()
+        .zip(v)
+        .filter(|(t, v)| t.is_finite() && v.is_finite())
+        .map(|(t, v)| (t * ft, v * fv))
+        .unzip();
+    Some((t, v))
+}
+
+/// Error of a case's probe against one reference, over the valid window.
+pub fn score(
+    data: &CaseData,
+    probe: &str,
+    r: &Reference,
+    scene: &Scene,
+) -> crate::metrics::ErrorMetrics {
+    let (rt, rv) = r.window_points(scene);
+    match model_in_reference_units(data, probe, r, scene) {
+        Some((mt, mv)) => error_metrics(&paired(&mt, &mv, &rt, &rv)),
+        None => error_metrics(&[]),
+    }
+}
+
+/// Status text of a case.
+pub fn status_of(data: Option<&CaseData>, failure: Option<&String>) -> String {
+    match (data, failure) {
+        (Some(d), _) => match &d.record.fault {
+            None => "complete".into(),
+            Some(f) => format!("fault: {f}"),
+        },
+        (None, Some(f)) => format!("failed: {f}"),
+        (None, None) => "not run".into(),
+    }
+}
+
+/// Every result row of the planned cases.
+pub fn result_rows(
+    study: &Study,
+    cases: &[Case],
+    data: &BTreeMap<String, CaseData>,
+    failures: &BTreeMap<String, String>,
+) -> Vec<ResultRow> {
+    let mut rows = Vec::new();
+    for case in cases {
+        let exp = &study.experiments[case.experiment];
+        let d = data.get(&case.id);
+        let status = status_of(d, failures.get(&case.id));
+        for probe in &exp.probes {
+            let model_max = d
+                .and_then(|d| d.probe(&probe.name))
+                .map(|v| {
+                    v.iter()
+                        .copied()
+                        .filter(|x| x.is_finite())
+                        .fold(f64::NAN, f64::max)
+                })
+                .unwrap_or(f64::NAN);
+            let row = ResultRow {
+                experiment: exp.key.clone(),
+                scene: case.scene.name.clone(),
+                variant: case.variant.clone(),
+                kernel: case.kernel.name().to_string(),
+                spacing_m: case.spacing_m,
+                probe: probe.name.clone(),
+                reference: "none".into(),
+                reference_file: String::new(),
+                role: "none".into(),
+                mre_pct: f64::NAN,
+                nrmse_pct: f64::NAN,
+                n_points: 0,
+                model_max,
+                wall_s: d.map(|d| d.record.wall_s).unwrap_or(f64::NAN),
+                particles: d.map(|d| d.summary.particles.total).unwrap_or(0),
+                steps: d.map(|d| d.summary.steps).unwrap_or(0),
+                ppe_iters_mean: d.map(|d| d.summary.ppe_iterations.mean).unwrap_or(f64::NAN),
+                t_reached_s: d.map(|d| d.summary.t_reached_s).unwrap_or(f64::NAN),
+                status: status.clone(),
+                case_id: case.id.clone(),
+            };
+            let scored: Vec<&Reference> = probe.scored().collect();
+            if scored.is_empty() {
+                rows.push(row);
+                continue;
+            }
+            for r in scored {
+                let mut row = row.clone();
+                row.reference = r.name.clone();
+                row.reference_file = r.display_file.clone();
+                row.role = r.role.name().into();
+                if let Some(d) = d {
+                    let m = score(d, &probe.name, r, &case.scene);
+                    row.mre_pct = m.mre_pct;
+                    row.nrmse_pct = m.nrmse_pct;
+                    row.n_points = m.n_points;
+                }
+                rows.push(row);
+            }
+        }
+    }
+    rows
+}
+
+/// Convergence of one error measure over spacing.
+#[derive(Clone, Debug)]
+pub struct ErrorConvergence {
+    pub experiment: String,
+    pub variant: String,
+    pub kernel: String,
+    pub probe: String,
+    pub reference: String,
+    pub metric: &'static str,
+    /// (spacing, error), coarsest first.
+    pub points: Vec<(f64, f64)>,
+    /// (coarse dr, fine dr, order) between successive spacings.
+    pub pairwise: Vec<(f64, f64, Option<f64>)>,
+    /// (slope, R^2) of ln E on ln dr.
+    pub slope: Option<(f64, f64)>,
+    /// GCI of the three finest spacings.
+    pub gci: Option<Result<Gci, GciFailure>>,
+}
+
+fn error_convergence(
+    points: Vec<(f64, f64)>,
+    head: (&str, &str, &str, &str, &str, &'static str),
+) -> ErrorConvergence {
+    let mut pts = points;
+    pts.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let pairwise = pts
+        .windows(2)
+        .map(|w| {
+            (
+                w[0].0,
+                w[1].0,
+                pairwise_order(w[0].0, w[0].1, w[1].0, w[1].1),
+            )
+        })
+        .collect();
+    let (dr, e): (Vec<f64>, Vec<f64>) = pts.iter().copied().unzip();
+    let slope = loglog_slope(&dr, &e).map(|(s, _, r2)| (s, r2));
+    let gci3 = if pts.len() >= 3 {
+        let n = pts.len();
+        let (a, b, c) = (pts[n - 1], pts[n - 2], pts[n - 3]);
+        Some(gci([a.0, b.0, c.0], [a.1, b.1, c.1]))
+    } else {
+        None
+    };
+    ErrorConvergence {
+        experiment: head.0.into(),
+        variant: head.1.into(),
+        kernel: head.2.into(),
+        probe: head.3.into(),
+        reference: head.4.into(),
+        metric: head.5,
+        points: pts,
+        pairwise,
+        slope,
+        gci: gci3,
+    }
+}
+
+/// Orders and GCI of MRE and NRMSE against each scored reference.
+pub fn error_convergences(rows: &[ResultRow]) -> Vec<ErrorConvergence> {
+    let mut groups: BTreeMap<(String, String, String, String, String), Vec<&ResultRow>> =
+        BTreeMap::new();
+    for r in rows.iter().filter(|r| r.role != "none") {
+        groups
+            .entry((
+                r.experiment.clone(),
+                r.variant.clone(),
+                r.kernel.clone(),
+                r.probe.clone(),
+                r.reference.clone(),
+            ))
+            .or_default()
+            .push(r);
+    }
+    let mut out = Vec::new();
+    for ((e, v, k, p, r), rs) in groups {
+        for metric in ["mre_pct", "nrmse_pct"] {
+            let pts: Vec<(f64, f64)> = rs
+                .iter()
+                .map(|x| {
+                    (
+                        x.spacing_m,
+                        if metric == "mre_pct" {
+                            x.mre_pct
+                        } else {
+                            x.nrmse_pct
+                        },
+                    )
+                })
+                .filter(|(_, y)| y.is_finite())
+                .collect();
+            if pts.len() >= 2 {
+                out.push(error_convergence(pts, (&e, &v, &k, &p, &r, metric)));
+            }
+        }
+    }
+    out
+}
+
+/// The model's convergence to itself for one (experiment, variant, kernel,
+/// probe): each spacing against the finest, on a common time grid.
+#[derive(Clone, Debug)]
+pub struct SelfConvergence {
+    pub experiment: String,
+    pub variant: String,
+    pub kernel: String,
+    pub probe: String,
+    /// End of the comparison window (s).
+    pub t_end_s: f64,
+    pub finest_m: f64,
+    /// (spacing, RMS difference to the finest / range of the finest, %).
+    pub diff_to_finest: Vec<(f64, f64)>,
+    pub slope: Option<(f64, f64)>,
+    /// Order from the RMS differences of successive solutions of the three
+    /// finest spacings (Celik et al. with norms), and the Richardson estimate
+    /// of the finest run's own error (% of its range).
+    pub order_three_finest: Option<Result<f64, GciFailure>>,
+    pub richardson_error_pct: Option<f64>,
+    /// GCI of the probe's time mean over the window (three finest).
+    pub mean_gci: Option<Result<Gci, GciFailure>>,
+}
+
+fn rms_diff(grid: &[f64], a: &(Vec<f64>, Vec<f64>), b: &(Vec<f64>, Vec<f64>)) -> f64 {
+    let mut s = 0.0;
+    let mut n = 0usize;
+    for &t in grid {
+        if let (Some(x), Some(y)) = (interp(&a.0, &a.1, t), interp(&b.0, &b.1, t)) {
+            s += (x - y) * (x - y);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+fn series(d: &CaseData, probe: &str) -> Option<(Vec<f64>, Vec<f64>)> {
+    let v = d.probe(probe)?;
+    Some(
+        d.t.iter()
+            .zip(v)
+            .filter(|(t, v)| t.is_finite() && v.is_finite())
+            .map(|(t, v)| (*t, *v))
+            .unzip(),
+    )
+}
+
+/// End of the window in which a probe is compared with itself: the latest
+/// valid reference time (s) if the probe has a scored reference, else the end.
+pub fn self_window_end(probe: &ProbeSpec, scene: &Scene) -> Option<f64> {
+    let l = scene.column.width_m;
+    let g = scene.fluid.gravity_m_s2;
+    probe
+        .scored()
+        .filter_map(|r| {
+            let (t, _) = r.window_points(scene);
+            t.last().map(|x| x / r.time_unit.factor(l, g))
+        })
+        .fold(None, |acc: Option<f64>, x| {
+            Some(acc.map_or(x, |a| a.max(x)))
+        })
+}
+
+pub fn self_convergences(
+    study: &Study,
+    cases: &[Case],
+    data: &BTreeMap<String, CaseData>,
+) -> Vec<SelfConvergence> {
+    let mut groups: BTreeMap<(usize, String, String), Vec<&Case>> = BTreeMap::new();
+    for c in cases {
+        if data.contains_key(&c.id) {
+            groups
+                .entry((c.experiment, c.variant.clone(), c.kernel.name().to_string()))
+                .or_default()
+                .push(c);
+        }
+    }
+    let mut out = Vec::new();
+    for ((ei, variant, kernel), mut cs) in groups {
+        if cs.len() < 2 {
+            continue;
+        }
+        cs.sort_by(|a, b| a.spacing_m.total_cmp(&b.spacing_m));
+        let exp: &Experiment = &study.experiments[ei];
+        for probe in &exp.probes {
+            let ser: Vec<(f64, (Vec<f64>, Vec<f64>))> = cs
+                .iter()
+                .filter_map(|c| series(&data[&c.id], &probe.name).map(|s| (c.spacing_m, s)))
+                .filter(|(_, s)| s.0.len() >= 2)
+                .collect();
+            if ser.len() < 2 {
+                continue;
+            }
+            let t_last = ser
+                .iter()
+                .map(|(_, s)| *s.0.last().unwrap())
+                .fold(f64::INFINITY, f64::min);
+            let t_end = self_window_end(probe, &cs[0].scene).map_or(t_last, |w| w.min(t_last));
+            let dt = cs[0].scene.probes.sample_interval_s;
+            let n = (t_end / dt).floor() as usize;
+            let grid: Vec<f64> = (0..=n)
+                .map(|k| k as f64 * dt)
+                .filter(|t| *t <= t_end)
+                .collect();
+            let finest = &ser[0].1;
+            let vals: Vec<f64> = grid
+                .iter()
+                .filter_map(|t| interp(&finest.0, &finest.1, *t))
+                .collect();
+            let range = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                - vals.iter().copied().fold(f64::INFINITY, f64::min);
+            if !(range > 0.0) {
+                continue;
+            }
+            let diff_to_finest: Vec<(f64, f64)> = ser[1..]
+                .iter()
+                .map(|(dr, s)| (*dr, rms_diff(&grid, s, finest) / range * 100.0))
+                .collect();
+            let (dr, e): (Vec<f64>, Vec<f64>) = diff_to_finest.iter().copied().unzip();
+            let slope = loglog_slope(&dr, &e).map(|(s, _, r2)| (s, r2));
+            let mean = |s: &(Vec<f64>, Vec<f64>)| {
+                let v: Vec<f64> = grid.iter().filter_map(|t| interp(&s.0, &s.1, *t)).collect();
+                v.iter().sum::<f64>() / v.len().max(1) as f64
+            };
+            let (mut order3, mut rich, mut mean_gci) = (None, None, None);
+            if ser.len() >= 3 {
+                let (h1, f1) = (&ser[0].0, &ser[0].1);
+                let (h2, f2) = (&ser[1].0, &ser[1].1);
+                let (h3, f3) = (&ser[2].0, &ser[2].1);
+                let e21 = rms_diff(&grid, f2, f1);
+                let e32 = rms_diff(&grid, f3, f2);
+                // Norms are positive: the GCI iteration on (0, e21, e21 + e32)
+                // solves the same equation for p as on the differences.
+                let g = gci([*h1, *h2, *h3], [0.0, e21, e21 + e32]);
+                order3 = Some(g.map(|g| g.order));
+                if let Ok(g) = g {
+                    let a = g.r21.powf(g.order);
+                    rich = Some(e21 / (a - 1.0) / range * 100.0);
+                }
+                mean_gci = Some(gci([*h1, *h2, *h3], [mean(f1), mean(f2), mean(f3)]));
+            }
+            out.push(SelfConvergence {
+                experiment: exp.key.clone(),
+                variant: variant.clone(),
+                kernel: kernel.clone(),
+                probe: probe.name.clone(),
+                t_end_s: t_end,
+                finest_m: ser[0].0,
+                diff_to_finest,
+                slope,
+                order_three_finest: order3,
+                richardson_error_pct: rich,
+                mean_gci,
+            });
+        }
+    }
+    out
+}

@@ -1,0 +1,88 @@
+//! Errors of the study's inputs: the study file, the scenes it names and the
+//! reference CSVs. Every error names the file and, where known, the line and
+//! the field, so that a user can fix it without reading Rust.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudyError {
+    pub file: PathBuf,
+    /// 1-based line number, where known.
+    pub line: Option<usize>,
+    /// Dotted field path or CSV column, where known.
+    pub field: Option<String>,
+    pub message: String,
+}
+
+impl StudyError {
+    pub fn new(file: &Path, message: impl Into<String>) -> StudyError {
+        StudyError {
+            file: file.to_path_buf(),
+            line: None,
+            field: None,
+            message: message.into(),
+        }
+    }
+    pub fn at_line(mut self, line: usize) -> StudyError {
+        self.line = Some(line);
+        self
+    }
+    pub fn with_line(mut self, line: Option<usize>) -> StudyError {
+        self.line = line;
+        self
+    }
+    pub fn field(mut self, field: impl Into<String>) -> StudyError {
+        self.field = Some(field.into());
+        self
+    }
+}
+
+impl fmt::Display for StudyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(l) = self.line {
+            write!(f, ":{l}")?;
+        }
+        write!(f, ": ")?;
+        if let Some(field) = &self.field {
+            write!(f, "field `{field}`: ")?;
+        }
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for StudyError {}
+
+/// Several input errors, reported together before any case runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudyErrors(pub Vec<StudyError>);
+
+impl fmt::Display for StudyErrors {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (k, e) in self.0.iter().enumerate() {
+            if k > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "error: {e}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for StudyErrors {}
+
+impl From<StudyError> for StudyErrors {
+    fn from(e: StudyError) -> Self {
+        StudyErrors(vec![e])
+    }
+}
+
+/// 1-based line of a byte offset in `text`.
+pub fn line_of(text: &str, offset: usize) -> usize {
+    text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|b| **b == b'\n')
+        .count()
+        + 1
+}

@@ -1,0 +1,298 @@
+//! `cargo xtask nightly`: the full study's results against error thresholds
+//! kept in `studies/nightly_thresholds.toml`.
+
+use crate::analysis::ResultRow;
+use crate::error::{line_of, StudyError};
+use serde::Deserialize;
+use std::path::Path;
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Thresholds {
+    /// Study the thresholds apply to.
+    pub study: String,
+    /// Cases allowed to fail or fault.
+    #[serde(default)]
+    pub max_failed_cases: usize,
+    #[serde(rename = "check", default)]
+    pub checks: Vec<Check>,
+}
+
+/// Rows matched by every given selector must stay below the limits.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Check {
+    pub name: String,
+    pub experiment: String,
+    pub probe: String,
+    pub reference: String,
+    pub kernel: Option<String>,
+    pub spacing_m: Option<f64>,
+    pub max_mre_pct: Option<f64>,
+    pub max_nrmse_pct: Option<f64>,
+    /// Fewest reference points a matched row must use.
+    pub min_points: Option<usize>,
+}
+
+impl Thresholds {
+    pub fn load(path: &Path) -> Result<Thresholds, StudyError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| StudyError::new(path, format!("cannot read: {e}")))?;
+        let t: Thresholds = toml::from_str(&text).map_err(|e| {
+            StudyError::new(path, e.message().trim().to_string())
+                .with_line(e.span().map(|s| line_of(&text, s.start)))
+        })?;
+        for (k, c) in t.checks.iter().enumerate() {
+            if c.max_mre_pct.is_none() && c.max_nrmse_pct.is_none() && c.min_points.is_none() {
+                return Err(StudyError::new(
+                    path,
+                    format!(
+                        "check '{}' sets no limit; allowed: max_mre_pct, max_nrmse_pct, min_points",
+                        c.name
+                    ),
+                )
+                .field(format!("check[{k}]")));
+            }
+        }
+        Ok(t)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckLine {
+    pub name: String,
+    pub rows: usize,
+    pub worst_mre: f64,
+    pub worst_nrmse: f64,
+    pub min_points: usize,
+    pub limits: String,
+    pub pass: bool,
+    pub why: String,
+}
+
+fn worst(vals: impl Iterator<Item = f64>) -> f64 {
+    // A missing value (NaN) is the worst of all.
+    vals.fold(f64::NEG_INFINITY, |a, v| {
+        if v.is_nan() || a.is_nan() {
+            f64::NAN
+        } else {
+            a.max(v)
+        }
+    })
+}
+
+pub fn evaluate(t: &Thresholds, rows: &[ResultRow]) -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    let failed: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .filter(|r| r.status != "complete")
+        .map(|r| r.case_id.as_str())
+        .collect();
+    out.push(CheckLine {
+        name: "failed or faulted cases".into(),
+        rows: failed.len(),
+        worst_mre: f64::NAN,
+        worst_nrmse: f64::NAN,
+        min_points: 0,
+        limits: format!("<= {}", t.max_failed_cases),
+        pass: failed.len() <= t.max_failed_cases,
+        why: failed.iter().copied().collect::<Vec<_>>().join(", "),
+    });
+    for c in &t.checks {
+        let m: Vec<&ResultRow> = rows
+            .iter()
+            .filter(|r| {
+                r.experiment == c.experiment
+                    && r.probe == c.probe
+                    && r.reference == c.reference
+                    && c.kernel.as_ref().is_none_or(|k| &r.kernel == k)
+                    && c.spacing_m.is_none_or(|d| (r.spacing_m - d).abs() < 1e-12)
+            })
+            .collect();
+        let wm = worst(m.iter().map(|r| r.mre_pct));
+        let wn = worst(m.iter().map(|r| r.nrmse_pct));
+        let mp = m.iter().map(|r| r.n_points).min().unwrap_or(0);
+        let mut why = Vec::new();
+        if m.is_empty() {
+            why.push("no result row matches (study changed?)".to_string());
+        }
+        if let Some(lim) = c.max_mre_pct {
+            if !(wm <= lim) {
+                why.push(format!("MRE {wm:.2} % > {lim}"));
+            }
+        }
+        if let Some(lim) = c.max_nrmse_pct {
+            if !(wn <= lim) {
+                why.push(format!("NRMSE {wn:.2} % > {lim}"));
+            }
+        }
+        if let Some(lim) = c.min_points {
+            if mp < lim {
+                why.push(format!("{mp} points < {lim}"));
+            }
+        }
+        let mut limits = Vec::new();
+        if let Some(l) = c.max_mre_pct {
+            limits.push(format!("MRE <= {l}"));
+        }
+        if let Some(l) = c.max_nrmse_pct {
+            limits.push(format!("NRMSE <= {l}"));
+        }
+        if let Some(l) = c.min_points {
+            limits.push(format!("points >= {l}"));
+        }
+        out.push(CheckLine {
+            name: c.name.clone(),
+            rows: m.len(),
+            worst_mre: wm,
+            worst_nrmse: wn,
+            min_points: mp,
+            limits: limits.join(", "),
+            pass: why.is_empty(),
+            why: why.join("; "),
+        });
+    }
+    out
+}
+
+/// A plain-text table of the checks.
+pub fn render(lines: &[CheckLine]) -> String {
+    let f = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.2}")
+        } else {
+            "-".into()
+        }
+    };
+    let mut rows = vec![[
+        "check".to_string(),
+        "rows".into(),
+        "worst MRE %".into(),
+        "worst NRMSE %".into(),
+        "limits".into(),
+        "result".into(),
+    ]];
+    for l in lines {
+        rows.push([
+            l.name.clone(),
+            l.rows.to_string(),
+            f(l.worst_mre),
+            f(l.worst_nrmse),
+            l.limits.clone(),
+            if l.pass {
+                "ok".into()
+            } else {
+                format!("REGRESSION: {}", l.why)
+            },
+        ]);
+    }
+    let mut w = [0usize; 6];
+    for r in &rows {
+        for (k, c) in r.iter().enumerate() {
+            w[k] = w[k].max(c.chars().count());
+        }
+    }
+    let mut s = String::new();
+    for (i, r) in rows.iter().enumerate() {
+        let cells: Vec<String> = r
+            .iter()
+            .enumerate()
+            .map(|(k, c)| format!("{c:<width$}", width = w[k]))
+            .collect();
+        s.push_str(cells.join(" | ").trim_end());
+        s.push('\n');
+        if i == 0 {
+            s.push_str(
+                &w.iter()
+                    .map(|n| "-".repeat(*n))
+                    .collect::<Vec<_>>()
+                    .join("-+-"),
+            );
+            s.push('\n');
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(kernel: &str, dr: f64, mre: f64, status: &str) -> ResultRow {
+        ResultRow {
+            experiment: "exp1".into(),
+            scene: "s".into(),
+            variant: String::new(),
+            kernel: kernel.into(),
+            spacing_m: dr,
+            probe: "front_x_m".into(),
+            reference: "ko".into(),
+            reference_file: String::new(),
+            role: "primary".into(),
+            mre_pct: mre,
+            nrmse_pct: mre,
+            n_points: 9,
+            model_max: 1.0,
+            wall_s: 1.0,
+            particles: 1,
+            steps: 1,
+            ppe_iters_mean: 1.0,
+            t_reached_s: 1.0,
+            status: status.into(),
+            case_id: format!("{kernel}{dr}"),
+        }
+    }
+
+    fn thresholds(text: &str) -> Thresholds {
+        toml::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn a_regression_fails_and_names_itself() {
+        let t = thresholds(
+            "study = \"x\"\n[[check]]\nname = \"front cubic\"\nexperiment = \"exp1\"\nprobe = \"front_x_m\"\nreference = \"ko\"\nkernel = \"cubic\"\nmax_mre_pct = 20.0\n",
+        );
+        let rows = vec![
+            row("cubic", 0.006, 15.0, "complete"),
+            row("cubic", 0.008, 25.0, "complete"),
+            row("beta", 0.006, 99.0, "complete"),
+        ];
+        let lines = evaluate(&t, &rows);
+        assert_eq!(lines.len(), 2);
+        assert!(lines[0].pass);
+        assert!(!lines[1].pass);
+        assert_eq!(lines[1].rows, 2, "beta is not selected");
+        assert_eq!(lines[1].worst_mre, 25.0);
+        let table = render(&lines);
+        assert!(table.contains("REGRESSION: MRE 25.00 % > 20"), "{table}");
+        let ok = evaluate(&t, &rows[..1]);
+        assert!(ok.iter().all(|l| l.pass));
+    }
+
+    #[test]
+    fn missing_values_failed_cases_and_empty_matches_fail() {
+        let t = thresholds(
+            "study = \"x\"\n[[check]]\nname = \"c\"\nexperiment = \"exp1\"\nprobe = \"front_x_m\"\nreference = \"ko\"\nmax_mre_pct = 50.0\n[[check]]\nname = \"none\"\nexperiment = \"exp9\"\nprobe = \"front_x_m\"\nreference = \"ko\"\nmax_mre_pct = 50.0\n",
+        );
+        let rows = vec![row("cubic", 0.006, f64::NAN, "failed: boom")];
+        let lines = evaluate(&t, &rows);
+        assert!(!lines[0].pass, "one failed case > 0 allowed");
+        assert!(!lines[1].pass, "NaN is a regression");
+        assert!(!lines[2].pass);
+        assert!(lines[2].why.contains("no result row"));
+    }
+
+    #[test]
+    fn a_check_without_limits_is_rejected_with_its_name() {
+        let dir = std::env::temp_dir().join(format!("isph-nightly-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.toml");
+        std::fs::write(&p, "study = \"x\"\n[[check]]\nname = \"empty\"\nexperiment = \"e\"\nprobe = \"p\"\nreference = \"r\"\n").unwrap();
+        let e = Thresholds::load(&p).unwrap_err();
+        assert!(e.message.contains("'empty' sets no limit"), "{e}");
+        std::fs::write(&p, "study = \"x\"\nbogus = 1\n").unwrap();
+        let e = Thresholds::load(&p).unwrap_err();
+        assert_eq!(e.line, Some(2), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

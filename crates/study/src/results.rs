@@ -1,0 +1,175 @@
+//! The results table as a polars DataFrame, written as CSV and Parquet.
+
+use crate::analysis::ResultRow;
+use polars::prelude::*;
+use polars_io::csv::write::CsvWriter;
+use polars_io::parquet::write::ParquetWriter;
+use polars_io::SerWriter;
+use std::path::Path;
+
+fn opt(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// One row per (experiment, variant, kernel, spacing_m, probe, reference).
+pub fn results_frame(rows: &[ResultRow]) -> PolarsResult<DataFrame> {
+    let s = |name: &str, f: &dyn Fn(&ResultRow) -> String| {
+        Column::new(name.into(), rows.iter().map(f).collect::<Vec<String>>())
+    };
+    let f = |name: &str, g: &dyn Fn(&ResultRow) -> f64| {
+        Column::new(
+            name.into(),
+            rows.iter().map(|r| opt(g(r))).collect::<Vec<Option<f64>>>(),
+        )
+    };
+    let u = |name: &str, g: &dyn Fn(&ResultRow) -> usize| {
+        Column::new(
+            name.into(),
+            rows.iter().map(|r| g(r) as u64).collect::<Vec<u64>>(),
+        )
+    };
+    DataFrame::new_infer_height(vec![
+        s("experiment", &|r| r.experiment.clone()),
+        s("scene", &|r| r.scene.clone()),
+        s("variant", &|r| r.variant.clone()),
+        s("kernel", &|r| r.kernel.clone()),
+        f("spacing_m", &|r| r.spacing_m),
+        s("probe", &|r| r.probe.clone()),
+        s("reference", &|r| r.reference.clone()),
+        s("reference_file", &|r| r.reference_file.clone()),
+        s("role", &|r| r.role.clone()),
+        f("mre_pct", &|r| r.mre_pct),
+        f("nrmse_pct", &|r| r.nrmse_pct),
+        u("n_points", &|r| r.n_points),
+        f("model_max", &|r| r.model_max),
+        f("wall_s", &|r| r.wall_s),
+        u("particles", &|r| r.particles),
+        u("steps", &|r| r.steps),
+        f("ppe_iters_mean", &|r| r.ppe_iters_mean),
+        f("t_reached_s", &|r| r.t_reached_s),
+        s("status", &|r| r.status.clone()),
+        s("case_id", &|r| r.case_id.clone()),
+    ])
+}
+
+pub fn write_results(df: &mut DataFrame, dir: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    let csv = dir.join("results.csv");
+    let tmp = dir.join(".results.csv.tmp");
+    CsvWriter::new(std::fs::File::create(&tmp)?).finish(df)?;
+    std::fs::rename(&tmp, &csv)?;
+    let pq = dir.join("results.parquet");
+    let tmp = dir.join(".results.parquet.tmp");
+    ParquetWriter::new(std::fs::File::create(&tmp)?).finish(df)?;
+    std::fs::rename(&tmp, &pq)?;
+    Ok(())
+}
+
+/// Mean, min and max error over spacings per (experiment, probe, reference,
+/// kernel): the kernels' overall ranking.
+pub fn kernel_ranking(df: &DataFrame) -> PolarsResult<DataFrame> {
+    df.clone()
+        .lazy()
+        .filter(
+            col("role")
+                .neq(lit("none"))
+                .and(col("mre_pct").is_not_null()),
+        )
+        .group_by([
+            col("experiment"),
+            col("probe"),
+            col("reference"),
+            col("kernel"),
+        ])
+        .agg([
+            col("mre_pct").mean().alias("mre_mean"),
+            col("mre_pct").min().alias("mre_min"),
+            col("mre_pct").max().alias("mre_max"),
+            col("spacing_m").count().alias("spacings"),
+        ])
+        .sort(
+            ["experiment", "probe", "reference", "mre_mean"],
+            Default::default(),
+        )
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use polars_io::parquet::read::ParquetReader;
+    use polars_io::SerReader;
+
+    fn row(kernel: &str, dr: f64, mre: f64) -> ResultRow {
+        ResultRow {
+            experiment: "exp1".into(),
+            scene: "s".into(),
+            variant: String::new(),
+            kernel: kernel.into(),
+            spacing_m: dr,
+            probe: "front_x_m".into(),
+            reference: "ko".into(),
+            reference_file: "ref.csv".into(),
+            role: "primary".into(),
+            mre_pct: mre,
+            nrmse_pct: mre * 1.5,
+            n_points: 9,
+            model_max: 0.5,
+            wall_s: 1.0,
+            particles: 100,
+            steps: 10,
+            ppe_iters_mean: 20.0,
+            t_reached_s: 1.0,
+            status: "complete".into(),
+            case_id: format!("{kernel}-{dr}"),
+        }
+    }
+
+    #[test]
+    fn frame_round_trips_through_csv_and_parquet() {
+        let rows = vec![
+            row("cubic", 0.006, 10.0),
+            row("cubic", 0.008, 14.0),
+            row("beta", 0.006, f64::NAN),
+        ];
+        let mut df = results_frame(&rows).unwrap();
+        assert_eq!(df.height(), 3);
+        let dir = std::env::temp_dir().join(format!("isph-study-results-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        write_results(&mut df, &dir).unwrap();
+        let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+        let header = text.lines().next().unwrap();
+        for c in [
+            "mre_pct",
+            "nrmse_pct",
+            "n_points",
+            "wall_s",
+            "particles",
+            "steps",
+            "ppe_iters_mean",
+            "case_id",
+        ] {
+            assert!(
+                header.split(',').any(|h| h == c),
+                "{c} missing from {header}"
+            );
+        }
+        assert_eq!(text.lines().count(), 4);
+        let back = ParquetReader::new(std::fs::File::open(dir.join("results.parquet")).unwrap())
+            .finish()
+            .unwrap();
+        assert_eq!(back.height(), 3);
+        assert_eq!(back.column("mre_pct").unwrap().null_count(), 1);
+        let rank = kernel_ranking(&df).unwrap();
+        // beta has no finite MRE: only cubic remains, mean of 10 and 14
+        assert_eq!(rank.height(), 1);
+        let mean = rank
+            .column("mre_mean")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .get(0)
+            .unwrap();
+        assert!((mean - 12.0).abs() < 1e-12);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,222 @@
+//! Running cases in parallel: rayon over cases, indicatif bars (one overall,
+//! one per running case), atomic case folders, failures recorded and never
+//! stopping the other cases.
+
+use crate::case::Case;
+use crate::store;
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use isph_solver::{
+    Observer, RunOutput, RunSettings, Sample, Scene, SceneError, Snapshot, StepRecord,
+};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// The solver entry point (a parameter so that tests can run the pipeline
+/// on a synthetic solver).
+pub type RunFn<'a> = dyn Fn(&Scene, &RunSettings, &mut dyn Observer) -> Result<RunOutput, Vec<SceneError>>
+    + Sync
+    + 'a;
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// A complete folder existed; not recomputed.
+    Cached,
+    /// Ran to the end (fault = None) or until a fault, kept in its folder.
+    Ran { wall_s: f64, fault: Option<String> },
+    /// Could not run or could not be written; no folder was published.
+    Failed(String),
+}
+
+#[derive(Clone, Debug)]
+pub struct CaseResult {
+    pub id: String,
+    pub label: String,
+    pub outcome: Outcome,
+}
+
+struct CaseObserver {
+    bar: ProgressBar,
+    snapshots: Vec<Snapshot>,
+    steps: u64,
+}
+
+impl Observer for CaseObserver {
+    fn on_step(&mut self, record: &StepRecord, _end_time_s: f64) {
+        self.steps += 1;
+        self.bar
+            .set_position((record.t_s * 1000.0).round().max(0.0) as u64);
+        if self.steps % 16 == 0 {
+            self.bar.set_message(format!(
+                "step {} dt {:.2e} s ppe {}",
+                record.step, record.dt_s, record.ppe_iterations
+            ));
+        }
+    }
+    fn on_sample(&mut self, _sample: &Sample) {}
+    fn on_snapshot(&mut self, snapshot: &Snapshot) {
+        self.snapshots.push(snapshot.clone());
+    }
+}
+
+fn panic_text(p: Box<dyn std::any::Any + Send>) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".to_string()
+    }
+}
+
+/// Run every case not yet complete (all with `force`), `jobs` at a time.
+pub fn run_cases(
+    cases: &[Case],
+    cases_root: &Path,
+    force: bool,
+    jobs: usize,
+    run: &RunFn<'_>,
+    progress: bool,
+) -> Vec<CaseResult> {
+    let _ = std::fs::create_dir_all(cases_root);
+    store::clean_stale(cases_root);
+    let tty = progress && std::io::stderr().is_terminal();
+    let mp = MultiProgress::with_draw_target(if tty {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    });
+    let todo: Vec<&Case> = cases
+        .iter()
+        .filter(|c| force || !store::is_complete(cases_root, &c.id))
+        .collect();
+    let mut results: Vec<CaseResult> = cases
+        .iter()
+        .filter(|c| !force && store::is_complete(cases_root, &c.id))
+        .map(|c| CaseResult {
+            id: c.id.clone(),
+            label: c.label(),
+            outcome: Outcome::Cached,
+        })
+        .collect();
+    let overall = mp.add(ProgressBar::new(todo.len() as u64));
+    overall.set_style(
+        ProgressStyle::with_template("{prefix:>10} [{bar:30.cyan/blue}] {pos}/{len} cases, {elapsed_precise} elapsed, ETA {eta}")
+            .unwrap()
+            .progress_chars("=> "),
+    );
+    overall.set_prefix("study");
+    let line_style = ProgressStyle::with_template(
+        "{prefix:>10} {bar:20.green/white} t = {pos:>4}/{len} ms  ETA {eta:>4}  {msg}",
+    )
+    .unwrap()
+    .progress_chars("=> ");
+    if progress && !tty {
+        eprintln!(
+            "{} cases to run, {} already complete",
+            todo.len(),
+            results.len()
+        );
+    }
+    // Finest (most expensive) first, for a better balance across workers.
+    let mut order = todo.clone();
+    order.sort_by(|a, b| a.spacing_m.total_cmp(&b.spacing_m));
+    let log = Mutex::new(());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .expect("a thread pool");
+    let ran: Vec<CaseResult> = pool.install(|| {
+        order
+            .par_iter()
+            .with_max_len(1)
+            .map(|case| {
+                let bar = mp.insert_before(
+                    &overall,
+                    ProgressBar::new((case.end_time_s * 1000.0).round() as u64),
+                );
+                bar.set_style(line_style.clone());
+                bar.set_prefix(format!(
+                    "{} {} {}",
+                    case.experiment_key,
+                    case.kernel.name(),
+                    case.spacing_m
+                ));
+                let mut obs = CaseObserver {
+                    bar: bar.clone(),
+                    snapshots: Vec::new(),
+                    steps: 0,
+                };
+                let settings = RunSettings {
+                    spacing_m: case.spacing_m,
+                    kernel: case.kernel,
+                    end_time_s: Some(case.end_time_s),
+                };
+                let start = Instant::now();
+                let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    run(&case.scene, &settings, &mut obs)
+                }));
+                let wall = start.elapsed().as_secs_f64();
+                let outcome = match res {
+                    Err(p) => Outcome::Failed(format!("solver panicked: {}", panic_text(p))),
+                    Ok(Err(errs)) => Outcome::Failed(format!(
+                        "the solver refused the case: {}",
+                        errs.iter()
+                            .map(|e| e.to_string())
+                            .collect::<Vec<_>>()
+                            .join("; ")
+                    )),
+                    Ok(Ok(out)) => {
+                        let wall_s = if out.summary.wall_time.total_s > 0.0 {
+                            out.summary.wall_time.total_s
+                        } else {
+                            wall
+                        };
+                        match store::publish_case(cases_root, case, &out, &obs.snapshots, wall_s) {
+                            Ok(_) => Outcome::Ran {
+                                wall_s,
+                                fault: out.fault.as_ref().map(|f| f.to_string()),
+                            },
+                            Err(e) => {
+                                Outcome::Failed(format!("could not write the case folder: {e}"))
+                            }
+                        }
+                    }
+                };
+                bar.finish_and_clear();
+                mp.remove(&bar);
+                overall.inc(1);
+                let text = match &outcome {
+                    Outcome::Ran {
+                        wall_s,
+                        fault: None,
+                    } => format!("done in {wall_s:.1} s"),
+                    Outcome::Ran {
+                        wall_s,
+                        fault: Some(f),
+                    } => format!("FAULT after {wall_s:.1} s: {f}"),
+                    Outcome::Failed(m) => format!("FAILED: {m}"),
+                    Outcome::Cached => "cached".into(),
+                };
+                {
+                    let _g = log.lock();
+                    if tty {
+                        let _ = mp.println(format!("{}: {text}", case.label()));
+                    } else if progress {
+                        eprintln!("{}: {text}", case.label());
+                    }
+                }
+                CaseResult {
+                    id: case.id.clone(),
+                    label: case.label(),
+                    outcome,
+                }
+            })
+            .collect()
+    });
+    overall.finish_and_clear();
+    results.extend(ran);
+    results
+}

@@ -1,0 +1,228 @@
+//! Case folders: `reports/<study>/cases/<id>/` holds case.json and the run
+//! folder of isph-io (summary.json, timeseries.csv, steps.csv,
+//! snapshots/*.{csv,vtu}). A folder is written as `<id>.partial` and renamed
+//! into place, so it exists complete or not at all.
+
+use crate::case::Case;
+use isph_solver::{RunOutput, Snapshot, Summary};
+use serde::{Deserialize, Serialize};
+use std::io;
+use std::path::{Path, PathBuf};
+
+/// case.json: what was run and how it ended.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CaseRecord {
+    pub id: String,
+    pub solver_version: String,
+    pub experiment: String,
+    pub scene: String,
+    pub kernel: String,
+    pub spacing_m: f64,
+    pub end_time_s: f64,
+    pub variant: String,
+    /// "complete" or "fault".
+    pub status: String,
+    pub fault: Option<String>,
+    pub wall_s: f64,
+    /// Seconds since 1970 when the case finished.
+    pub finished_unix_s: u64,
+    /// The canonical configuration the id is hashed from.
+    pub config: serde_json::Value,
+}
+
+/// A finished case read back from its folder.
+#[derive(Clone, Debug)]
+pub struct CaseData {
+    pub dir: PathBuf,
+    pub record: CaseRecord,
+    pub summary: Summary,
+    pub probe_names: Vec<String>,
+    pub t: Vec<f64>,
+    /// `values[p][k]`: probe p at sample k.
+    pub values: Vec<Vec<f64>>,
+    pub snapshots: Vec<PathBuf>,
+}
+
+impl CaseData {
+    pub fn probe(&self, name: &str) -> Option<&[f64]> {
+        self.probe_names
+            .iter()
+            .position(|n| n == name)
+            .map(|k| self.values[k].as_slice())
+    }
+}
+
+pub fn case_dir(cases_root: &Path, id: &str) -> PathBuf {
+    cases_root.join(id)
+}
+
+pub fn is_complete(cases_root: &Path, id: &str) -> bool {
+    case_dir(cases_root, id).join("case.json").is_file()
+}
+
+/// Write a complete case folder (through isph-io: `timeseries.csv`,
+/// `steps.csv`, `summary.json`, `snapshots/snapshot_t<time>.{csv,vtu}`, plus
+/// `case.json`) as `<id>.partial` and rename it into place, replacing an
+/// older folder of the same id.
+pub fn publish_case(
+    cases_root: &Path,
+    case: &Case,
+    out: &RunOutput,
+    snapshots: &[Snapshot],
+    wall_s: f64,
+) -> io::Result<PathBuf> {
+    std::fs::create_dir_all(cases_root)?;
+    let final_dir = case_dir(cases_root, &case.id);
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    let record = CaseRecord {
+        id: case.id.clone(),
+        solver_version: out.summary.solver_version.clone(),
+        experiment: case.experiment_key.clone(),
+        scene: case.scene.name.clone(),
+        kernel: case.kernel.name().to_string(),
+        spacing_m: case.spacing_m,
+        end_time_s: case.end_time_s,
+        variant: case.variant.clone(),
+        status: if out.fault.is_some() {
+            "fault"
+        } else {
+            "complete"
+        }
+        .to_string(),
+        fault: out.fault.as_ref().map(|f| f.to_string()),
+        wall_s,
+        finished_unix_s: stamp.as_secs(),
+        config: serde_json::from_str(&case.config_json).expect("valid JSON"),
+    };
+    let io_err = |e: isph_io::OutputError| io::Error::other(e.to_string());
+    isph_io::publish_dir(&final_dir, |dir: &Path| -> Result<(), PublishError> {
+        isph_io::write_run_dir(dir, out).map_err(io_err)?;
+        let snap_dir = dir.join("snapshots");
+        std::fs::create_dir_all(&snap_dir)?;
+        for snap in snapshots {
+            isph_io::run_dir::write_snapshot(&snap_dir, snap).map_err(io_err)?;
+        }
+        let json = serde_json::to_string_pretty(&record).map_err(io::Error::other)?;
+        isph_io::write_atomic(&dir.join("case.json"), json.as_bytes()).map_err(io_err)?;
+        Ok(())
+    })
+    .map_err(|e| e.0)?;
+    Ok(final_dir)
+}
+
+/// An error while a case folder is filled or published.
+struct PublishError(io::Error);
+
+impl From<io::Error> for PublishError {
+    fn from(e: io::Error) -> Self {
+        PublishError(e)
+    }
+}
+
+impl From<isph_io::OutputError> for PublishError {
+    fn from(e: isph_io::OutputError) -> Self {
+        PublishError(io::Error::other(e.to_string()))
+    }
+}
+
+/// Remove `.partial` / `.old` folders left by interrupted runs (isph-io
+/// also removes a stale `.partial` when it re-creates one).
+pub fn clean_stale(cases_root: &Path) {
+    let Ok(rd) = std::fs::read_dir(cases_root) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.ends_with(".partial") || name.ends_with(".old") {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
+fn bad(p: &Path, m: impl std::fmt::Display) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, format!("{}: {m}", p.display()))
+}
+
+pub fn read_case(dir: &Path) -> io::Result<CaseData> {
+    let record: CaseRecord = serde_json::from_str(&std::fs::read_to_string(dir.join("case.json"))?)
+        .map_err(|e| bad(&dir.join("case.json"), e))?;
+    let in_err = |e: isph_io::InputError| io::Error::new(io::ErrorKind::InvalidData, e.to_string());
+    let summary = match isph_io::read_summary(&dir.join("summary.json")) {
+        Ok(s) => s.summary,
+        // A NaN written as null (a faulted run): read what can be read.
+        Err(e) => {
+            let mut v = isph_io::read_summary_value(&dir.join("summary.json")).map_err(in_err)?;
+            null_to_zero(&mut v);
+            serde_json::from_value(v).map_err(|_| in_err(e))?
+        }
+    };
+    let (header, mut cols) =
+        isph_io::read_timeseries(&dir.join("timeseries.csv")).map_err(in_err)?;
+    let t = cols.remove(0);
+    let mut snapshots: Vec<PathBuf> = std::fs::read_dir(dir.join("snapshots"))
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+                .collect()
+        })
+        .unwrap_or_default();
+    snapshots.sort();
+    Ok(CaseData {
+        dir: dir.to_path_buf(),
+        record,
+        summary,
+        probe_names: header[1..].to_vec(),
+        t,
+        values: cols,
+        snapshots,
+    })
+}
+
+fn null_to_zero(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Null => *v = serde_json::Value::from(0.0),
+        serde_json::Value::Array(a) => a.iter_mut().for_each(null_to_zero),
+        serde_json::Value::Object(o) => o
+            .iter_mut()
+            .filter(|(k, _)| k.as_str() != "gate_dropped_at_s")
+            .for_each(|(_, x)| null_to_zero(x)),
+        _ => {}
+    }
+}
+
+/// Fluid/wall particles of a snapshot CSV for plotting: (x, y, pressure, is_fluid).
+pub fn read_snapshot_points(path: &Path) -> io::Result<(f64, Vec<(f64, f64, f64, bool)>)> {
+    let text = std::fs::read_to_string(path)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| bad(path, "empty"))?
+        .split(',')
+        .collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| bad(path, format!("no column {n}")))
+    };
+    let (ck, cx, cy, cp) = (col("kind")?, col("x")?, col("y")?, col("pressure")?);
+    let mut pts = Vec::new();
+    for line in lines {
+        let c: Vec<&str> = line.split(',').collect();
+        if c.len() != header.len() {
+            continue;
+        }
+        let num = |k: usize| c[k].parse::<f64>().unwrap_or(f64::NAN);
+        pts.push((num(cx), num(cy), num(cp), c[ck] == "fluid"));
+    }
+    let t = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.rsplit("_t").next())
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or(f64::NAN);
+    Ok((t, pts))
+}
