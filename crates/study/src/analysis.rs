@@ -169,6 +169,10 @@ pub struct ErrorConvergence {
     pub slope: Option<(f64, f64)>,
     /// GCI of the three finest spacings.
     pub gci: Option<Result<Gci, GciFailure>>,
+    /// The same from the three coarsest (with four or more spacings): an
+    /// order that agrees with the finest triple's is a sign of the
+    /// asymptotic range.
+    pub gci_coarse_triple: Option<Result<Gci, GciFailure>>,
 }
 
 fn error_convergence(
@@ -196,6 +200,12 @@ fn error_convergence(
     } else {
         None
     };
+    let coarse3 = if pts.len() >= 4 {
+        let (a, b, c) = (pts[2], pts[1], pts[0]);
+        Some(gci([a.0, b.0, c.0], [a.1, b.1, c.1]))
+    } else {
+        None
+    };
     ErrorConvergence {
         experiment: head.0.into(),
         variant: head.1.into(),
@@ -207,6 +217,7 @@ fn error_convergence(
         pairwise,
         slope,
         gci: gci3,
+        gci_coarse_triple: coarse3,
     }
 }
 
@@ -274,7 +285,10 @@ pub struct SelfConvergence {
     pub mean_gci: Option<Result<Gci, GciFailure>>,
 }
 
-fn rms_diff(grid: &[f64], a: &(Vec<f64>, Vec<f64>), b: &(Vec<f64>, Vec<f64>)) -> f64 {
+/// A time series: (times, values).
+type Series = (Vec<f64>, Vec<f64>);
+
+fn rms_diff(grid: &[f64], a: &Series, b: &Series) -> f64 {
     let mut s = 0.0;
     let mut n = 0usize;
     for &t in grid {
@@ -339,7 +353,7 @@ pub fn self_convergences(
         cs.sort_by(|a, b| a.spacing_m.total_cmp(&b.spacing_m));
         let exp: &Experiment = &study.experiments[ei];
         for probe in &exp.probes {
-            let ser: Vec<(f64, (Vec<f64>, Vec<f64>))> = cs
+            let ser: Vec<(f64, Series)> = cs
                 .iter()
                 .filter_map(|c| series(&data[&c.id], &probe.name).map(|s| (c.spacing_m, s)))
                 .filter(|(_, s)| s.0.len() >= 2)
@@ -365,7 +379,7 @@ pub fn self_convergences(
                 .collect();
             let range = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max)
                 - vals.iter().copied().fold(f64::INFINITY, f64::min);
-            if !(range > 0.0) {
+            if range.is_nan() || range <= 0.0 {
                 continue;
             }
             let diff_to_finest: Vec<(f64, f64)> = ser[1..]
@@ -374,7 +388,7 @@ pub fn self_convergences(
                 .collect();
             let (dr, e): (Vec<f64>, Vec<f64>) = diff_to_finest.iter().copied().unzip();
             let slope = loglog_slope(&dr, &e).map(|(s, _, r2)| (s, r2));
-            let mean = |s: &(Vec<f64>, Vec<f64>)| {
+            let mean = |s: &Series| {
                 let v: Vec<f64> = grid.iter().filter_map(|t| interp(&s.0, &s.1, *t)).collect();
                 v.iter().sum::<f64>() / v.len().max(1) as f64
             };

@@ -85,7 +85,7 @@ impl std::fmt::Display for GciFailure {
 pub fn gci(dr: [f64; 3], f: [f64; 3]) -> Result<Gci, GciFailure> {
     let [h1, h2, h3] = dr;
     let [f1, f2, f3] = f;
-    if !(h1 > 0.0 && h2 > h1 && h3 > h2) || !f.iter().all(|v| v.is_finite()) {
+    if !(h1 > 0.0 && h2 > h1 && h3 > h2 && f.iter().all(|v| v.is_finite())) {
         return Err(GciFailure::Degenerate);
     }
     let r21 = h2 / h1;

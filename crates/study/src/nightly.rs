@@ -117,12 +117,12 @@ pub fn evaluate(t: &Thresholds, rows: &[ResultRow]) -> Vec<CheckLine> {
             why.push("no result row matches (study changed?)".to_string());
         }
         if let Some(lim) = c.max_mre_pct {
-            if !(wm <= lim) {
+            if wm.is_nan() || wm > lim {
                 why.push(format!("MRE {wm:.2} % > {lim}"));
             }
         }
         if let Some(lim) = c.max_nrmse_pct {
-            if !(wn <= lim) {
+            if wn.is_nan() || wn > lim {
                 why.push(format!("NRMSE {wn:.2} % > {lim}"));
             }
         }

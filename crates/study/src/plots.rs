@@ -380,8 +380,11 @@ pub fn heat(s: f64) -> RGBColor {
     RGBColor(200, 20, 20)
 }
 
-/// One particle panel: (title, particles (x, y, p, is_fluid)).
-pub type SnapshotPanel = (String, Vec<(f64, f64, f64, bool)>);
+/// Particles to draw: (x, y, pressure, is_fluid).
+pub type Particles = Vec<(f64, f64, f64, bool)>;
+
+/// One particle panel: (title, particles).
+pub type SnapshotPanel = (String, Particles);
 
 /// Particle snapshots coloured by pressure (walls grey), one panel each,
 /// with a common colour scale 0 .. p_max and a colour bar.

@@ -223,7 +223,9 @@ fn plot_series(d: &CaseData, probe: &str, l: f64, g: f64) -> Vec<(f64, f64)> {
 }
 
 /// Reference points in plot units; (inside window, outside window).
-fn plot_reference(r: &Reference, exp: &Experiment) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+type Pts = Vec<(f64, f64)>;
+
+fn plot_reference(r: &Reference, exp: &Experiment) -> (Pts, Pts) {
     let s = &exp.scene;
     let l = s.column.width_m;
     let g = s.fluid.gravity_m_s2;
@@ -267,10 +269,16 @@ fn reference_points(exp: &Experiment, probe: &str) -> (Vec<Points>, Vec<Line>) {
                 });
                 continue;
             }
+            let c = [
+                plotters::style::RGBColor(0, 0, 0),
+                plotters::style::RGBColor(150, 60, 0),
+                plotters::style::RGBColor(100, 0, 150),
+                plotters::style::RGBColor(0, 110, 110),
+            ][k % 4];
             pts.push(Points {
                 label: format!("{} ({})", r.name, r.role.name()),
                 pts: inside,
-                color: plotters::style::RGBColor(0, 0, 0),
+                color: c,
                 marker: MARKERS[k % MARKERS.len()],
             });
             if !outside.is_empty() {
@@ -283,6 +291,8 @@ fn reference_points(exp: &Experiment, probe: &str) -> (Vec<Points>, Vec<Line>) {
             }
         }
     }
+    // The primary reference last, on top.
+    pts.reverse();
     (pts, lines)
 }
 
@@ -544,11 +554,11 @@ fn convergence_section(
 ) {
     let tol = ctx.input.study.convergence.asymptotic_tolerance;
     let _ = writeln!(md, "## Convergence\n");
-    let _ = writeln!(md, "Against the experiments: E(dr) proportional to dr^n. *Pairwise* is the paper's ln(E1/E2)/ln(dr1/dr2) between successive spacings; *slope* is the least-squares fit of ln E on ln dr over every spacing; *GCI* is Roache's grid convergence index from the three finest spacings (observed order p solved as in Celik et al. 2008 for unequal ratios, safety factor 1.25), with the asymptotic-range check GCI_23 / (r21^p GCI_12), which is 1 in the asymptotic range (here: within {tol}). Errors against measurements contain the experiment's own error and need not fall to zero, so their order is a descriptive number, not the solver's order of accuracy.\n");
+    let _ = writeln!(md, "Against the experiments: E(dr) proportional to dr^n. *Pairwise* is the paper's ln(E1/E2)/ln(dr1/dr2) between successive spacings; *slope* is the least-squares fit of ln E on ln dr over every spacing; *GCI* is Roache's grid convergence index from the three finest spacings (observed order p solved as in Celik et al. 2008 for unequal ratios, safety factor 1.25), with Roache's asymptotic-range check GCI_23 / (r21^p GCI_12), which is 1 in the asymptotic range (here: within {tol}); with three points and a solved p this ratio equals E(finest)/E(next), i.e. it asks whether refinement still changes the quantity. With four spacings the order is also solved from the three coarsest: agreement of the two orders (within {:.0} %) is a second, independent sign of the asymptotic range. GCI fine % is relative to the finest value (Fs = 1.25). Errors against measurements contain the experiment's own error and need not fall to zero, so their order is a descriptive number, not the solver's order of accuracy.\n", 200.0 * tol);
     if let Some(o) = ctx.paper.get("reported_convergence_order") {
         let _ = writeln!(md, "The paper reports n = {} in its text and {} in its conclusion ({}); ln(56.7/17.7)/ln(8/3) = {:.2}.\n", o.get("text").map(|v| v.to_string()).unwrap_or_default(), o.get("conclusion").map(|v| v.to_string()).unwrap_or_default(), o.get("from").and_then(|v| v.as_str()).unwrap_or(""), (56.7f64 / 17.7).ln() / (8.0f64 / 3.0).ln());
     }
-    let _ = writeln!(md, "| experiment | kernel | probe | reference | measure | E by spacing (coarse → fine) | pairwise orders | slope (R²) | GCI p | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| experiment | kernel | probe | reference | measure | E by spacing (coarse → fine) | pairwise orders | slope (R²) | GCI p (3 finest) | p (3 coarsest) | E at dr → 0 (Richardson) | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut sentences = Vec::new();
     for e in ec {
         let es = e
@@ -566,40 +576,58 @@ fn convergence_section(
         let slope = e
             .slope
             .map_or("–".into(), |(s, r2)| format!("{s:.2} ({r2:.2})"));
-        let (p, gf, ar) = match &e.gci {
+        let (p, ext, gf, ar) = match &e.gci {
             Some(Ok(g)) => (
                 f(g.order, 2),
-                f(g.gci_fine * 100.0, 2),
+                f(g.extrapolated, 2),
+                f(g.gci_fine * 100.0, 1),
                 f(g.asymptotic_ratio, 3),
             ),
-            Some(Err(fail)) => (fail.to_string(), "–".into(), "–".into()),
-            None => ("needs 3 spacings".into(), "–".into(), "–".into()),
+            Some(Err(fail)) => (fail.to_string(), "–".into(), "–".into(), "–".into()),
+            None => (
+                "needs 3 spacings".into(),
+                "–".into(),
+                "–".into(),
+                "–".into(),
+            ),
+        };
+        let pc = match &e.gci_coarse_triple {
+            Some(Ok(g)) => f(g.order, 2),
+            Some(Err(fail)) => fail.to_string(),
+            None => "–".into(),
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {es} | {pw} | {slope} | {p} | {gf} | {ar} |",
+            "| {} | {} | {} | {} | {} | {es} | {pw} | {slope} | {p} | {pc} | {ext} | {gf} | {ar} |",
             e.experiment, e.kernel, e.probe, e.reference, e.metric
         );
         if e.metric == "mre_pct" {
+            let head = format!(
+                "{} {} {} against {}",
+                e.experiment, e.kernel, e.probe, e.reference
+            );
             let s = match &e.gci {
-                Some(Ok(g)) => format!(
-                    "{} {} {} against {}: observed order {:.2}, {} (ratio {:.3}).",
-                    e.experiment,
-                    e.kernel,
-                    e.probe,
-                    e.reference,
-                    g.order,
-                    asym_sentence(g.asymptotic_ratio, tol),
-                    g.asymptotic_ratio
-                ),
-                Some(Err(fail)) => format!(
-                    "{} {} {} against {}: no GCI, {fail}; not in the asymptotic range.",
-                    e.experiment, e.kernel, e.probe, e.reference
-                ),
-                None => format!(
-                    "{} {} {} against {}: fewer than three spacings, no GCI.",
-                    e.experiment, e.kernel, e.probe, e.reference
-                ),
+                Some(Ok(g)) => {
+                    let consistent = match &e.gci_coarse_triple {
+                        Some(Ok(c)) => {
+                            let agree = ((c.order - g.order) / g.order).abs() <= 2.0 * tol;
+                            format!(
+                                "; the three coarsest give p = {:.2}, {}",
+                                c.order,
+                                if agree {
+                                    "consistent"
+                                } else {
+                                    "inconsistent, so the coarse spacings are outside the asymptotic range"
+                                }
+                            )
+                        }
+                        Some(Err(fail)) => format!("; the three coarsest give no order ({fail})"),
+                        None => String::new(),
+                    };
+                    format!("{head}: observed order {:.2} from the three finest spacings{consistent}. Roache's ratio {:.3}: {}; the Richardson estimate of the MRE at dr → 0 is {:.2} % (the part of the error that refinement does not remove).", g.order, g.asymptotic_ratio, asym_sentence(g.asymptotic_ratio, tol), g.extrapolated)
+                }
+                Some(Err(fail)) => format!("{head}: no GCI, {fail}; not in the asymptotic range."),
+                None => format!("{head}: fewer than three spacings, no GCI."),
             };
             sentences.push(s);
         }
@@ -1086,7 +1114,7 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
         .filter(|(_, e)| e.paper.cpu.is_some())
         .collect();
     if !cpu_exps.is_empty() {
-        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s, {} cases at a time on this machine, each using the solver's threads) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours. Particles: all kinds, ours (paper).\n", kt.name(), "several");
+        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; several cases ran at a time on this machine, each also using the solver's threads) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours. Particles: all kinds, ours (paper).\n", kt.name());
         let _ = write!(md, "| dr (m) |");
         for (_, e) in &cpu_exps {
             let _ = write!(

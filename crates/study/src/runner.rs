@@ -48,7 +48,7 @@ impl Observer for CaseObserver {
         self.steps += 1;
         self.bar
             .set_position((record.t_s * 1000.0).round().max(0.0) as u64);
-        if self.steps % 16 == 0 {
+        if self.steps.is_multiple_of(16) {
             self.bar.set_message(format!(
                 "step {} dt {:.2e} s ppe {}",
                 record.step, record.dt_s, record.ppe_iterations

@@ -194,7 +194,7 @@ fn null_to_zero(v: &mut serde_json::Value) {
 }
 
 /// Fluid/wall particles of a snapshot CSV for plotting: (x, y, pressure, is_fluid).
-pub fn read_snapshot_points(path: &Path) -> io::Result<(f64, Vec<(f64, f64, f64, bool)>)> {
+pub fn read_snapshot_points(path: &Path) -> io::Result<(f64, crate::plots::Particles)> {
     let text = std::fs::read_to_string(path)?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines

@@ -126,43 +126,29 @@ fn synthetic(
         (scene.column.width_m * scene.column.height_m / (s.spacing_m * s.spacing_m)) as usize;
     Ok(RunOutput {
         probe_names: names,
-        summary: Summary {
-            scene: scene.name.clone(),
-            kernel: s.kernel,
-            spacing_m: s.spacing_m,
-            h_m: 1.2 * s.spacing_m,
-            end_time_s: end,
-            t_reached_s: t_reached,
-            particles: ParticleCounts {
-                fluid: particles,
-                wall: 10,
-                dummy: 20,
-                gate: 0,
-                total: particles + 30,
-            },
-            steps: steps.len(),
-            dt_s: Stat {
-                min: dt,
-                mean: dt,
-                max: dt,
-            },
-            ppe_iterations: Stat {
-                min: 30.0,
-                mean: 30.0,
-                max: 30.0,
-            },
-            ppe_worst_residual: 1e-7,
-            ppe_unconverged_steps: 0,
-            particles_left_tank: 0,
-            mass_left_tank_kg_per_m: 0.0,
-            gate_dropped_at_s: None,
-            wall_time: PhaseTimes {
-                total_s: 0.01 / s.spacing_m,
-                ..Default::default()
-            },
-            threads: 1,
-            solver_version: isph_solver::SOLVER_VERSION.into(),
-        },
+        // Through serde, so that fields the solver adds with defaults do not
+        // break this test.
+        summary: serde_json::from_value::<Summary>(serde_json::json!({
+            "scene": scene.name,
+            "kernel": s.kernel,
+            "spacing_m": s.spacing_m,
+            "h_m": 1.2 * s.spacing_m,
+            "end_time_s": end,
+            "t_reached_s": t_reached,
+            "particles": ParticleCounts { fluid: particles, wall: 10, dummy: 20, gate: 0, total: particles + 30 },
+            "steps": steps.len(),
+            "dt_s": Stat { min: dt, mean: dt, max: dt },
+            "ppe_iterations": Stat { min: 30.0, mean: 30.0, max: 30.0 },
+            "ppe_worst_residual": 1e-7,
+            "ppe_unconverged_steps": 0,
+            "particles_left_tank": 0,
+            "mass_left_tank_kg_per_m": 0.0,
+            "gate_dropped_at_s": null,
+            "wall_time": PhaseTimes { total_s: 0.01 / s.spacing_m, ..Default::default() },
+            "threads": 1,
+            "solver_version": isph_solver::SOLVER_VERSION,
+        }))
+        .unwrap(),
         fault: fault_at.map(|_| RunFault {
             step: steps.len(),
             t_s: t_reached,
@@ -291,7 +277,9 @@ fn synthetic_study_end_to_end() {
         .find(|l| l.starts_with("| exp1 | cubic | front_x_m | koshizuka_oka_exp | mre_pct"))
         .expect("convergence row");
     let cells: Vec<&str> = ec.split('|').map(str::trim).collect();
-    assert_eq!(cells[9], "2.00", "{ec}");
+    assert_eq!(cells[9], "2.00", "order from the three finest: {ec}");
+    assert_eq!(cells[10], "2.00", "order from the three coarsest: {ec}");
+    assert_eq!(cells[11], "0.00", "Richardson: E -> 0 as dr -> 0: {ec}");
     // results.csv: one row per (experiment, kernel, spacing, probe, reference)
     let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();
     assert_eq!(csv.lines().count() - 1, out.rows.len());
