@@ -28,7 +28,12 @@ pub struct ReportInput<'a> {
 
 fn f(v: f64, prec: usize) -> String {
     if v.is_finite() {
-        format!("{v:.prec$}")
+        let s = format!("{v:.prec$}");
+        // no "-0.00"
+        match s.strip_prefix('-') {
+            Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+            _ => s,
+        }
     } else {
         "–".into()
     }
