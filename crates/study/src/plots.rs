@@ -34,6 +34,45 @@ pub fn color(k: usize) -> RGBColor {
     PALETTE[k % PALETTE.len()]
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pressure_scale_ignores_a_single_peak() {
+        let mut pts: Particles = (0..1000).map(|k| (0.0, 0.0, k as f64, true)).collect();
+        pts.push((0.0, 0.0, 1e9, true));
+        pts.push((0.0, 0.0, 5e9, false)); // walls do not count
+        let s = pressure_scale(&[("a".into(), pts)]);
+        assert!((s - 991.0).abs() < 1.5, "{s}");
+        assert_eq!(heat(0.0), RGBColor(48, 18, 160));
+        assert_eq!(heat(2.0), RGBColor(200, 20, 20));
+    }
+
+    #[test]
+    fn a_figure_with_text_is_written() {
+        let dir = std::env::temp_dir().join(format!("isph-plots-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("f.png");
+        let panel = Panel {
+            title: "t".into(),
+            x_desc: "T".into(),
+            y_desc: "Z".into(),
+            lines: vec![Line {
+                label: "a".into(),
+                pts: vec![(0.0, 1.0), (1.0, 2.0)],
+                color: color(0),
+                width: 2,
+            }],
+            ..Default::default()
+        };
+        line_panels(&p, &[panel], (300, 200)).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Line {
     pub label: String,
@@ -380,6 +419,22 @@ pub fn heat(s: f64) -> RGBColor {
     RGBColor(200, 20, 20)
 }
 
+/// Top of the colour scale: the 99th percentile of the fluid pressures, so
+/// that a single impact peak does not wash out the rest.
+pub fn pressure_scale(panels: &[SnapshotPanel]) -> f64 {
+    let mut p: Vec<f64> = panels
+        .iter()
+        .flat_map(|p| p.1.iter().filter(|q| q.3).map(|q| q.2))
+        .filter(|v| v.is_finite())
+        .collect();
+    if p.is_empty() {
+        return 1.0;
+    }
+    p.sort_by(f64::total_cmp);
+    let k = ((p.len() - 1) as f64 * 0.99).round() as usize;
+    p[k].max(1e-9)
+}
+
 /// Particles to draw: (x, y, pressure, is_fluid).
 pub type Particles = Vec<(f64, f64, f64, bool)>;
 
@@ -407,12 +462,7 @@ pub fn snapshot_panels(
     let (head, body) = root.split_vertically(50);
     head.titled(title, ("sans-serif", 22))?;
     let (grid, bar) = body.split_horizontally(pw * cols as u32);
-    let pmax = panels
-        .iter()
-        .flat_map(|p| p.1.iter().filter(|q| q.3).map(|q| q.2))
-        .filter(|v| v.is_finite())
-        .fold(0.0f64, f64::max)
-        .max(1e-9);
+    let pmax = pressure_scale(panels);
     let areas = grid.split_evenly((rows, cols));
     for (a, (t, pts)) in areas.iter().zip(panels) {
         let mut chart = ChartBuilder::on(a)
@@ -451,7 +501,7 @@ pub fn snapshot_panels(
     cb.configure_mesh()
         .disable_mesh()
         .disable_x_axis()
-        .y_desc("p (Pa)")
+        .y_desc("p (Pa), clipped at the 99th percentile")
         .label_style(("sans-serif", 12))
         .draw()?;
     let steps = 64;

@@ -964,8 +964,13 @@ fn cell(ours: Option<&ResultRow>, metric: &str, paper: Option<f64>) -> String {
         }
     });
     let p = paper.map_or("–".to_string(), |p| format!("{p}"));
+    let mark = if ours.is_some_and(|r| r.status != "complete") {
+        "†"
+    } else {
+        ""
+    };
     match v {
-        Some(v) if v.is_finite() => format!("**{v:.2}** ({p})"),
+        Some(v) if v.is_finite() => format!("**{v:.2}**{mark} ({p})"),
         Some(_) => format!("no result ({p})"),
         None => format!("not run ({p})"),
     }
@@ -990,7 +995,7 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
             .collect();
         let _ = writeln!(
             md,
-            "## Table {num}: {} ({} kernel)\n\nError in %, {ours_hdr}. Ours against:",
+            "## Table {num}: {} ({} kernel)\n\nError in %, {ours_hdr}; † marks a case that ended in a fault (scored over the points it reached, see Failed cases). Ours against:",
             exp.title,
             kt.name()
         );
@@ -1119,7 +1124,7 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
         .filter(|(_, e)| e.paper.cpu.is_some())
         .collect();
     if !cpu_exps.is_empty() {
-        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; several cases ran at a time on this machine, each also using the solver's threads) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours. Particles: all kinds, ours (paper).\n", kt.name());
+        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; several cases ran at a time on this machine, each also using the solver's threads) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours; † marks a case that ended in a fault before its end time. Particles: all kinds, ours (paper).\n", kt.name());
         let _ = write!(md, "| dr (m) |");
         for (_, e) in &cpu_exps {
             let _ = write!(
@@ -1135,6 +1140,11 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
                 let key = e.paper.cpu.as_deref().unwrap_or("");
                 let d = ctx.data(ctx.case(*ei, variant, kt, *dr));
                 let ours = d.map(|d| d.record.wall_s);
+                let mark = if d.is_some_and(|d| d.record.fault.is_some()) {
+                    "†"
+                } else {
+                    ""
+                };
                 let p = paper_cpu(&ctx.paper, key, *dr);
                 let pp = paper_particles(&ctx.paper, key, *dr);
                 let ratio = match (ours, p) {
@@ -1143,7 +1153,7 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
                 };
                 let _ = write!(
                     md,
-                    " {} ({}) | {} | {} | {ratio} |",
+                    " {} ({}) | {}{mark} | {} | {ratio} |",
                     d.map_or("–".into(), |d| d.summary.particles.total.to_string()),
                     pp.map_or("–".into(), |v| v.to_string()),
                     fo(ours, 1),
