@@ -1,1 +1,303 @@
-//! (in progress)
+//! Builds the initial particle set of a scene on a square lattice of spacing
+//! dr: the water column, the tank walls (one row of wall particles and rows
+//! of dummies behind, paper Fig. 3), obstacles and the gate.
+//!
+//! Wall faces sit half a spacing from the wall row, so the fluid lattice
+//! ((i + 1/2) dr, (j + 1/2) dr) fills the tank exactly: the left wall face is
+//! x = 0, the bottom face y = 0, the right face x = nx dr.
+
+use crate::kernel::Kernel;
+use crate::particles::{ParticleKind, Particles};
+use crate::scene::{GateKind, Scene};
+
+/// The particle set and the lattice facts the solver needs.
+pub struct Layout {
+    pub particles: Particles,
+    pub spacing: f64,
+    /// Inner tank length on the lattice (m): round(length / dr) dr.
+    pub tank_length: f64,
+    pub wall_height: f64,
+    /// Gate plate x face and lift speed, for a lifted gate.
+    pub gate_speed: f64,
+    /// Rows of dummies behind each wall row.
+    pub dummy_rows: usize,
+}
+
+/// Dummy rows so that a wall particle sees a full kernel support below it:
+/// two (the paper's), three for kernels reaching farther than 3 dr.
+pub fn dummy_rows(support_over_dr: f64) -> usize {
+    let needed = (support_over_dr - 1e-9).floor() as usize;
+    needed.max(2)
+}
+
+/// Particle mass from the lattice, eq. 9: m = rho0 / sum_j W(r_i - r_j),
+/// evaluated on the unbounded lattice so that every particle gets the same
+/// mass. Evaluated over each particle's actual neighbours it would give
+/// free-surface particles rho = rho0 and defeat the free-surface test
+/// (eq. 17), and it would make the PPE matrix needlessly unsymmetric.
+pub fn lattice_mass<K: Kernel>(rho0: f64, dr: f64, h: f64) -> f64 {
+    let reach = (K::SUPPORT * h / dr).ceil() as i64 + 1;
+    let mut sum = 0.0;
+    for a in -reach..=reach {
+        for b in -reach..=reach {
+            let r = ((a * a + b * b) as f64).sqrt() * dr;
+            sum += K::w(r, h);
+        }
+    }
+    rho0 / sum
+}
+
+/// Lattice points within `support_over_dr` spacings of a point, itself excluded.
+pub fn lattice_neighbours(support_over_dr: f64) -> usize {
+    let reach = support_over_dr.ceil() as i64;
+    let mut n = 0;
+    for a in -reach..=reach {
+        for b in -reach..=reach {
+            if (a, b) != (0, 0) && (((a * a + b * b) as f64).sqrt() < support_over_dr) {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+pub fn build<K: Kernel>(scene: &Scene, dr: f64, h: f64) -> Layout {
+    let mut ps = Particles::default();
+    let nx_tank = (scene.tank.length_m / dr).round() as i64;
+    let ny_wall = (scene.tank.height_m / dr).round() as i64;
+    let tank_length = nx_tank as f64 * dr;
+    let rows = dummy_rows(K::SUPPORT * h / dr);
+    let c = &scene.column;
+    let ix0 = (c.x0_m / dr).round() as i64;
+    let ncx = ((c.width_m / dr).round() as i64).min(nx_tank - ix0);
+    let ncy = (c.height_m / dr).round() as i64;
+    let at = |i: i64| (i as f64 + 0.5) * dr;
+
+    // Water column.
+    for j in 0..ncy {
+        for i in ix0..ix0 + ncx {
+            ps.push(ParticleKind::Fluid, at(i), at(j), u32::MAX);
+        }
+    }
+
+    // Tank: lattice columns i in -1-rows ..= nx_tank+rows, rows j from -1-rows
+    // up to the wall top. Index -1 (and nx_tank) is the wall row.
+    let mut wall_index = std::collections::HashMap::new();
+    let imin = -1 - rows as i64;
+    let imax = nx_tank + rows as i64;
+    let jmin = -1 - rows as i64;
+    let mut dummies = Vec::new();
+    for j in jmin..ny_wall {
+        for i in imin..=imax {
+            let inside = i >= 0 && i < nx_tank && j >= 0;
+            if inside {
+                continue;
+            }
+            let on_wall_row =
+                (i == -1 || i == nx_tank) && j >= -1 || (j == -1 && i >= -1 && i <= nx_tank);
+            if on_wall_row {
+                wall_index.insert((i, j), ps.len() as u32);
+                ps.push(ParticleKind::Wall, at(i), at(j), u32::MAX);
+            } else {
+                // Mirror: the wall particle on this dummy's wall normal
+                // (clamping onto the wall row; corner dummies map to the corner).
+                let mi = i.clamp(-1, nx_tank);
+                let mj = j.max(-1);
+                dummies.push((i, j, (mi, mj)));
+            }
+        }
+    }
+    for (i, j, m) in dummies {
+        let mirror = wall_index[&m];
+        ps.push(ParticleKind::Dummy, at(i), at(j), mirror);
+    }
+
+    // Obstacles: a perimeter row of wall particles, the inside filled with
+    // dummies mirroring the nearest perimeter particle.
+    for o in &scene.obstacles {
+        let i0 = (o.x0_m / dr).round() as i64;
+        let i1 = ((o.x0_m + o.width_m) / dr).round() as i64;
+        let j0 = (o.y0_m / dr).round() as i64;
+        let j1 = ((o.y0_m + o.height_m) / dr).round() as i64;
+        let mut index = std::collections::HashMap::new();
+        let mut inner = Vec::new();
+        for j in j0..j1.max(j0 + 1) {
+            for i in i0..i1.max(i0 + 1) {
+                let perimeter = i == i0 || i == i1 - 1 || j == j0 || j == j1 - 1;
+                if perimeter {
+                    index.insert((i, j), ps.len() as u32);
+                    ps.push(ParticleKind::Wall, at(i), at(j), u32::MAX);
+                } else {
+                    let (di, dj) = [(i - i0, 0), (i1 - 1 - i, 1), (j - j0, 2), (j1 - 1 - j, 3)]
+                        .into_iter()
+                        .min_by_key(|(d, _)| *d)
+                        .unwrap();
+                    let m = match dj {
+                        0 => (i - di, j),
+                        1 => (i + di, j),
+                        2 => (i, j - di),
+                        _ => (i, j + di),
+                    };
+                    inner.push((i, j, m));
+                }
+            }
+        }
+        for (i, j, m) in inner {
+            ps.push(ParticleKind::Dummy, at(i), at(j), index[&m]);
+        }
+    }
+
+    // Gate plate at the column's right face: a row of gate particles solved in
+    // the PPE, dummies behind it.
+    let mut gate_speed = 0.0;
+    if scene.gate.kind == GateKind::Lifted {
+        gate_speed = scene.gate.speed_m_s.unwrap_or(0.0);
+        let gate_top = scene.gate.height_m.unwrap_or(c.height_m + 4.0 * dr);
+        let ny_gate = (gate_top / dr).round() as i64;
+        let ig = ix0 + ncx;
+        let mut first = Vec::new();
+        for j in 0..ny_gate {
+            first.push(ps.len() as u32);
+            ps.push(ParticleKind::Gate, at(ig), at(j), u32::MAX);
+        }
+        for k in 1..=rows as i64 {
+            for j in 0..ny_gate {
+                ps.push(ParticleKind::Dummy, at(ig + k), at(j), first[j as usize]);
+            }
+        }
+    }
+
+    for i in 0..ps.len() {
+        if ps.mirror[i] == u32::MAX {
+            ps.mirror[i] = i as u32;
+        }
+    }
+    let mass = lattice_mass::<K>(scene.fluid.density_kg_m3, dr, h);
+    ps.mass.iter_mut().for_each(|m| *m = mass);
+    ps.rho
+        .iter_mut()
+        .for_each(|r| *r = scene.fluid.density_kg_m3);
+    Layout {
+        particles: ps,
+        spacing: dr,
+        tank_length,
+        wall_height: ny_wall as f64 * dr,
+        gate_speed,
+        dummy_rows: rows,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{CubicSpline, QuinticSpline};
+
+    fn scene(toml_text: &str) -> Scene {
+        toml::from_str(toml_text).unwrap()
+    }
+
+    const EXP1: &str = r#"
+        name = "e1"
+        end_time_s = 1.0
+        [tank]
+        length_m = 0.584
+        height_m = 0.3
+        [column]
+        width_m = 0.146
+        height_m = 0.292
+        [gate]
+        kind = "instant"
+    "#;
+
+    #[test]
+    fn particle_counts_are_close_to_the_papers() {
+        // Paper, experiment 1 (all kinds): 5953, 3531, 1834, 1165.
+        let s = scene(EXP1);
+        for (dr, paper) in [
+            (0.003, 5953.0),
+            (0.004, 3531.0),
+            (0.006, 1834.0),
+            (0.008, 1165.0),
+        ] {
+            let n = build::<CubicSpline>(&s, dr, 1.2 * dr).particles.len() as f64;
+            assert!(
+                (n - paper).abs() / paper < 0.05,
+                "dr = {dr}: {n} vs paper {paper}"
+            );
+        }
+    }
+
+    #[test]
+    fn every_dummy_mirrors_the_nearest_wall_particle_on_its_normal() {
+        let s = scene(EXP1);
+        let dr = 0.008;
+        let lay = build::<CubicSpline>(&s, dr, 1.2 * dr);
+        let ps = &lay.particles;
+        let mut corners = 0;
+        for i in 0..ps.len() {
+            let m = ps.mirror[i] as usize;
+            match ps.kind[i] {
+                ParticleKind::Dummy => {
+                    assert_eq!(ps.kind[m], ParticleKind::Wall);
+                    let (dx, dy) = (ps.x[i] - ps.x[m], ps.y[i] - ps.y[m]);
+                    // Along a wall normal: exactly one offset is zero, except
+                    // in the corner blocks, which map to the corner particle.
+                    if dx.abs() > 1e-12 && dy.abs() > 1e-12 {
+                        corners += 1;
+                        assert!(ps.x[m] < 0.0 || ps.x[m] > lay.tank_length);
+                        assert!(ps.y[m] < 0.0, "corner dummy maps to a corner");
+                    }
+                    assert!(dx.abs() <= 2.0 * dr + 1e-12 && dy.abs() <= 2.0 * dr + 1e-12);
+                }
+                _ => assert_eq!(m, i),
+            }
+        }
+        // Two corners, each a 2 x 2 block of dummies off both normals.
+        assert_eq!(corners, 8);
+    }
+
+    #[test]
+    fn lattice_mass_gives_rho0_inside_and_quintic_gets_three_dummy_rows() {
+        let dr = 0.004;
+        let h = 1.2 * dr;
+        let m = lattice_mass::<CubicSpline>(1000.0, dr, h);
+        // A uniform lattice has about dr^2 per particle.
+        assert!((m / (1000.0 * dr * dr) - 1.0).abs() < 0.02, "m = {m}");
+        assert_eq!(dummy_rows(CubicSpline::SUPPORT * 1.2), 2);
+        assert_eq!(dummy_rows(QuinticSpline::SUPPORT * 1.2), 3);
+    }
+
+    #[test]
+    fn lifted_gate_has_gate_particles_at_the_column_face() {
+        let s = scene(
+            r#"
+            name = "e2"
+            end_time_s = 1.0
+            [tank]
+            length_m = 0.42
+            height_m = 0.44
+            [column]
+            width_m = 0.114
+            height_m = 0.114
+            [gate]
+            kind = "lifted"
+            speed_m_s = 0.86
+            "#,
+        );
+        let dr = 0.006;
+        let lay = build::<CubicSpline>(&s, dr, 1.2 * dr);
+        let ps = &lay.particles;
+        let gates: Vec<usize> = (0..ps.len())
+            .filter(|&i| ps.kind[i] == ParticleKind::Gate)
+            .collect();
+        assert!(!gates.is_empty());
+        let fluid_right = (0..ps.len())
+            .filter(|&i| ps.kind[i] == ParticleKind::Fluid)
+            .map(|i| ps.x[i])
+            .fold(f64::MIN, f64::max);
+        for &g in &gates {
+            assert!((ps.x[g] - fluid_right - dr).abs() < 1e-12);
+        }
+        assert_eq!(lay.gate_speed, 0.86);
+    }
+}

@@ -270,7 +270,10 @@ mod tests {
         let n = 2000; // even
         let mut total = 0.0;
         for p in 0..pieces {
-            let (a, b) = (p as f64 * r_max / pieces as f64, (p + 1) as f64 * r_max / pieces as f64);
+            let (a, b) = (
+                p as f64 * r_max / pieces as f64,
+                (p + 1) as f64 * r_max / pieces as f64,
+            );
             let dx = (b - a) / n as f64;
             let f = |r: f64| kind.w(r, h) * r;
             let mut s = f(a) + f(b - 1e-15);

@@ -1,1 +1,250 @@
-//! (in progress)
+//! Cell linked list (paper Fig. 1): square cells, particles counting-sorted
+//! by cell so that each cell's particles are contiguous, and a search of the
+//! 3 x 3 cells around each particle. Lists are built with a skin around the
+//! kernel support so that one search serves both positions of a step.
+
+use rayon::prelude::*;
+
+/// A neighbour pair as seen from particle i, at the current positions.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Pair {
+    pub j: u32,
+    /// x_i - x_j, y_i - y_j.
+    pub dx: f64,
+    pub dy: f64,
+    pub r: f64,
+    pub w: f64,
+    /// (dW/dr) / r, so that grad_i W_ij = f (dx, dy).
+    pub f: f64,
+}
+
+/// The cell grid of one step.
+#[derive(Default)]
+pub struct CellGrid {
+    pub cell_size: f64,
+    pub x0: f64,
+    pub y0: f64,
+    pub nx: usize,
+    pub ny: usize,
+    /// Particles of cell c are sorted indices cell_start[c] .. cell_start[c+1].
+    pub cell_start: Vec<u32>,
+    cell_of: Vec<u32>,
+}
+
+impl CellGrid {
+    #[inline(always)]
+    fn cell_coords(&self, x: f64, y: f64) -> (usize, usize) {
+        // One guard cell on each side keeps the 3 x 3 search inside the grid.
+        let cx = ((x - self.x0) / self.cell_size).floor() as isize;
+        let cy = ((y - self.y0) / self.cell_size).floor() as isize;
+        (
+            cx.clamp(1, self.nx as isize - 2) as usize,
+            cy.clamp(1, self.ny as isize - 2) as usize,
+        )
+    }
+
+    /// Lay the grid over the points and compute the cell-sort order
+    /// (`order[new] = old`), stable so that equal cells keep index order.
+    pub fn sort(&mut self, x: &[f64], y: &[f64], cell_size: f64, order: &mut Vec<u32>) {
+        let n = x.len();
+        let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for i in 0..n {
+            xmin = xmin.min(x[i]);
+            xmax = xmax.max(x[i]);
+            ymin = ymin.min(y[i]);
+            ymax = ymax.max(y[i]);
+        }
+        if n == 0 {
+            (xmin, xmax, ymin, ymax) = (0.0, 0.0, 0.0, 0.0);
+        }
+        // A hair wider than the search radius, so that rounding in the cell
+        // index can never put a neighbour two cells away.
+        let cell_size = cell_size * (1.0 + 1e-9);
+        self.cell_size = cell_size;
+        self.x0 = xmin - cell_size;
+        self.y0 = ymin - cell_size;
+        self.nx = ((xmax - xmin) / cell_size).floor() as usize + 3;
+        self.ny = ((ymax - ymin) / cell_size).floor() as usize + 3;
+        let ncells = self.nx * self.ny;
+        self.cell_of.resize(n, 0);
+        let cells: &mut Vec<u32> = &mut self.cell_of;
+        let grid = (self.x0, self.y0, self.nx, self.ny, cell_size);
+        cells.par_iter_mut().enumerate().for_each(|(i, c)| {
+            let g = CellGrid {
+                x0: grid.0,
+                y0: grid.1,
+                nx: grid.2,
+                ny: grid.3,
+                cell_size: grid.4,
+                ..Default::default()
+            };
+            let (cx, cy) = g.cell_coords(x[i], y[i]);
+            *c = (cy * g.nx + cx) as u32;
+        });
+        self.cell_start.clear();
+        self.cell_start.resize(ncells + 1, 0);
+        for &c in self.cell_of.iter() {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncells {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        order.resize(n, 0);
+        let mut fill = self.cell_start.clone();
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            order[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+    }
+
+    /// Candidate neighbours of every point within `radius` (excluding the
+    /// point itself), in increasing index order. Points must already be
+    /// sorted by `sort`'s order.
+    pub fn search(&self, x: &[f64], y: &[f64], radius: f64, lists: &mut Vec<Vec<u32>>) {
+        let n = x.len();
+        lists.resize_with(n, Vec::new);
+        let r2 = radius * radius;
+        lists.par_iter_mut().enumerate().for_each(|(i, list)| {
+            list.clear();
+            let (cx, cy) = self.cell_coords(x[i], y[i]);
+            for ry in cy - 1..=cy + 1 {
+                let row = ry * self.nx;
+                let start = self.cell_start[row + cx - 1] as usize;
+                let end = self.cell_start[row + cx + 2] as usize;
+                for j in start..end {
+                    if j == i {
+                        continue;
+                    }
+                    let dx = x[i] - x[j];
+                    let dy = y[i] - y[j];
+                    if dx * dx + dy * dy < r2 {
+                        list.push(j as u32);
+                    }
+                }
+            }
+        });
+    }
+}
+
+/// Recompute pair geometry and kernel values of every candidate at the
+/// current positions, keeping the pairs inside the support.
+pub fn pairs_at<K: crate::kernel::Kernel>(
+    x: &[f64],
+    y: &[f64],
+    h: f64,
+    candidates: &[Vec<u32>],
+    pairs: &mut Vec<Vec<Pair>>,
+) {
+    let n = x.len();
+    pairs.resize_with(n, Vec::new);
+    let support = K::SUPPORT * h;
+    let s2 = support * support;
+    pairs.par_iter_mut().enumerate().for_each(|(i, out)| {
+        out.clear();
+        for &j in &candidates[i] {
+            let dx = x[i] - x[j as usize];
+            let dy = y[i] - y[j as usize];
+            let r2 = dx * dx + dy * dy;
+            if r2 < s2 {
+                let r = r2.sqrt();
+                let f = if r > 0.0 { K::dw_dr(r, h) / r } else { 0.0 };
+                out.push(Pair {
+                    j,
+                    dx,
+                    dy,
+                    r,
+                    w: K::w(r, h),
+                    f,
+                });
+            }
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic pseudo-random numbers (SplitMix64), no extra crates.
+    fn rng(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = *seed;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn check_against_brute_force(x: &[f64], y: &[f64], radius: f64, cell: f64) {
+        let mut grid = CellGrid::default();
+        let mut order = Vec::new();
+        grid.sort(x, y, cell, &mut order);
+        let xs: Vec<f64> = order.iter().map(|&o| x[o as usize]).collect();
+        let ys: Vec<f64> = order.iter().map(|&o| y[o as usize]).collect();
+        // Sorted: cells non-decreasing along the new order.
+        let mut lists = Vec::new();
+        grid.search(&xs, &ys, radius, &mut lists);
+        for i in 0..xs.len() {
+            let mut brute: Vec<u32> = (0..xs.len())
+                .filter(|&j| {
+                    j != i && (xs[i] - xs[j]).powi(2) + (ys[i] - ys[j]).powi(2) < radius * radius
+                })
+                .map(|j| j as u32)
+                .collect();
+            brute.sort_unstable();
+            let mut got = lists[i].clone();
+            got.sort_unstable();
+            assert_eq!(got, brute, "particle {i} at ({}, {})", xs[i], ys[i]);
+        }
+    }
+
+    #[test]
+    fn equals_brute_force_on_random_points() {
+        let mut seed = 7;
+        for trial in 0..5 {
+            let n = 400 + 100 * trial;
+            let x: Vec<f64> = (0..n).map(|_| rng(&mut seed) * 0.3 - 0.05).collect();
+            let y: Vec<f64> = (0..n).map(|_| rng(&mut seed) * 0.2).collect();
+            let radius = 0.0096;
+            check_against_brute_force(&x, &y, radius, radius);
+            check_against_brute_force(&x, &y, radius, radius * 1.25);
+        }
+    }
+
+    #[test]
+    fn equals_brute_force_with_points_on_cell_borders() {
+        // A lattice whose spacing divides the cell size: many points lie
+        // exactly on cell borders and at exactly the search radius.
+        let cell = 0.01;
+        let mut x = Vec::new();
+        let mut y = Vec::new();
+        for j in 0..30 {
+            for i in 0..30 {
+                x.push(i as f64 * 0.005);
+                y.push(j as f64 * 0.005);
+            }
+        }
+        check_against_brute_force(&x, &y, cell, cell);
+        check_against_brute_force(&x, &y, 0.0099999999, cell);
+        check_against_brute_force(&x, &y, 0.015, 0.015);
+    }
+
+    #[test]
+    fn sort_groups_cells_contiguously() {
+        let mut seed = 3;
+        let x: Vec<f64> = (0..1000).map(|_| rng(&mut seed)).collect();
+        let y: Vec<f64> = (0..1000).map(|_| rng(&mut seed)).collect();
+        let mut grid = CellGrid::default();
+        let mut order = Vec::new();
+        grid.sort(&x, &y, 0.05, &mut order);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..1000).collect::<Vec<u32>>(), "a permutation");
+        for c in 0..grid.nx * grid.ny {
+            for k in grid.cell_start[c]..grid.cell_start[c + 1] {
+                let i = order[k as usize] as usize;
+                let (cx, cy) = grid.cell_coords(x[i], y[i]);
+                assert_eq!(cy * grid.nx + cx, c);
+            }
+        }
+    }
+}

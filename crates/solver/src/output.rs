@@ -120,6 +120,9 @@ pub struct Summary {
     pub mass_left_tank_kg_per_m: f64,
     /// Gate particles removed once the gate cleared the water (time, s).
     pub gate_dropped_at_s: Option<f64>,
+    /// Fluid particles mirrored back through a wall face (numerics.wall_reflection).
+    #[serde(default)]
+    pub wall_reflections: usize,
     pub wall_time: PhaseTimes,
     pub threads: usize,
     pub solver_version: String,

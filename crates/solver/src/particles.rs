@@ -48,6 +48,11 @@ pub struct Particles {
     /// For every other particle: its own index.
     pub mirror: Vec<u32>,
     pub free_surface: Vec<bool>,
+    /// Position and velocity at the start of the current step (t^n).
+    pub x_prev: Vec<f64>,
+    pub y_prev: Vec<f64>,
+    pub vx_prev: Vec<f64>,
+    pub vy_prev: Vec<f64>,
 }
 
 impl Particles {
@@ -69,6 +74,10 @@ impl Particles {
         self.p.push(0.0);
         self.mirror.push(mirror);
         self.free_surface.push(false);
+        self.x_prev.push(x);
+        self.y_prev.push(y);
+        self.vx_prev.push(0.0);
+        self.vy_prev.push(0.0);
     }
     pub fn count(&self, kind: ParticleKind) -> usize {
         self.kind.iter().filter(|k| **k == kind).count()
@@ -102,6 +111,10 @@ impl Particles {
         applyf(&mut self.mass);
         applyf(&mut self.rho);
         applyf(&mut self.p);
+        applyf(&mut self.x_prev);
+        applyf(&mut self.y_prev);
+        applyf(&mut self.vx_prev);
+        applyf(&mut self.vy_prev);
         apply(&mut self.id, order);
         apply(&mut self.kind, order);
         apply(&mut self.free_surface, order);
@@ -144,6 +157,10 @@ impl Particles {
         keep!(self.p);
         keep!(self.mirror);
         keep!(self.free_surface);
+        keep!(self.x_prev);
+        keep!(self.y_prev);
+        keep!(self.vx_prev);
+        keep!(self.vy_prev);
         for m in self.mirror.iter_mut() {
             let nm = new_index[*m as usize];
             assert!(nm != u32::MAX, "a kept dummy lost its wall particle");

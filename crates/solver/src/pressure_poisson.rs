@@ -1,1 +1,149 @@
-//! (in progress)
+//! Assembly of the pressure Poisson equation (paper eq. 14) over fluid, wall
+//! and gate particles:
+//!
+//!   div(grad p / rho*)_i = (rho0 - rho*_i) / (rho0 dt^2),
+//!
+//! with the Laplacian of Shao & Lo (2003) (paper eq. 7)
+//!
+//!   div(grad p / rho)_i = sum_j m_j 8 / (rho_i + rho_j)^2 (p_i - p_j) F_ij,
+//!   F_ij = (r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2),  eta = 0.1 h.
+//!
+//! Rows are multiplied by -1 so that the diagonal is positive. A free-surface
+//! particle (eq. 17) has p = 0 and is no unknown; a dummy's pressure is its
+//! wall particle's (homogeneous Neumann), so its column is the wall's.
+
+use crate::neighbours::Pair;
+use crate::particles::ParticleKind;
+use rayon::prelude::*;
+use sprs::CsMat;
+
+pub const NOT_UNKNOWN: u32 = u32::MAX;
+
+/// Reusable buffers of the assembly: rows are built in parallel into per-row
+/// vectors, then packed into CSR arrays handed to sprs.
+#[derive(Default)]
+pub struct PressurePoisson {
+    /// Particle index -> unknown index, or NOT_UNKNOWN.
+    pub unknown_of: Vec<u32>,
+    /// Unknown index -> particle index.
+    pub particle_of: Vec<u32>,
+    rows: Vec<Vec<(u32, f64)>>,
+    pub rhs: Vec<f64>,
+    pub solution: Vec<f64>,
+    indptr: Vec<usize>,
+    indices: Vec<usize>,
+    data: Vec<f64>,
+}
+
+/// What the assembly reads of the particles.
+pub struct PpeInput<'a> {
+    pub kind: &'a [ParticleKind],
+    pub mass: &'a [f64],
+    pub rho: &'a [f64],
+    pub mirror: &'a [u32],
+    pub free_surface: &'a [bool],
+    /// Warm start: the pressure of the last step.
+    pub p_old: &'a [f64],
+    pub pairs: &'a [Vec<Pair>],
+    pub rho0: f64,
+    pub dt: f64,
+    pub eta2: f64,
+}
+
+impl PressurePoisson {
+    /// Build the matrix and right-hand side; returns the sprs matrix, which
+    /// the caller hands back through `recycle` after the solve.
+    pub fn assemble(&mut self, inp: &PpeInput) -> CsMat<f64> {
+        let n = inp.kind.len();
+        self.unknown_of.clear();
+        self.particle_of.clear();
+        for i in 0..n {
+            if inp.kind[i].in_ppe() && !inp.free_surface[i] {
+                self.unknown_of.push(self.particle_of.len() as u32);
+                self.particle_of.push(i as u32);
+            } else {
+                self.unknown_of.push(NOT_UNKNOWN);
+            }
+        }
+        let nu = self.particle_of.len();
+        self.rows.resize_with(nu, Vec::new);
+        self.rhs.resize(nu, 0.0);
+        self.solution.resize(nu, 0.0);
+        let unknown_of = &self.unknown_of;
+        let particle_of = &self.particle_of;
+        let inv_dt2 = 1.0 / (inp.rho0 * inp.dt * inp.dt);
+        self.rows
+            .par_iter_mut()
+            .zip(self.rhs.par_iter_mut())
+            .zip(self.solution.par_iter_mut())
+            .enumerate()
+            .for_each(|(row, ((entries, b), x0))| {
+                let i = particle_of[row] as usize;
+                entries.clear();
+                let mut diag = 0.0;
+                for pr in &inp.pairs[i] {
+                    let j = pr.j as usize;
+                    let rho_sum = inp.rho[i] + inp.rho[j];
+                    let f = (pr.dx * pr.dx + pr.dy * pr.dy) * pr.f / (pr.r * pr.r + inp.eta2);
+                    // -c_ij >= 0 since r . grad W <= 0.
+                    let a = -8.0 * inp.mass[j] * f / (rho_sum * rho_sum);
+                    diag += a;
+                    let m = inp.mirror[j] as usize;
+                    let col = unknown_of[m];
+                    if m == i {
+                        diag -= a; // a dummy copying p_i: no net coupling
+                    } else if col != NOT_UNKNOWN {
+                        entries.push((col, -a));
+                    }
+                }
+                entries.push((row as u32, diag));
+                entries.sort_unstable_by_key(|e| e.0);
+                // Merge repeated columns (several dummies on one wall particle).
+                let mut w = 0;
+                for r in 1..entries.len() {
+                    if entries[r].0 == entries[w].0 {
+                        entries[w].1 += entries[r].1;
+                    } else {
+                        w += 1;
+                        entries[w] = entries[r];
+                    }
+                }
+                entries.truncate(w + 1);
+                // A wall row is partly wetted more often than not, so its
+                // density deficit is missing fluid, not expansion: a wall
+                // pushes back under compression and never pulls.
+                let deficit = inp.rho[i] - inp.rho0;
+                *b = if inp.kind[i] == ParticleKind::Fluid {
+                    deficit
+                } else {
+                    deficit.max(0.0)
+                } * inv_dt2;
+                *x0 = inp.p_old[i];
+            });
+        self.indptr.clear();
+        self.indices.clear();
+        self.data.clear();
+        self.indptr.push(0);
+        for r in &self.rows {
+            for &(c, v) in r {
+                self.indices.push(c as usize);
+                self.data.push(v);
+            }
+            self.indptr.push(self.indices.len());
+        }
+        CsMat::new(
+            (nu, nu),
+            std::mem::take(&mut self.indptr),
+            std::mem::take(&mut self.indices),
+            std::mem::take(&mut self.data),
+        )
+    }
+
+    /// Take the matrix's buffers back for the next step's assembly.
+    pub fn recycle(&mut self, a: CsMat<f64>) {
+        let (indptr, indices, data) = a.into_raw_storage();
+        self.indptr = indptr;
+        self.indices = indices;
+        self.data = data;
+    }
+}

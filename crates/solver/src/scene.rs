@@ -217,6 +217,10 @@ pub struct Numerics {
     /// an explicit, reported gate-release delay; 0 by default.
     #[serde(default)]
     pub time_shift_s: f64,
+    /// Mirror fluid particles that crossed a tank wall face back into the
+    /// tank (beyond the paper; counted in the summary).
+    #[serde(default = "yes")]
+    pub wall_reflection: bool,
 }
 
 fn d_h_over_dr() -> f64 {
@@ -260,6 +264,7 @@ impl Default for Numerics {
             ppe_tolerance: d_tol(),
             ppe_max_iterations: d_maxit(),
             time_shift_s: 0.0,
+            wall_reflection: true,
         }
     }
 }
@@ -383,16 +388,20 @@ impl Scene {
             ),
         }
         if let Some(hg) = self.gate.height_m {
-            need(
-                pos(hg),
-                "gate.height_m",
-                format!("is {hg}; allowed: > 0"),
-            );
+            need(pos(hg), "gate.height_m", format!("is {hg}; allowed: > 0"));
         }
         for (k, o) in self.obstacles.iter().enumerate() {
             let f = |n: &str| format!("obstacles[{k}].{n}");
-            need(pos(o.width_m), &f("width_m"), format!("is {}; allowed: > 0", o.width_m));
-            need(pos(o.height_m), &f("height_m"), format!("is {}; allowed: > 0", o.height_m));
+            need(
+                pos(o.width_m),
+                &f("width_m"),
+                format!("is {}; allowed: > 0", o.width_m),
+            );
+            need(
+                pos(o.height_m),
+                &f("height_m"),
+                format!("is {}; allowed: > 0", o.height_m),
+            );
             need(
                 o.x0_m >= 0.0 && o.x0_m + o.width_m <= t.length_m && o.y0_m >= 0.0,
                 &f("x0_m"),
@@ -523,7 +532,10 @@ impl Scene {
         need(
             n.time_shift_s.is_finite() && n.time_shift_s.abs() < self.end_time_s.max(0.0) + 1.0,
             "numerics.time_shift_s",
-            format!("is {}; allowed: |shift| below end_time_s + 1 s", n.time_shift_s),
+            format!(
+                "is {}; allowed: |shift| below end_time_s + 1 s",
+                n.time_shift_s
+            ),
         );
         if errs.is_empty() {
             Ok(())
@@ -539,7 +551,9 @@ impl Scene {
             message,
         };
         if !(spacing_m.is_finite() && spacing_m > 0.0) {
-            return Err(bad(format!("is {spacing_m}; allowed: a positive length in m")));
+            return Err(bad(format!(
+                "is {spacing_m}; allowed: a positive length in m"
+            )));
         }
         let c = &self.column;
         let min_side = c.width_m.min(c.height_m);
@@ -624,7 +638,15 @@ mod tests {
         assert!(s.validate_spacing(0.003).is_ok());
         assert!(s.validate_spacing(0.0).is_err());
         assert!(s.validate_spacing(-0.01).is_err());
-        assert!(s.validate_spacing(0.05).unwrap_err().message.contains("too coarse"));
-        assert!(s.validate_spacing(1e-6).unwrap_err().message.contains("lattice sites"));
+        assert!(s
+            .validate_spacing(0.05)
+            .unwrap_err()
+            .message
+            .contains("too coarse"));
+        assert!(s
+            .validate_spacing(1e-6)
+            .unwrap_err()
+            .message
+            .contains("lattice sites"));
     }
 }

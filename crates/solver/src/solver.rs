@@ -1,13 +1,777 @@
-//! (in progress: the time-stepping loop)
-use crate::output::{Observer, RunOutput, RunSettings};
-use crate::scene::{Scene, SceneError};
+//! The two-step projection scheme (paper Fig. 2, eq. 11-16), one step:
+//!
+//! 1. cell sort and neighbour candidates at r^n (with a skin);
+//! 2. density at r^n (eq. 10), predictor with gravity and laminar viscosity
+//!    (eq. 8, 11-12): u* = u^n + (g + nu lap u) dt, r* = r^n + u* dt;
+//! 3. density rho* at r* (eq. 10), free surface rho* < beta rho0 (eq. 17);
+//! 4. pressure Poisson equation (eq. 14) over fluid, wall and gate particles;
+//! 5. corrector (eq. 6, 13, 15-16): u^{n+1} = u* - dt (grad p / rho*),
+//!    r^{n+1} = r^n + (u^n + u^{n+1}) dt / 2.
+
+use crate::geometry;
+use crate::kernel::{CubicSpline, Kernel, KernelKind, QuarticSpline, QuinticSpline, WendlandC2};
+use crate::linear_solver::BiCgStab;
+use crate::neighbours::{pairs_at, CellGrid, Pair};
+use crate::output::*;
+use crate::particles::{ParticleKind, Particles};
+use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
+use crate::probes;
+use crate::scene::{Outflow, Scene, SceneError};
+use rayon::prelude::*;
+use std::time::Instant;
 
 /// Run one case to its end time (or until a fault, recorded in the output).
 /// Errors are problems of the input, found before any step is taken.
 pub fn run(
-    _scene: &Scene,
-    _settings: &RunSettings,
-    _observer: &mut dyn Observer,
+    scene: &Scene,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
 ) -> Result<RunOutput, Vec<SceneError>> {
-    unimplemented!("solver loop being written")
+    scene.validate()?;
+    scene
+        .validate_spacing(settings.spacing_m)
+        .map_err(|e| vec![e])?;
+    if let Some(t) = settings.end_time_s {
+        if !(t.is_finite() && t > 0.0 && t <= 100.0) {
+            return Err(vec![SceneError {
+                field: "end_time".into(),
+                message: format!("is {t}; allowed: 0 < end time <= 100 s"),
+            }]);
+        }
+    }
+    Ok(match settings.kernel {
+        KernelKind::Cubic => Simulation::<CubicSpline>::new(scene, settings).run(observer),
+        KernelKind::Beta => Simulation::<QuarticSpline>::new(scene, settings).run(observer),
+        KernelKind::Quintic => Simulation::<QuinticSpline>::new(scene, settings).run(observer),
+        KernelKind::Wendland => Simulation::<WendlandC2>::new(scene, settings).run(observer),
+    })
+}
+
+/// Solver state of one run, monomorphised per kernel.
+pub struct Simulation<K: Kernel> {
+    pub particles: Particles,
+    scene: Scene,
+    kernel_kind: KernelKind,
+    dr: f64,
+    h: f64,
+    rho0: f64,
+    nu: f64,
+    g: f64,
+    eta2: f64,
+    skin: f64,
+    tank_length: f64,
+    wall_height: f64,
+    dummy_rows: usize,
+    gate_speed: f64,
+    gate_present: bool,
+    end_time: f64,
+    pub t: f64,
+    pub steps: usize,
+    grid: CellGrid,
+    order: Vec<u32>,
+    inverse: Vec<u32>,
+    scratch: Vec<f64>,
+    candidates: Vec<Vec<u32>>,
+    pairs: Vec<Vec<Pair>>,
+    ppe: PressurePoisson,
+    krylov: BiCgStab,
+    max_accel: f64,
+    times: PhaseTimes,
+    left_tank: usize,
+    mass_left: f64,
+    gate_dropped_at: Option<f64>,
+    wall_reflections: usize,
+    /// Neighbours of a particle inside a full lattice.
+    lattice_neighbours: usize,
+    _kernel: std::marker::PhantomData<K>,
+}
+
+impl<K: Kernel> Simulation<K> {
+    pub fn new(scene: &Scene, settings: &RunSettings) -> Self {
+        let dr = settings.spacing_m;
+        let h = scene.numerics.h_over_dr * dr;
+        let layout = geometry::build::<K>(scene, dr, h);
+        let gate_present = layout
+            .particles
+            .kind
+            .iter()
+            .any(|k| *k == ParticleKind::Gate);
+        // The skin must cover the relative displacement of a pair within one
+        // step (2 cfl h at most); checked every step, with a re-sort if not.
+        let skin = (2.2 * scene.numerics.cfl).max(0.5) * h;
+        Simulation {
+            particles: layout.particles,
+            kernel_kind: settings.kernel,
+            dr,
+            h,
+            rho0: scene.fluid.density_kg_m3,
+            nu: scene.fluid.kinematic_viscosity_m2_s,
+            g: scene.fluid.gravity_m_s2,
+            eta2: (0.1 * h) * (0.1 * h),
+            skin,
+            tank_length: layout.tank_length,
+            wall_height: layout.wall_height,
+            dummy_rows: layout.dummy_rows,
+            gate_speed: layout.gate_speed,
+            gate_present,
+            end_time: settings.end_time_s.unwrap_or(scene.end_time_s),
+            t: 0.0,
+            steps: 0,
+            grid: CellGrid::default(),
+            order: Vec::new(),
+            inverse: Vec::new(),
+            scratch: Vec::new(),
+            candidates: Vec::new(),
+            pairs: Vec::new(),
+            ppe: PressurePoisson::default(),
+            krylov: BiCgStab::default(),
+            max_accel: scene.fluid.gravity_m_s2,
+            times: PhaseTimes::default(),
+            left_tank: 0,
+            mass_left: 0.0,
+            gate_dropped_at: None,
+            wall_reflections: 0,
+            lattice_neighbours: geometry::lattice_neighbours(K::SUPPORT * h / dr),
+            scene: scene.clone(),
+            _kernel: std::marker::PhantomData,
+        }
+    }
+
+    fn search_radius(&self) -> f64 {
+        K::SUPPORT * self.h + self.skin
+    }
+
+    /// Cell sort of every array, then candidate neighbours.
+    fn sort_and_search(&mut self) {
+        let radius = self.search_radius();
+        let ps = &mut self.particles;
+        self.grid.sort(&ps.x, &ps.y, radius, &mut self.order);
+        ps.permute(&self.order, &mut self.inverse, &mut self.scratch);
+        self.grid.search(&ps.x, &ps.y, radius, &mut self.candidates);
+    }
+
+    /// Summation density, eq. 10; a dummy takes its wall particle's density.
+    fn density(&mut self) {
+        let ps = &mut self.particles;
+        let (mass, pairs) = (&ps.mass, &self.pairs);
+        let w0 = K::w(0.0, self.h);
+        ps.rho.par_iter_mut().enumerate().for_each(|(i, rho)| {
+            let mut s = mass[i] * w0;
+            for pr in &pairs[i] {
+                s += mass[pr.j as usize] * pr.w;
+            }
+            *rho = s;
+        });
+        for i in 0..ps.len() {
+            if ps.kind[i] == ParticleKind::Dummy {
+                ps.rho[i] = ps.rho[ps.mirror[i] as usize];
+            }
+        }
+    }
+
+    /// The time step for the next step: CFL, viscous and force bounds.
+    pub fn time_step(&self) -> f64 {
+        let ps = &self.particles;
+        let mut umax2: f64 = self.gate_speed * self.gate_speed;
+        for i in 0..ps.len() {
+            if ps.kind[i] == ParticleKind::Fluid {
+                umax2 = umax2.max(ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]);
+            }
+        }
+        let n = &self.scene.numerics;
+        let mut dt = n.dt_max_s;
+        if umax2 > 0.0 {
+            dt = dt.min(n.cfl * self.h / umax2.sqrt());
+        }
+        if self.nu > 0.0 {
+            dt = dt.min(n.viscous_number * self.h * self.h / self.nu);
+        }
+        let a = self.max_accel.max(self.g);
+        if a > 0.0 {
+            dt = dt.min(n.force_number * (self.h / a).sqrt());
+        }
+        dt
+    }
+
+    /// One projection step of length dt.
+    pub fn step(&mut self, dt: f64) -> Result<StepRecord, RunFault> {
+        let t_start = Instant::now();
+        self.sort_and_search();
+        pairs_at::<K>(
+            &self.particles.x,
+            &self.particles.y,
+            self.h,
+            &self.candidates,
+            &mut self.pairs,
+        );
+        let t_nb = Instant::now();
+        self.density();
+        let t_dens = Instant::now();
+        self.predictor(dt);
+        let t_pred = Instant::now();
+
+        // The candidates must still hold every pair within the support at r*.
+        let mut resorted = 0.0;
+        if 2.0 * self.max_displacement() > self.skin {
+            self.sort_and_search();
+            resorted = t_pred.elapsed().as_secs_f64();
+        }
+        let t_nb2 = Instant::now();
+        pairs_at::<K>(
+            &self.particles.x,
+            &self.particles.y,
+            self.h,
+            &self.candidates,
+            &mut self.pairs,
+        );
+        self.density();
+        self.mark_free_surface();
+        let t_dens2 = Instant::now();
+
+        let a = self.ppe.assemble(&PpeInput {
+            kind: &self.particles.kind,
+            mass: &self.particles.mass,
+            rho: &self.particles.rho,
+            mirror: &self.particles.mirror,
+            free_surface: &self.particles.free_surface,
+            p_old: &self.particles.p,
+            pairs: &self.pairs,
+            rho0: self.rho0,
+            dt,
+            eta2: self.eta2,
+        });
+        let t_asm = Instant::now();
+        let n = &self.scene.numerics;
+        let report = self.krylov.solve(
+            &a,
+            &self.ppe.rhs,
+            &mut self.ppe.solution,
+            n.ppe_tolerance,
+            n.ppe_max_iterations,
+        );
+        let unknowns = a.rows();
+        self.ppe.recycle(a);
+        let t_solve = Instant::now();
+        if !report.relative_residual.is_finite() {
+            return Err(self.fault(
+                None,
+                "the PPE solve diverged (residual is not finite)".into(),
+            ));
+        }
+        self.scatter_pressure();
+        self.corrector(dt);
+        self.steps += 1;
+        self.t += dt;
+        self.check_and_remove()?;
+        if self.gate_present {
+            self.drop_gate_if_clear();
+        }
+        let t_end = Instant::now();
+
+        let s = |a: Instant, b: Instant| (b - a).as_secs_f64();
+        self.times.neighbours_s += s(t_start, t_nb) + resorted;
+        self.times.density_s += s(t_nb, t_dens) + s(t_nb2, t_dens2);
+        self.times.assembly_s += s(t_dens2, t_asm);
+        self.times.solve_s += s(t_asm, t_solve);
+        self.times.rest_s += s(t_dens, t_pred) + s(t_solve, t_end) + (s(t_pred, t_nb2) - resorted);
+        self.times.total_s += s(t_start, t_end);
+        Ok(StepRecord {
+            step: self.steps,
+            t_s: self.t,
+            dt_s: dt,
+            ppe_iterations: report.iterations,
+            ppe_residual: report.relative_residual,
+            ppe_converged: report.converged,
+            ppe_unknowns: unknowns,
+            free_surface_particles: self
+                .particles
+                .free_surface
+                .iter()
+                .zip(&self.particles.kind)
+                .filter(|(f, k)| **f && **k == ParticleKind::Fluid)
+                .count(),
+        })
+    }
+
+    /// Predictor, eq. 8 and 11-12. Walls and dummies are at rest; the gate
+    /// moves at its lift speed.
+    fn predictor(&mut self, dt: f64) {
+        let ps = &mut self.particles;
+        ps.x_prev.copy_from_slice(&ps.x);
+        ps.y_prev.copy_from_slice(&ps.y);
+        ps.vx_prev.copy_from_slice(&ps.vx);
+        ps.vy_prev.copy_from_slice(&ps.vy);
+        let (kind, mass, rho, vx0, vy0, pairs) = (
+            &ps.kind,
+            &ps.mass,
+            &ps.rho,
+            &ps.vx_prev,
+            &ps.vy_prev,
+            &self.pairs,
+        );
+        let (nu, g, eta2) = (self.nu, self.g, self.eta2);
+        ps.vx
+            .par_iter_mut()
+            .zip(ps.vy.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (vx, vy))| {
+                if kind[i] != ParticleKind::Fluid {
+                    return;
+                }
+                // Laminar viscosity, Morris et al. (1997) / paper eq. 8.
+                let (mut ax, mut ay) = (0.0, -g);
+                if nu > 0.0 {
+                    for pr in &pairs[i] {
+                        let j = pr.j as usize;
+                        let c = mass[j] * 4.0 * nu * (pr.f * pr.r * pr.r)
+                            / ((rho[i] + rho[j]) * (pr.r * pr.r + eta2));
+                        ax += c * (vx0[i] - vx0[j]);
+                        ay += c * (vy0[i] - vy0[j]);
+                    }
+                }
+                *vx = vx0[i] + ax * dt;
+                *vy = vy0[i] + ay * dt;
+            });
+        let gate_speed = self.gate_speed;
+        let mirror = &ps.mirror;
+        for i in 0..ps.len() {
+            match ps.kind[i] {
+                ParticleKind::Fluid => {
+                    ps.x[i] += ps.vx[i] * dt;
+                    ps.y[i] += ps.vy[i] * dt;
+                }
+                ParticleKind::Gate => {
+                    ps.vy[i] = gate_speed;
+                    ps.y[i] += gate_speed * dt;
+                }
+                ParticleKind::Dummy if ps.kind[mirror[i] as usize] == ParticleKind::Gate => {
+                    ps.vy[i] = gate_speed;
+                    ps.y[i] += gate_speed * dt;
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn fastest_fluid_particle(&self) -> (Option<usize>, f64) {
+        let ps = &self.particles;
+        let mut best = (None, 0.0);
+        for i in 0..ps.len() {
+            if ps.kind[i] == ParticleKind::Fluid {
+                let u = ps.vx[i].hypot(ps.vy[i]);
+                if u > best.1 {
+                    best = (Some(i), u);
+                }
+            }
+        }
+        best
+    }
+
+    fn max_displacement(&self) -> f64 {
+        let ps = &self.particles;
+        let mut d2: f64 = 0.0;
+        for i in 0..ps.len() {
+            let (dx, dy) = (ps.x[i] - ps.x_prev[i], ps.y[i] - ps.y_prev[i]);
+            d2 = d2.max(dx * dx + dy * dy);
+        }
+        d2.sqrt()
+    }
+
+    /// Eq. 17: rho* < beta rho0 marks a free-surface particle (p = 0).
+    fn mark_free_surface(&mut self) {
+        let ps = &mut self.particles;
+        let limit = self.scene.numerics.free_surface_beta * self.rho0;
+        // Also free surface: a fluid particle with fewer than half the
+        // neighbours of a full lattice. A clump of a few particles pressed
+        // together can pass the density test, and a clump with no p = 0
+        // particle makes a singular (pure Neumann) block of the PPE.
+        let min_neighbours = self.lattice_neighbours / 2;
+        for i in 0..ps.len() {
+            ps.free_surface[i] = ps.kind[i].in_ppe()
+                && (ps.rho[i] < limit
+                    || (ps.kind[i] == ParticleKind::Fluid && self.pairs[i].len() < min_neighbours));
+        }
+        for i in 0..ps.len() {
+            if ps.kind[i] == ParticleKind::Dummy {
+                ps.free_surface[i] = ps.free_surface[ps.mirror[i] as usize];
+            }
+        }
+    }
+
+    fn scatter_pressure(&mut self) {
+        let ps = &mut self.particles;
+        for i in 0..ps.len() {
+            let u = self.ppe.unknown_of[i];
+            ps.p[i] = if u == NOT_UNKNOWN {
+                0.0
+            } else {
+                self.ppe.solution[u as usize]
+            };
+        }
+        for i in 0..ps.len() {
+            if ps.kind[i] == ParticleKind::Dummy {
+                ps.p[i] = ps.p[ps.mirror[i] as usize];
+            }
+        }
+    }
+
+    /// Corrector, eq. 6, 13, 15-16.
+    fn corrector(&mut self, dt: f64) {
+        let ps = &mut self.particles;
+        let (kind, mass, rho, p, pairs) = (&ps.kind, &ps.mass, &ps.rho, &ps.p, &self.pairs);
+        let max_accel = ps
+            .vx
+            .par_iter_mut()
+            .zip(ps.vy.par_iter_mut())
+            .enumerate()
+            .map(|(i, (vx, vy))| {
+                if kind[i] != ParticleKind::Fluid {
+                    return 0.0;
+                }
+                let pi = p[i] / (rho[i] * rho[i]);
+                let (mut gx, mut gy) = (0.0, 0.0);
+                for pr in &pairs[i] {
+                    let j = pr.j as usize;
+                    let c = mass[j] * (pi + p[j] / (rho[j] * rho[j])) * pr.f;
+                    gx += c * pr.dx;
+                    gy += c * pr.dy;
+                }
+                *vx -= dt * gx;
+                *vy -= dt * gy;
+                (gx * gx + gy * gy).sqrt()
+            })
+            .reduce(|| 0.0, f64::max);
+        // The pressure acceleration is implicit in the projection; only body
+        // and viscous forces enter the force bound (feeding the pressure
+        // term back would shrink dt, which raises the density-invariant
+        // source ~ 1/dt^2, which raises the pressure: a runaway).
+        let _ = max_accel;
+        let reflect = self.scene.numerics.wall_reflection;
+        let (length, top) = (self.tank_length, self.wall_height);
+        for i in 0..ps.len() {
+            if ps.kind[i] == ParticleKind::Fluid {
+                ps.x[i] = ps.x_prev[i] + 0.5 * (ps.vx_prev[i] + ps.vx[i]) * dt;
+                ps.y[i] = ps.y_prev[i] + 0.5 * (ps.vy_prev[i] + ps.vy[i]) * dt;
+                if reflect {
+                    self.wall_reflections += reflect_off_tank(ps, i, length, top);
+                }
+            }
+        }
+    }
+
+    fn fault(&self, particle: Option<u32>, cause: String) -> RunFault {
+        RunFault {
+            step: self.steps,
+            t_s: self.t,
+            particle,
+            cause,
+        }
+    }
+
+    /// NaN/Inf, wall crossings and water leaving the tank, every step.
+    fn check_and_remove(&mut self) -> Result<(), RunFault> {
+        let ps = &self.particles;
+        let dr = self.dr;
+        let outer = (self.dummy_rows as f64 + 0.5) * dr;
+        let mut leaving = Vec::new();
+        for i in 0..ps.len() {
+            let vals = [ps.x[i], ps.y[i], ps.vx[i], ps.vy[i], ps.p[i], ps.rho[i]];
+            if vals.iter().any(|v| !v.is_finite()) {
+                let names = ["x", "y", "vx", "vy", "pressure", "density"];
+                let which = names
+                    .iter()
+                    .zip(vals)
+                    .filter(|(_, v)| !v.is_finite())
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                return Err(self.fault(
+                    Some(ps.id[i]),
+                    format!("non-finite {which} on a {} particle", ps.kind[i].name()),
+                ));
+            }
+            if ps.kind[i] != ParticleKind::Fluid {
+                continue;
+            }
+            let (x, y) = (ps.x[i], ps.y[i]);
+            let outside = x < -outer || x > self.tank_length + outer || y < -outer;
+            if outside {
+                leaving.push(i);
+                continue;
+            }
+            // Past a side wall row near its top: water overtopping the wall,
+            // which leaves the tank. Lower down, or through the bottom row:
+            // a particle that crossed a wall, a fault.
+            // A particle that has passed the whole wall row (its outer edge,
+            // one spacing behind the face) has crossed the wall.
+            let beyond_side = x < -dr || x > self.tank_length + dr;
+            if beyond_side && y >= self.wall_height - 2.0 * dr {
+                leaving.push(i);
+                continue;
+            }
+            if beyond_side || y < -dr {
+                return Err(self.fault(
+                    Some(ps.id[i]),
+                    format!(
+                        "fluid particle crossed the wall row at ({x:.5}, {y:.5}) m \
+                         (tank 0 .. {:.4} m, bottom at 0)",
+                        self.tank_length
+                    ),
+                ));
+            }
+        }
+        if !leaving.is_empty() {
+            if self.scene.tank.outflow == Outflow::Error {
+                let i = leaving[0];
+                return Err(self.fault(
+                    Some(ps.id[i]),
+                    format!(
+                        "water left the tank at ({:.5}, {:.5}) m and the scene's tank.outflow is \"error\"",
+                        ps.x[i], ps.y[i]
+                    ),
+                ));
+            }
+            let mut drop = vec![false; ps.len()];
+            for &i in &leaving {
+                drop[i] = true;
+                self.mass_left += ps.mass[i];
+            }
+            self.left_tank += leaving.len();
+            self.particles.retain(&drop);
+            // Index-based lists are stale now; rebuilt at the next step.
+            self.sort_and_search();
+        }
+        Ok(())
+    }
+
+    /// Drop the gate (and its dummies) once no fluid particle is within the
+    /// kernel support of any gate particle.
+    fn drop_gate_if_clear(&mut self) {
+        let ps = &self.particles;
+        let reach2 = (K::SUPPORT * self.h).powi(2);
+        let gates: Vec<usize> = (0..ps.len())
+            .filter(|&i| ps.kind[i] == ParticleKind::Gate)
+            .collect();
+        let touching = gates.iter().any(|&g| {
+            self.candidates[g].iter().any(|&j| {
+                let j = j as usize;
+                ps.kind[j] == ParticleKind::Fluid
+                    && (ps.x[g] - ps.x[j]).powi(2) + (ps.y[g] - ps.y[j]).powi(2) < reach2
+            })
+        });
+        if touching {
+            return;
+        }
+        let drop: Vec<bool> = (0..ps.len())
+            .map(|i| {
+                ps.kind[i] == ParticleKind::Gate
+                    || (ps.kind[i] == ParticleKind::Dummy
+                        && ps.kind[ps.mirror[i] as usize] == ParticleKind::Gate)
+            })
+            .collect();
+        self.particles.retain(&drop);
+        self.gate_present = false;
+        self.gate_dropped_at = Some(self.t);
+        self.sort_and_search();
+    }
+
+    fn sample(&mut self) -> Sample {
+        let ps = &self.particles;
+        let body = probes::main_body(&ps.kind, &ps.x, &ps.y, &self.candidates, self.dr);
+        let pr = &self.scene.probes;
+        let mut values = Vec::new();
+        if pr.front {
+            values.push(probes::front(&ps.x, &body, self.dr));
+        }
+        for &xg in &pr.gauges_x_m {
+            values.push(probes::height_at(&ps.x, &ps.y, &body, xg, self.dr));
+        }
+        if pr.left_wall_height {
+            values.push(probes::height_at(&ps.x, &ps.y, &body, 0.0, self.dr));
+        }
+        for s in &pr.pressure {
+            values.push(probes::pressure_at(
+                self.kernel_kind,
+                self.h,
+                &ps.kind,
+                &ps.x,
+                &ps.y,
+                &ps.mass,
+                &ps.rho,
+                &ps.p,
+                s.x_m,
+                s.y_m,
+            ));
+        }
+        Sample {
+            t_s: self.t + self.scene.numerics.time_shift_s,
+            values,
+        }
+    }
+
+    pub fn snapshot(&self) -> Snapshot {
+        let ps = &self.particles;
+        Snapshot {
+            t_s: self.t,
+            id: ps.id.clone(),
+            kind: ps.kind.clone(),
+            x: ps.x.clone(),
+            y: ps.y.clone(),
+            vx: ps.vx.clone(),
+            vy: ps.vy.clone(),
+            pressure: ps.p.clone(),
+            density: ps.rho.clone(),
+            free_surface: ps.free_surface.clone(),
+        }
+    }
+
+    fn counts(&self) -> ParticleCounts {
+        let ps = &self.particles;
+        ParticleCounts {
+            fluid: ps.count(ParticleKind::Fluid),
+            wall: ps.count(ParticleKind::Wall),
+            dummy: ps.count(ParticleKind::Dummy),
+            gate: ps.count(ParticleKind::Gate),
+            total: ps.len(),
+        }
+    }
+
+    /// Step to the end time, sampling probes and writing snapshots on the way.
+    pub fn run(mut self, observer: &mut dyn Observer) -> RunOutput {
+        let initial_counts = self.counts();
+        let interval = self.scene.probes.sample_interval_s;
+        let end = self.end_time;
+        let n_samples = (end / interval + 1e-9).floor() as usize;
+        let mut snap_times: Vec<f64> = self
+            .scene
+            .snapshots
+            .times_s
+            .iter()
+            .copied()
+            .filter(|t| *t <= end)
+            .collect();
+        snap_times.sort_by(f64::total_cmp);
+        let mut next_sample = 0usize;
+        let mut next_snap = 0usize;
+        let mut samples = Vec::new();
+        let mut steps = Vec::new();
+        let mut fault = None;
+        // The lists the probes need exist from the first sort on.
+        self.sort_and_search();
+        loop {
+            let eps = 1e-9 * interval;
+            while next_sample <= n_samples && (next_sample as f64 * interval) <= self.t + eps {
+                let s = self.sample();
+                observer.on_sample(&s);
+                samples.push(s);
+                next_sample += 1;
+            }
+            while next_snap < snap_times.len() && snap_times[next_snap] <= self.t + eps {
+                observer.on_snapshot(&self.snapshot());
+                next_snap += 1;
+            }
+            if self.t >= end - eps {
+                break;
+            }
+            let dt_rule = self.time_step();
+            if dt_rule < self.scene.numerics.dt_min_s {
+                let (fastest, speed) = self.fastest_fluid_particle();
+                fault = Some(self.fault(
+                    fastest.map(|i| self.particles.id[i]),
+                    format!(
+                        "time step collapsed to {dt_rule:.3e} s, below the floor numerics.dt_min_s = {:.3e} s \
+                         (fastest particle: {speed:.3e} m/s at ({:.4}, {:.4}) m)",
+                        self.scene.numerics.dt_min_s,
+                        fastest.map_or(f64::NAN, |i| self.particles.x[i]),
+                        fastest.map_or(f64::NAN, |i| self.particles.y[i]),
+                    ),
+                ));
+                break;
+            }
+            // Land exactly on the next sample, snapshot or end time.
+            let mut target = end;
+            if next_sample <= n_samples {
+                target = target.min(next_sample as f64 * interval);
+            }
+            if next_snap < snap_times.len() {
+                target = target.min(snap_times[next_snap]);
+            }
+            let remaining = target - self.t;
+            let mut dt = dt_rule;
+            let mut landing = false;
+            if remaining <= dt * (1.0 + 1e-9) {
+                dt = remaining;
+                landing = true;
+            } else if remaining < 2.0 * dt {
+                dt = 0.5 * remaining;
+            }
+            match self.step(dt) {
+                Ok(rec) => {
+                    if landing {
+                        self.t = target;
+                    }
+                    observer.on_step(&rec, end);
+                    steps.push(rec);
+                }
+                Err(f) => {
+                    fault = Some(f);
+                    break;
+                }
+            }
+        }
+        let summary = Summary {
+            scene: self.scene.name.clone(),
+            kernel: self.kernel_kind,
+            spacing_m: self.dr,
+            h_m: self.h,
+            end_time_s: end,
+            t_reached_s: self.t,
+            particles: initial_counts,
+            steps: self.steps,
+            dt_s: Stat::of(steps.iter().map(|s| s.dt_s)),
+            ppe_iterations: Stat::of(steps.iter().map(|s| s.ppe_iterations as f64)),
+            ppe_worst_residual: steps.iter().map(|s| s.ppe_residual).fold(0.0, f64::max),
+            ppe_unconverged_steps: steps.iter().filter(|s| !s.ppe_converged).count(),
+            particles_left_tank: self.left_tank,
+            mass_left_tank_kg_per_m: self.mass_left,
+            gate_dropped_at_s: self.gate_dropped_at,
+            wall_reflections: self.wall_reflections,
+            wall_time: self.times,
+            threads: rayon::current_num_threads(),
+            solver_version: crate::SOLVER_VERSION.to_string(),
+        };
+        RunOutput {
+            probe_names: self.scene.probe_names(),
+            samples,
+            steps,
+            summary,
+            fault,
+        }
+    }
+}
+
+/// Beyond the paper (numerics.wall_reflection): a fluid particle that the
+/// position update carried behind a tank wall face, below the wall top, is
+/// mirrored back through the face and loses its velocity into the wall.
+/// Pressure alone does not always stop a fast, free-surface (p = 0) tip at a
+/// wall; every reflection is counted in the summary.
+fn reflect_off_tank(ps: &mut Particles, i: usize, length: f64, top: f64) -> usize {
+    let mut n = 0;
+    if ps.y[i] < top {
+        if ps.x[i] < 0.0 {
+            ps.x[i] = -ps.x[i];
+            ps.vx[i] = ps.vx[i].max(0.0);
+            n = 1;
+        } else if ps.x[i] > length {
+            ps.x[i] = 2.0 * length - ps.x[i];
+            ps.vx[i] = ps.vx[i].min(0.0);
+            n = 1;
+        }
+    }
+    if ps.y[i] < 0.0 && ps.x[i] > 0.0 && ps.x[i] < length {
+        ps.y[i] = -ps.y[i];
+        ps.vy[i] = ps.vy[i].max(0.0);
+        n = 1;
+    }
+    n
 }
