@@ -23,9 +23,13 @@ pub struct Case {
     pub config_json: String,
 }
 
+/// Hash of the solver's source files at build time (see build.rs).
+pub const SOLVER_SOURCE_HASH: &str = env!("ISPH_SOLVER_SOURCE_HASH");
+
 #[derive(Serialize)]
 struct CaseKey<'a> {
     solver_version: &'a str,
+    solver_source: &'a str,
     scene: &'a Scene,
     spacing_m: f64,
     kernel: KernelKind,
@@ -55,6 +59,7 @@ impl Case {
         scene.end_time_s = end_time_s;
         let key = CaseKey {
             solver_version: SOLVER_VERSION,
+            solver_source: SOLVER_SOURCE_HASH,
             scene: &scene,
             spacing_m,
             kernel,

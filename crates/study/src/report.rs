@@ -109,7 +109,14 @@ pub fn machine_facts(root: &Path) -> Vec<(String, String)> {
             "date (UTC)".into(),
             cmd("date", &["-u", "+%Y-%m-%d %H:%M:%S"]).unwrap_or_default(),
         ),
-        ("solver".into(), isph_solver::SOLVER_VERSION.into()),
+        (
+            "solver".into(),
+            format!(
+                "{} (source hash {}, part of every case id)",
+                isph_solver::SOLVER_VERSION,
+                crate::case::SOLVER_SOURCE_HASH
+            ),
+        ),
     ]
 }
 
