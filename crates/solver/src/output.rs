@@ -123,6 +123,9 @@ pub struct Summary {
     /// Fluid particles mirrored back through a wall face (numerics.wall_reflection).
     #[serde(default)]
     pub wall_reflections: usize,
+    /// Deepest a fluid particle got behind a wall face before reflection (m).
+    #[serde(default)]
+    pub max_wall_penetration_m: f64,
     pub wall_time: PhaseTimes,
     pub threads: usize,
     pub solver_version: String,

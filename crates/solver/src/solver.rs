@@ -81,6 +81,7 @@ pub struct Simulation<K: Kernel> {
     mass_left: f64,
     gate_dropped_at: Option<f64>,
     wall_reflections: usize,
+    max_wall_penetration: f64,
     /// Neighbours of a particle inside a full lattice.
     lattice_neighbours: usize,
     _kernel: std::marker::PhantomData<K>,
@@ -131,6 +132,7 @@ impl<K: Kernel> Simulation<K> {
             mass_left: 0.0,
             gate_dropped_at: None,
             wall_reflections: 0,
+            max_wall_penetration: 0.0,
             lattice_neighbours: geometry::lattice_neighbours(K::SUPPORT * h / dr),
             scene: scene.clone(),
             _kernel: std::marker::PhantomData,
@@ -453,7 +455,10 @@ impl<K: Kernel> Simulation<K> {
                 ps.x[i] = ps.x_prev[i] + 0.5 * (ps.vx_prev[i] + ps.vx[i]) * dt;
                 ps.y[i] = ps.y_prev[i] + 0.5 * (ps.vy_prev[i] + ps.vy[i]) * dt;
                 if reflect {
-                    self.wall_reflections += reflect_off_tank(ps, i, length, top);
+                    if let Some(d) = reflect_off_tank(ps, i, length, top) {
+                        self.wall_reflections += 1;
+                        self.max_wall_penetration = self.max_wall_penetration.max(d);
+                    }
                 }
             }
         }
@@ -736,6 +741,7 @@ impl<K: Kernel> Simulation<K> {
             mass_left_tank_kg_per_m: self.mass_left,
             gate_dropped_at_s: self.gate_dropped_at,
             wall_reflections: self.wall_reflections,
+            max_wall_penetration_m: self.max_wall_penetration,
             wall_time: self.times,
             threads: rayon::current_num_threads(),
             solver_version: crate::SOLVER_VERSION.to_string(),
@@ -755,23 +761,23 @@ impl<K: Kernel> Simulation<K> {
 /// mirrored back through the face and loses its velocity into the wall.
 /// Pressure alone does not always stop a fast, free-surface (p = 0) tip at a
 /// wall; every reflection is counted in the summary.
-fn reflect_off_tank(ps: &mut Particles, i: usize, length: f64, top: f64) -> usize {
-    let mut n = 0;
+fn reflect_off_tank(ps: &mut Particles, i: usize, length: f64, top: f64) -> Option<f64> {
+    let mut depth = None;
     if ps.y[i] < top {
         if ps.x[i] < 0.0 {
+            depth = Some(-ps.x[i]);
             ps.x[i] = -ps.x[i];
             ps.vx[i] = ps.vx[i].max(0.0);
-            n = 1;
         } else if ps.x[i] > length {
+            depth = Some(ps.x[i] - length);
             ps.x[i] = 2.0 * length - ps.x[i];
             ps.vx[i] = ps.vx[i].min(0.0);
-            n = 1;
         }
     }
     if ps.y[i] < 0.0 && ps.x[i] > 0.0 && ps.x[i] < length {
+        depth = Some(depth.unwrap_or(0.0).max(-ps.y[i]));
         ps.y[i] = -ps.y[i];
         ps.vy[i] = ps.vy[i].max(0.0);
-        n = 1;
     }
-    n
+    depth
 }

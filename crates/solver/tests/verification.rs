@@ -1,0 +1,238 @@
+//! Verification of the whole solver on cases with known answers. These are
+//! real simulations: run them optimised (`cargo test --release`).
+
+use isph_solver::{run, KernelKind, Observer, ParticleKind, RunSettings, Sample, Scene, Snapshot};
+
+fn scene(name: &str) -> Scene {
+    let path = format!(
+        "{}/../../studies/scenes/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+#[derive(Default)]
+struct Keep {
+    snapshots: Vec<Snapshot>,
+}
+impl Observer for Keep {
+    fn on_snapshot(&mut self, s: &Snapshot) {
+        self.snapshots.push(s.clone());
+    }
+}
+
+fn column(names: &[String], samples: &[Sample], name: &str) -> Vec<(f64, f64)> {
+    let k = names.iter().position(|n| n == name).unwrap();
+    samples.iter().map(|s| (s.t_s, s.values[k])).collect()
+}
+
+#[test]
+fn hydrostatic_tank_holds_still_water() {
+    // Still water H = 0.1 m at dr = 0.004 for 1 s. Bounds:
+    // - bottom pressure (sensor on the bottom face, mid-tank): median over
+    //   0.5 .. 1 s and mean over 0.2 .. 1 s within 3% of rho0 g H; at least
+    //   90% of the samples after 0.1 s within 10% (the density-invariant
+    //   source term makes isolated pressure spikes of up to ~40%);
+    // - no particle crosses a wall: no fault, and no fluid particle ever got
+    //   half a spacing behind a wall face (as far as the wall particle row);
+    // - spurious velocity at 1 s: RMS over the fluid below 5% of sqrt(g H)
+    //   (~0.05 m/s; measured 3.2%), the fastest particle (a jittering surface particle)
+    //   below 20%;
+    // - the free surface at mid-tank stays within two spacings of H.
+    let mut s = scene("hydrostatic_tank");
+    s.snapshots.times_s = vec![1.0];
+    let settings = RunSettings {
+        spacing_m: 0.004,
+        kernel: KernelKind::Cubic,
+        end_time_s: None,
+    };
+    let mut keep = Keep::default();
+    let out = run(&s, &settings, &mut keep).unwrap();
+    assert!(out.fault.is_none(), "{:?}", out.fault);
+    assert!(
+        out.summary.max_wall_penetration_m < 0.5 * 0.004,
+        "{} reflections, deepest {} m",
+        out.summary.wall_reflections,
+        out.summary.max_wall_penetration_m
+    );
+    assert_eq!(out.summary.particles_left_tank, 0);
+    let (rho0, g, depth) = (1000.0, 9.81, 0.1);
+    let expected = rho0 * g * depth;
+    let p = column(&out.probe_names, &out.samples, "pressure_bottom_centre_pa");
+    let mut late: Vec<f64> = p
+        .iter()
+        .filter(|(t, _)| *t >= 0.5)
+        .map(|(_, v)| *v)
+        .collect();
+    late.sort_by(f64::total_cmp);
+    let median = late[late.len() / 2];
+    assert!(
+        (median - expected).abs() / expected < 0.03,
+        "bottom pressure median {median:.1} Pa vs rho0 g H = {expected:.1} Pa"
+    );
+    let settled: Vec<f64> = p
+        .iter()
+        .filter(|(t, _)| *t >= 0.2)
+        .map(|(_, v)| *v)
+        .collect();
+    let mean = settled.iter().sum::<f64>() / settled.len() as f64;
+    assert!(
+        (mean - expected).abs() / expected < 0.03,
+        "bottom pressure mean {mean:.1} Pa vs {expected:.1} Pa"
+    );
+    let after: Vec<f64> = p
+        .iter()
+        .filter(|(t, _)| *t > 0.1)
+        .map(|(_, v)| *v)
+        .collect();
+    let close = after
+        .iter()
+        .filter(|v| (*v - expected).abs() / expected < 0.10)
+        .count();
+    assert!(
+        close as f64 >= 0.9 * after.len() as f64,
+        "only {close} of {} samples within 10%",
+        after.len()
+    );
+    let snap = &keep.snapshots[0];
+    let speeds: Vec<f64> = (0..snap.x.len())
+        .filter(|&i| snap.kind[i] == ParticleKind::Fluid)
+        .map(|i| snap.vx[i].hypot(snap.vy[i]))
+        .collect();
+    let umax = speeds.iter().copied().fold(0.0, f64::max);
+    let urms = (speeds.iter().map(|u| u * u).sum::<f64>() / speeds.len() as f64).sqrt();
+    let scale = (g * depth).sqrt();
+    assert!(
+        urms < 0.05 * scale,
+        "RMS spurious velocity {urms:.4} m/s vs sqrt(gH) = {scale:.3}"
+    );
+    assert!(
+        umax < 0.2 * scale,
+        "spurious velocity {umax:.4} m/s vs sqrt(gH) = {scale:.3}"
+    );
+    for (t, h) in column(&out.probe_names, &out.samples, "gauge_x0.100_height_m") {
+        assert!((h - depth).abs() <= 2.0 * 0.004, "t = {t}: surface at {h}");
+    }
+}
+
+#[test]
+fn short_dam_break_front_matches_koshizuka_and_oka() {
+    // Experiment 1, dr = 0.008, to T = t sqrt(2g/L) = 2.5; front MRE against
+    // Koshizuka & Oka's measured points (T <= 2.5) below 25%.
+    let s = scene("koshizuka_oka_1996");
+    let l = 0.146;
+    let t_scale = (2.0 * 9.81 / l as f64).sqrt();
+    let settings = RunSettings {
+        spacing_m: 0.008,
+        kernel: KernelKind::Cubic,
+        end_time_s: Some(2.5 / t_scale),
+    };
+    let out = run(&s, &settings, &mut isph_solver::Quiet).unwrap();
+    assert!(out.fault.is_none(), "{:?}", out.fault);
+    let front = column(&out.probe_names, &out.samples, "front_x_m");
+    let reference = [
+        (0.0, 1.000),
+        (0.381, 1.111),
+        (0.769, 1.252),
+        (1.153, 1.505),
+        (1.537, 1.892),
+        (1.935, 2.241),
+        (2.323, 2.615),
+    ]; // reference_data/koshizuka_oka_1996_front_exp.csv, T <= 2.5
+    let model = |tt: f64| {
+        let t = tt / t_scale;
+        let k = front
+            .partition_point(|(ts, _)| *ts < t)
+            .clamp(1, front.len() - 1);
+        let ((t0, x0), (t1, x1)) = (front[k - 1], front[k]);
+        (x0 + (x1 - x0) * (t - t0) / (t1 - t0)) / l
+    };
+    let mre = reference
+        .iter()
+        .map(|(tt, z)| (z - model(*tt)).abs() / z)
+        .sum::<f64>()
+        / reference.len() as f64
+        * 100.0;
+    assert!(mre < 25.0, "front MRE {mre:.1}%");
+    // The front only advances, and starts at the column face.
+    assert!((front[0].1 - 0.144).abs() < 0.009);
+    assert!(front.last().unwrap().1 > 2.0 * l);
+}
+
+#[test]
+fn same_case_gives_identical_time_series_with_one_and_two_threads() {
+    // Experiment 2 (moving gate) at dr = 0.008 to 0.12 s.
+    let s = scene("cruchaga_2007");
+    let settings = RunSettings {
+        spacing_m: 0.008,
+        kernel: KernelKind::Cubic,
+        end_time_s: Some(0.12),
+    };
+    let go = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| run(&s, &settings, &mut isph_solver::Quiet).unwrap())
+    };
+    let (a, b, c) = (go(1), go(2), go(2));
+    assert!(a.fault.is_none());
+    assert_eq!(a.summary.steps, b.summary.steps);
+    assert_eq!(a.samples, b.samples, "1 vs 2 threads");
+    assert_eq!(b.samples, c.samples, "two runs with 2 threads");
+    assert_eq!(a.steps, b.steps);
+}
+
+#[test]
+fn lifted_gate_is_dropped_once_clear_and_mass_is_kept() {
+    let s = scene("cruchaga_2007");
+    let settings = RunSettings {
+        spacing_m: 0.008,
+        kernel: KernelKind::Cubic,
+        end_time_s: Some(0.3),
+    };
+    let mut keep = Keep::default();
+    let mut s2 = s.clone();
+    s2.snapshots.times_s = vec![0.3];
+    let out = run(&s2, &settings, &mut keep).unwrap();
+    assert!(out.fault.is_none(), "{:?}", out.fault);
+    // At 0.86 m/s the plate's foot passes the 0.114 m column top at 0.13 s;
+    // the water sinks as it leaves, so it clears a little earlier or later.
+    let dropped = out.summary.gate_dropped_at_s.expect("gate dropped");
+    assert!(
+        dropped > 0.05 && dropped < 0.25,
+        "gate dropped at {dropped}"
+    );
+    let snap = &keep.snapshots[0];
+    assert!(snap.kind.iter().all(|k| *k != ParticleKind::Gate));
+    let fluid_now = snap
+        .kind
+        .iter()
+        .filter(|k| **k == ParticleKind::Fluid)
+        .count();
+    assert_eq!(
+        fluid_now + out.summary.particles_left_tank,
+        out.summary.particles.fluid,
+        "every fluid particle is in the tank or counted as gone"
+    );
+}
+
+#[test]
+fn bad_spacing_and_end_time_are_refused_before_any_step() {
+    let s = scene("koshizuka_oka_1996");
+    for (spacing, end) in [
+        (0.0, None),
+        (-0.004, None),
+        (0.05, None),
+        (0.006, Some(-1.0)),
+    ] {
+        let settings = RunSettings {
+            spacing_m: spacing,
+            kernel: KernelKind::Cubic,
+            end_time_s: end,
+        };
+        let errs = run(&s, &settings, &mut isph_solver::Quiet).unwrap_err();
+        assert!(!errs.is_empty());
+        assert!(errs[0].field == "spacing" || errs[0].field == "end_time");
+    }
+}
