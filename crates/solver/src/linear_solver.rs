@@ -8,16 +8,24 @@ use rayon::prelude::*;
 use sprs::CsMat;
 
 const CHUNK: usize = 2048;
+/// Element-wise work per parallel task: below this, rayon's task overhead
+/// outweighs the work (measured: PPE solves at 2,000-6,000 unknowns spent
+/// more time in the scheduler than in arithmetic).
+const MIN_LEN: usize = 4096;
 
 /// Deterministic parallel dot product: fixed chunks summed in order.
 pub fn dot(a: &[f64], b: &[f64], partial: &mut Vec<f64>) -> f64 {
     let chunks = a.len().div_ceil(CHUNK);
     partial.resize(chunks, 0.0);
-    partial.par_iter_mut().enumerate().for_each(|(c, out)| {
-        let s = c * CHUNK;
-        let e = (s + CHUNK).min(a.len());
-        *out = a[s..e].iter().zip(&b[s..e]).map(|(x, y)| x * y).sum();
-    });
+    partial
+        .par_iter_mut()
+        .with_min_len(4)
+        .enumerate()
+        .for_each(|(c, out)| {
+            let s = c * CHUNK;
+            let e = (s + CHUNK).min(a.len());
+            *out = a[s..e].iter().zip(&b[s..e]).map(|(x, y)| x * y).sum();
+        });
     partial.iter().sum()
 }
 
@@ -27,14 +35,17 @@ pub fn mat_vec(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
     let indptr = indptr.raw_storage();
     let indices = a.indices();
     let data = a.data();
-    y.par_iter_mut().enumerate().for_each(|(i, yi)| {
-        let (s, e) = (indptr[i], indptr[i + 1]);
-        let mut acc = 0.0;
-        for k in s..e {
-            acc += data[k] * x[indices[k]];
-        }
-        *yi = acc;
-    });
+    y.par_iter_mut()
+        .with_min_len(MIN_LEN / 8)
+        .enumerate()
+        .for_each(|(i, yi)| {
+            let (s, e) = (indptr[i], indptr[i + 1]);
+            let mut acc = 0.0;
+            for k in s..e {
+                acc += data[k] * x[indices[k]];
+            }
+            *yi = acc;
+        });
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -90,15 +101,19 @@ impl BiCgStab {
         let indptr = a.indptr();
         let indptr = indptr.raw_storage();
         let (indices, data) = (a.indices(), a.data());
-        self.inv_diag.par_iter_mut().enumerate().for_each(|(i, d)| {
-            let mut diag = 0.0;
-            for k in indptr[i]..indptr[i + 1] {
-                if indices[k] == i {
-                    diag = data[k];
+        self.inv_diag
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(i, d)| {
+                let mut diag = 0.0;
+                for k in indptr[i]..indptr[i + 1] {
+                    if indices[k] == i {
+                        diag = data[k];
+                    }
                 }
-            }
-            *d = if diag != 0.0 { 1.0 / diag } else { 1.0 };
-        });
+                *d = if diag != 0.0 { 1.0 / diag } else { 1.0 };
+            });
 
         let b_norm = dot(b, b, &mut self.partial).sqrt();
         if b_norm == 0.0 {
@@ -112,6 +127,7 @@ impl BiCgStab {
         mat_vec(a, x, &mut self.r);
         self.r
             .par_iter_mut()
+            .with_min_len(MIN_LEN)
             .zip(b.par_iter())
             .for_each(|(r, b)| *r = b - *r);
         let mut res = dot(&self.r, &self.r, &mut self.partial).sqrt() / b_norm;
@@ -138,6 +154,7 @@ impl BiCgStab {
                 let (v, r) = (&self.v, &self.r);
                 self.p
                     .par_iter_mut()
+                    .with_min_len(MIN_LEN)
                     .enumerate()
                     .for_each(|(i, p)| *p = r[i] + beta * (*p - omega * v[i]));
             }
@@ -148,6 +165,7 @@ impl BiCgStab {
                 let (v, r) = (&self.v, &self.r);
                 self.s
                     .par_iter_mut()
+                    .with_min_len(MIN_LEN)
                     .enumerate()
                     .for_each(|(i, s)| *s = r[i] - alpha * v[i]);
             }
@@ -155,6 +173,7 @@ impl BiCgStab {
             if s_norm <= tol {
                 let ph = &self.p_hat;
                 x.par_iter_mut()
+                    .with_min_len(MIN_LEN)
                     .enumerate()
                     .for_each(|(i, xi)| *xi += alpha * ph[i]);
                 return SolveReport {
@@ -174,11 +193,13 @@ impl BiCgStab {
             {
                 let (ph, sh) = (&self.p_hat, &self.s_hat);
                 x.par_iter_mut()
+                    .with_min_len(MIN_LEN)
                     .enumerate()
                     .for_each(|(i, xi)| *xi += alpha * ph[i] + omega * sh[i]);
                 let (s, t) = (&self.s, &self.t);
                 self.r
                     .par_iter_mut()
+                    .with_min_len(MIN_LEN)
                     .enumerate()
                     .for_each(|(i, r)| *r = s[i] - omega * t[i]);
             }
@@ -209,6 +230,7 @@ impl BiCgStab {
 
 fn precondition(inv_diag: &[f64], v: &[f64], out: &mut [f64]) {
     out.par_iter_mut()
+        .with_min_len(MIN_LEN)
         .enumerate()
         .for_each(|(i, o)| *o = inv_diag[i] * v[i]);
 }

@@ -69,18 +69,22 @@ impl CellGrid {
         self.cell_of.resize(n, 0);
         let cells: &mut Vec<u32> = &mut self.cell_of;
         let grid = (self.x0, self.y0, self.nx, self.ny, cell_size);
-        cells.par_iter_mut().enumerate().for_each(|(i, c)| {
-            let g = CellGrid {
-                x0: grid.0,
-                y0: grid.1,
-                nx: grid.2,
-                ny: grid.3,
-                cell_size: grid.4,
-                ..Default::default()
-            };
-            let (cx, cy) = g.cell_coords(x[i], y[i]);
-            *c = (cy * g.nx + cx) as u32;
-        });
+        cells
+            .par_iter_mut()
+            .with_min_len(256)
+            .enumerate()
+            .for_each(|(i, c)| {
+                let g = CellGrid {
+                    x0: grid.0,
+                    y0: grid.1,
+                    nx: grid.2,
+                    ny: grid.3,
+                    cell_size: grid.4,
+                    ..Default::default()
+                };
+                let (cx, cy) = g.cell_coords(x[i], y[i]);
+                *c = (cy * g.nx + cx) as u32;
+            });
         self.cell_start.clear();
         self.cell_start.resize(ncells + 1, 0);
         for &c in self.cell_of.iter() {
@@ -104,25 +108,29 @@ impl CellGrid {
         let n = x.len();
         lists.resize_with(n, Vec::new);
         let r2 = radius * radius;
-        lists.par_iter_mut().enumerate().for_each(|(i, list)| {
-            list.clear();
-            let (cx, cy) = self.cell_coords(x[i], y[i]);
-            for ry in cy - 1..=cy + 1 {
-                let row = ry * self.nx;
-                let start = self.cell_start[row + cx - 1] as usize;
-                let end = self.cell_start[row + cx + 2] as usize;
-                for j in start..end {
-                    if j == i {
-                        continue;
-                    }
-                    let dx = x[i] - x[j];
-                    let dy = y[i] - y[j];
-                    if dx * dx + dy * dy < r2 {
-                        list.push(j as u32);
+        lists
+            .par_iter_mut()
+            .with_min_len(256)
+            .enumerate()
+            .for_each(|(i, list)| {
+                list.clear();
+                let (cx, cy) = self.cell_coords(x[i], y[i]);
+                for ry in cy - 1..=cy + 1 {
+                    let row = ry * self.nx;
+                    let start = self.cell_start[row + cx - 1] as usize;
+                    let end = self.cell_start[row + cx + 2] as usize;
+                    for j in start..end {
+                        if j == i {
+                            continue;
+                        }
+                        let dx = x[i] - x[j];
+                        let dy = y[i] - y[j];
+                        if dx * dx + dy * dy < r2 {
+                            list.push(j as u32);
+                        }
                     }
                 }
-            }
-        });
+            });
     }
 }
 
@@ -139,26 +147,30 @@ pub fn pairs_at<K: crate::kernel::Kernel>(
     pairs.resize_with(n, Vec::new);
     let support = K::SUPPORT * h;
     let s2 = support * support;
-    pairs.par_iter_mut().enumerate().for_each(|(i, out)| {
-        out.clear();
-        for &j in &candidates[i] {
-            let dx = x[i] - x[j as usize];
-            let dy = y[i] - y[j as usize];
-            let r2 = dx * dx + dy * dy;
-            if r2 < s2 {
-                let r = r2.sqrt();
-                let f = if r > 0.0 { K::dw_dr(r, h) / r } else { 0.0 };
-                out.push(Pair {
-                    j,
-                    dx,
-                    dy,
-                    r,
-                    w: K::w(r, h),
-                    f,
-                });
+    pairs
+        .par_iter_mut()
+        .with_min_len(256)
+        .enumerate()
+        .for_each(|(i, out)| {
+            out.clear();
+            for &j in &candidates[i] {
+                let dx = x[i] - x[j as usize];
+                let dy = y[i] - y[j as usize];
+                let r2 = dx * dx + dy * dy;
+                if r2 < s2 {
+                    let r = r2.sqrt();
+                    let f = if r > 0.0 { K::dw_dr(r, h) / r } else { 0.0 };
+                    out.push(Pair {
+                        j,
+                        dx,
+                        dy,
+                        r,
+                        w: K::w(r, h),
+                        f,
+                    });
+                }
             }
-        }
-    });
+        });
 }
 
 #[cfg(test)]

@@ -74,6 +74,7 @@ impl PressurePoisson {
         let inv_dt2 = 1.0 / (inp.rho0 * inp.dt * inp.dt);
         self.rows
             .par_iter_mut()
+            .with_min_len(256)
             .zip(self.rhs.par_iter_mut())
             .zip(self.solution.par_iter_mut())
             .enumerate()

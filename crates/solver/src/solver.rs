@@ -157,13 +157,17 @@ impl<K: Kernel> Simulation<K> {
         let ps = &mut self.particles;
         let (mass, pairs) = (&ps.mass, &self.pairs);
         let w0 = K::w(0.0, self.h);
-        ps.rho.par_iter_mut().enumerate().for_each(|(i, rho)| {
-            let mut s = mass[i] * w0;
-            for pr in &pairs[i] {
-                s += mass[pr.j as usize] * pr.w;
-            }
-            *rho = s;
-        });
+        ps.rho
+            .par_iter_mut()
+            .with_min_len(256)
+            .enumerate()
+            .for_each(|(i, rho)| {
+                let mut s = mass[i] * w0;
+                for pr in &pairs[i] {
+                    s += mass[pr.j as usize] * pr.w;
+                }
+                *rho = s;
+            });
         for i in 0..ps.len() {
             if ps.kind[i] == ParticleKind::Dummy {
                 ps.rho[i] = ps.rho[ps.mirror[i] as usize];
@@ -314,6 +318,7 @@ impl<K: Kernel> Simulation<K> {
         let (nu, g, eta2) = (self.nu, self.g, self.eta2);
         ps.vx
             .par_iter_mut()
+            .with_min_len(256)
             .zip(ps.vy.par_iter_mut())
             .enumerate()
             .for_each(|(i, (vx, vy))| {
@@ -424,6 +429,7 @@ impl<K: Kernel> Simulation<K> {
         let max_accel = ps
             .vx
             .par_iter_mut()
+            .with_min_len(256)
             .zip(ps.vy.par_iter_mut())
             .enumerate()
             .map(|(i, (vx, vy))| {
