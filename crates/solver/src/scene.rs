@@ -140,6 +140,10 @@ pub struct Probes {
     /// Residual water height at the left wall (`left_wall_height_m`).
     #[serde(default = "yes")]
     pub left_wall_height: bool,
+    /// Mechanical energy of the fluid per metre of span (J/m):
+    /// `kinetic_energy_j_per_m`, `potential_energy_j_per_m` (above y = 0).
+    #[serde(default)]
+    pub energy: bool,
     /// Water height at these x positions (`gauge_x0.300_height_m`).
     #[serde(default)]
     pub gauges_x_m: Vec<f64>,
@@ -161,6 +165,7 @@ impl Default for Probes {
             sample_interval_s: default_sample_interval(),
             front: true,
             left_wall_height: true,
+            energy: false,
             gauges_x_m: Vec::new(),
             pressure: Vec::new(),
         }
@@ -297,6 +302,10 @@ impl Scene {
         }
         for s in &self.probes.pressure {
             names.push(format!("pressure_{}_pa", s.name));
+        }
+        if self.probes.energy {
+            names.push("kinetic_energy_j_per_m".to_string());
+            names.push("potential_energy_j_per_m".to_string());
         }
         names
     }

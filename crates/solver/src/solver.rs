@@ -614,6 +614,17 @@ impl<K: Kernel> Simulation<K> {
                 s.y_m,
             ));
         }
+        if pr.energy {
+            let (mut kinetic, mut potential) = (0.0, 0.0);
+            for i in 0..ps.len() {
+                if ps.kind[i] == ParticleKind::Fluid {
+                    kinetic += 0.5 * ps.mass[i] * (ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]);
+                    potential += ps.mass[i] * self.g * ps.y[i];
+                }
+            }
+            values.push(kinetic);
+            values.push(potential);
+        }
         Sample {
             t_s: self.t + self.scene.numerics.time_shift_s,
             values,
