@@ -550,11 +550,19 @@ fn figures(ctx: &Ctx, variant: &str, md: &mut String) -> Result<(), Box<dyn std:
     Ok(())
 }
 
-fn asym_sentence(ratio: f64, tol: f64) -> &'static str {
-    if in_asymptotic_range(ratio, tol) {
-        "in the asymptotic range"
-    } else {
-        "not in the asymptotic range"
+/// The verdict on the asymptotic range: Roache's ratio within `tol` of 1
+/// and an observed order inside the plausible band (a p far above the
+/// scheme's formal order means the three values only happen to line up).
+fn asym_sentence(ratio: f64, order: f64, tol: f64, band: (f64, f64)) -> String {
+    let ok_ratio = in_asymptotic_range(ratio, tol);
+    let ok_order = order >= band.0 && order <= band.1;
+    match (ok_ratio, ok_order) {
+        (true, true) => "in the asymptotic range".into(),
+        (true, false) => format!(
+            "not in the asymptotic range: Roache's ratio is near 1, but p = {order:.2} is outside the plausible band {} .. {} for this scheme",
+            band.0, band.1
+        ),
+        (false, _) => "not in the asymptotic range".into(),
     }
 }
 
@@ -565,6 +573,10 @@ fn convergence_section(
     sc: &[SelfConvergence],
 ) {
     let tol = ctx.input.study.convergence.asymptotic_tolerance;
+    let band = (
+        ctx.input.study.convergence.order_band[0],
+        ctx.input.study.convergence.order_band[1],
+    );
     let _ = writeln!(md, "## Convergence\n");
     let _ = writeln!(md, "Against the experiments: E(dr) proportional to dr^n. *Pairwise* is the paper's ln(E1/E2)/ln(dr1/dr2) between successive spacings; *slope* is the least-squares fit of ln E on ln dr over every spacing; *GCI* is Roache's grid convergence index from the three finest spacings (observed order p solved as in Celik et al. 2008 for unequal ratios, safety factor 1.25), with Roache's asymptotic-range check GCI_23 / (r21^p GCI_12), which is 1 in the asymptotic range (here: within {tol}); with three points and a solved p this ratio equals E(finest)/E(next), i.e. it asks whether refinement still changes the quantity. With four spacings the order is also solved from the three coarsest: agreement of the two orders (within {:.0} %) is a second, independent sign of the asymptotic range. GCI fine % is relative to the finest value (Fs = 1.25). Errors against measurements contain the experiment's own error and need not fall to zero, so their order is a descriptive number, not the solver's order of accuracy.\n", 200.0 * tol);
     if let Some(o) = ctx.paper.get("reported_convergence_order") {
@@ -636,7 +648,7 @@ fn convergence_section(
                         Some(Err(fail)) => format!("; the three coarsest give no order ({fail})"),
                         None => String::new(),
                     };
-                    format!("{head}: observed order {:.2} from the three finest spacings{consistent}. Roache's ratio {:.3}: {}; the Richardson estimate of the MRE at dr → 0 is {:.2} % (the part of the error that refinement does not remove).", g.order, g.asymptotic_ratio, asym_sentence(g.asymptotic_ratio, tol), g.extrapolated)
+                    format!("{head}: observed order {:.2} from the three finest spacings{consistent}. Roache's ratio {:.3}: {}; the Richardson estimate of the MRE at dr → 0 is {:.2} % (the part of the error that refinement does not remove).", g.order, g.asymptotic_ratio, asym_sentence(g.asymptotic_ratio, g.order, tol, band), g.extrapolated)
                 }
                 Some(Err(fail)) => format!("{head}: no GCI, {fail}; not in the asymptotic range."),
                 None => format!("{head}: fewer than three spacings, no GCI."),
@@ -691,7 +703,7 @@ fn convergence_section(
                 s.kernel,
                 s.probe,
                 g.order,
-                asym_sentence(g.asymptotic_ratio, tol)
+                asym_sentence(g.asymptotic_ratio, g.order, tol, band)
             ));
         }
     }
@@ -918,8 +930,10 @@ pub fn write_report(
     }
 
     // kernel ranking via polars
-    if let Ok(rank) = crate::results::kernel_ranking(input.frame) {
-        let _ = writeln!(md, "## Kernels over all spacings\n\nMean, best and worst MRE over the spacings run, per kernel (polars group-by of `results.csv`).\n\n```text\n{rank}\n```\n");
+    if let Ok(table) =
+        crate::results::kernel_ranking(input.frame).and_then(|r| crate::results::to_markdown(&r))
+    {
+        let _ = writeln!(md, "## Kernels over all spacings\n\nMean, best and worst MRE (%) over the spacings run, per kernel, best first (a polars group-by of `results.csv`; faulted cases included over the points they reached).\n\n{table}");
     }
 
     // ---- references

@@ -93,6 +93,31 @@ pub fn kernel_ranking(df: &DataFrame) -> PolarsResult<DataFrame> {
         .collect()
 }
 
+/// A DataFrame as a Markdown table (floats with two decimals).
+pub fn to_markdown(df: &DataFrame) -> PolarsResult<String> {
+    let cols = df.columns();
+    let mut s = String::from("|");
+    for c in cols {
+        s.push_str(&format!(" {} |", c.name()));
+    }
+    s.push_str("\n|");
+    s.push_str(&"---|".repeat(cols.len()));
+    s.push('\n');
+    for i in 0..df.height() {
+        s.push('|');
+        for c in cols {
+            let cell = match c.get(i)? {
+                AnyValue::Float64(v) => format!("{v:.2}"),
+                AnyValue::Null => "–".to_string(),
+                other => other.str_value().to_string(),
+            };
+            s.push_str(&format!(" {cell} |"));
+        }
+        s.push('\n');
+    }
+    Ok(s)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

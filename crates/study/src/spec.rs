@@ -40,6 +40,12 @@ pub struct ConvergenceSettings {
     /// |GCI_23 / (r^p GCI_12) - 1| below this counts as asymptotic.
     #[serde(default = "d_asym")]
     pub asymptotic_tolerance: f64,
+    /// Observed orders outside [lo, hi] are not taken as asymptotic.
+    #[serde(default = "d_band")]
+    pub order_band: [f64; 2],
+}
+fn d_band() -> [f64; 2] {
+    [0.5, 3.0]
 }
 fn d_asym() -> f64 {
     0.1
@@ -48,6 +54,7 @@ impl Default for ConvergenceSettings {
     fn default() -> Self {
         ConvergenceSettings {
             asymptotic_tolerance: d_asym(),
+            order_band: d_band(),
         }
     }
 }
@@ -462,6 +469,23 @@ impl Study {
                     StudyError::new(file, format!("is {t}; allowed: > 0 s")).field("end_time_s"),
                 );
             }
+        }
+        let [lo, hi] = raw.convergence.order_band;
+        if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
+            errs.push(
+                StudyError::new(
+                    file,
+                    format!("is [{lo}, {hi}]; allowed: [lo, hi] with 0 <= lo < hi"),
+                )
+                .field("convergence.order_band"),
+            );
+        }
+        let tol = raw.convergence.asymptotic_tolerance;
+        if !(tol.is_finite() && tol > 0.0) {
+            errs.push(
+                StudyError::new(file, format!("is {tol}; allowed: > 0"))
+                    .field("convergence.asymptotic_tolerance"),
+            );
         }
         let paper_tables = raw.paper_tables.as_ref().map(|p| dir.join(p));
         if let Some(p) = &paper_tables {
