@@ -3,6 +3,9 @@
 //! the project's METHOD.md. Physics only: it reads no files and draws no
 //! progress bars; callers watch a run through [`Observer`].
 
+// Structure-of-arrays loops index several arrays by particle at once.
+#![allow(clippy::needless_range_loop)]
+
 pub mod geometry;
 pub mod kernel;
 pub mod linear_solver;

@@ -91,8 +91,8 @@ impl Particles {
         for (new, &old) in order.iter().enumerate() {
             inverse[old as usize] = new as u32;
         }
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            let old: Vec<T> = v.clone();
+        fn apply<T: Copy>(v: &mut [T], order: &[u32]) {
+            let old: Vec<T> = v.to_vec();
             for (new, &o) in order.iter().enumerate() {
                 v[new] = old[o as usize];
             }

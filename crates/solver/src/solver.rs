@@ -92,11 +92,7 @@ impl<K: Kernel> Simulation<K> {
         let dr = settings.spacing_m;
         let h = scene.numerics.h_over_dr * dr;
         let layout = geometry::build::<K>(scene, dr, h);
-        let gate_present = layout
-            .particles
-            .kind
-            .iter()
-            .any(|k| *k == ParticleKind::Gate);
+        let gate_present = layout.particles.kind.contains(&ParticleKind::Gate);
         // The skin must cover the relative displacement of a pair within one
         // step (2 cfl h at most); checked every step, with a re-sort if not.
         let skin = (2.2 * scene.numerics.cfl).max(0.5) * h;

@@ -120,8 +120,8 @@ fn short_dam_break_front_matches_koshizuka_and_oka() {
     // Experiment 1, dr = 0.008, to T = t sqrt(2g/L) = 2.5; front MRE against
     // Koshizuka & Oka's measured points (T <= 2.5) below 25%.
     let s = scene("koshizuka_oka_1996");
-    let l = 0.146;
-    let t_scale = (2.0 * 9.81 / l as f64).sqrt();
+    let l: f64 = 0.146;
+    let t_scale = (2.0 * 9.81 / l).sqrt();
     let settings = RunSettings {
         spacing_m: 0.008,
         kernel: KernelKind::Cubic,
