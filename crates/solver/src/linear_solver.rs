@@ -40,11 +40,11 @@ pub fn mat_vec(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
         .enumerate()
         .for_each(|(i, yi)| {
             let (s, e) = (indptr[i], indptr[i + 1]);
-            let mut acc = 0.0;
-            for k in s..e {
-                acc += data[k] * x[indices[k]];
-            }
-            *yi = acc;
+            *yi = data[s..e]
+                .iter()
+                .zip(&indices[s..e])
+                .map(|(a, &j)| a * x[j])
+                .sum();
         });
 }
 

@@ -84,6 +84,10 @@ pub struct Simulation<K: Kernel> {
     max_wall_penetration: f64,
     /// Neighbours of a particle inside a full lattice.
     lattice_neighbours: usize,
+    /// When set, every step keeps a copy of its PPE system (matrix, rhs) in
+    /// `last_system`, for solver comparisons.
+    pub keep_system: bool,
+    pub last_system: Option<(sprs::CsMat<f64>, Vec<f64>)>,
     _kernel: std::marker::PhantomData<K>,
 }
 
@@ -130,6 +134,8 @@ impl<K: Kernel> Simulation<K> {
             wall_reflections: 0,
             max_wall_penetration: 0.0,
             lattice_neighbours: geometry::lattice_neighbours(K::SUPPORT * h / dr),
+            keep_system: false,
+            last_system: None,
             scene: scene.clone(),
             _kernel: std::marker::PhantomData,
         }
@@ -252,6 +258,9 @@ impl<K: Kernel> Simulation<K> {
             n.ppe_max_iterations,
         );
         let unknowns = a.rows();
+        if self.keep_system {
+            self.last_system = Some((a.clone(), self.ppe.rhs.clone()));
+        }
         self.ppe.recycle(a);
         let t_solve = Instant::now();
         if !report.relative_residual.is_finite() {
