@@ -13,10 +13,40 @@ const CHUNK: usize = 2048;
 /// more time in the scheduler than in arithmetic).
 const MIN_LEN: usize = 4096;
 
+/// Below this length a vector update runs on the calling thread: rayon's
+/// fork-join costs more than the arithmetic (PPE systems of experiment 1 at
+/// dr = 0.006 have ~1,200 unknowns).
+const SEQUENTIAL_BELOW: usize = 16_384;
+
+/// out[i] = f(i, out[i]) for every i, in parallel for long vectors. Each
+/// element is computed the same way either way: results do not depend on
+/// the thread count.
+#[inline]
+fn update<F: Fn(usize, f64) -> f64 + Sync>(out: &mut [f64], f: F) {
+    if out.len() < SEQUENTIAL_BELOW {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = f(i, *o);
+        }
+    } else {
+        out.par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .enumerate()
+            .for_each(|(i, o)| *o = f(i, *o));
+    }
+}
+
 /// Deterministic parallel dot product: fixed chunks summed in order.
 pub fn dot(a: &[f64], b: &[f64], partial: &mut Vec<f64>) -> f64 {
     let chunks = a.len().div_ceil(CHUNK);
     partial.resize(chunks, 0.0);
+    if a.len() < SEQUENTIAL_BELOW {
+        for (c, out) in partial.iter_mut().enumerate() {
+            let s = c * CHUNK;
+            let e = (s + CHUNK).min(a.len());
+            *out = a[s..e].iter().zip(&b[s..e]).map(|(x, y)| x * y).sum();
+        }
+        return partial.iter().sum();
+    }
     partial
         .par_iter_mut()
         .with_min_len(4)
@@ -124,12 +154,9 @@ impl BiCgStab {
                 converged: true,
             };
         }
-        mat_vec(a, x, &mut self.r);
-        self.r
-            .par_iter_mut()
-            .with_min_len(MIN_LEN)
-            .zip(b.par_iter())
-            .for_each(|(r, b)| *r = b - *r);
+        mat_vec(a, x, &mut self.t);
+        let ax = &self.t;
+        update(&mut self.r, |i, _| b[i] - ax[i]);
         let mut res = dot(&self.r, &self.r, &mut self.partial).sqrt() / b_norm;
         if res <= tol {
             return SolveReport {
@@ -150,32 +177,17 @@ impl BiCgStab {
                 };
             }
             let beta = (rho / rho_old) * (alpha / omega);
-            {
-                let (v, r) = (&self.v, &self.r);
-                self.p
-                    .par_iter_mut()
-                    .with_min_len(MIN_LEN)
-                    .enumerate()
-                    .for_each(|(i, p)| *p = r[i] + beta * (*p - omega * v[i]));
-            }
+            let (v, r) = (&self.v, &self.r);
+            update(&mut self.p, |i, p| r[i] + beta * (p - omega * v[i]));
             precondition(&self.inv_diag, &self.p, &mut self.p_hat);
             mat_vec(a, &self.p_hat, &mut self.v);
             alpha = rho / dot(&self.r_hat, &self.v, &mut self.partial);
-            {
-                let (v, r) = (&self.v, &self.r);
-                self.s
-                    .par_iter_mut()
-                    .with_min_len(MIN_LEN)
-                    .enumerate()
-                    .for_each(|(i, s)| *s = r[i] - alpha * v[i]);
-            }
+            let (v, r) = (&self.v, &self.r);
+            update(&mut self.s, |i, _| r[i] - alpha * v[i]);
             let s_norm = dot(&self.s, &self.s, &mut self.partial).sqrt() / b_norm;
             if s_norm <= tol {
                 let ph = &self.p_hat;
-                x.par_iter_mut()
-                    .with_min_len(MIN_LEN)
-                    .enumerate()
-                    .for_each(|(i, xi)| *xi += alpha * ph[i]);
+                update(x, |i, xi| xi + alpha * ph[i]);
                 return SolveReport {
                     iterations: it,
                     relative_residual: s_norm,
@@ -190,19 +202,10 @@ impl BiCgStab {
             } else {
                 0.0
             };
-            {
-                let (ph, sh) = (&self.p_hat, &self.s_hat);
-                x.par_iter_mut()
-                    .with_min_len(MIN_LEN)
-                    .enumerate()
-                    .for_each(|(i, xi)| *xi += alpha * ph[i] + omega * sh[i]);
-                let (s, t) = (&self.s, &self.t);
-                self.r
-                    .par_iter_mut()
-                    .with_min_len(MIN_LEN)
-                    .enumerate()
-                    .for_each(|(i, r)| *r = s[i] - omega * t[i]);
-            }
+            let (ph, sh) = (&self.p_hat, &self.s_hat);
+            update(x, |i, xi| xi + alpha * ph[i] + omega * sh[i]);
+            let (s, t) = (&self.s, &self.t);
+            update(&mut self.r, |i, _| s[i] - omega * t[i]);
             res = dot(&self.r, &self.r, &mut self.partial).sqrt() / b_norm;
             if res <= tol {
                 return SolveReport {
@@ -229,10 +232,7 @@ impl BiCgStab {
 }
 
 fn precondition(inv_diag: &[f64], v: &[f64], out: &mut [f64]) {
-    out.par_iter_mut()
-        .with_min_len(MIN_LEN)
-        .enumerate()
-        .for_each(|(i, o)| *o = inv_diag[i] * v[i]);
+    update(out, |i, _| inv_diag[i] * v[i]);
 }
 
 #[cfg(test)]
