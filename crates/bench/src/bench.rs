@@ -1,0 +1,789 @@
+//! The fixed bench: every case run one at a time in its own child process,
+//! `repetitions` times; medians; the front error beside the time; a
+//! comparison with the figures of the previous run kept in the repository.
+
+use crate::child::{run_child, CaseSpec, ChildResult};
+use crate::profile::{self, Profile};
+use crate::reference::{parse_table, read_columns};
+use crate::stats::{self, Comparison, THRESHOLDS};
+use isph_solver::KernelKind;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// Runs of every case; the median is reported (default 3).
+    pub repetitions: usize,
+    /// One repetition of the coarse (dr = 0.008) cases into reports/bench-quick/.
+    pub quick: bool,
+    /// Profile a short case with callgrind when valgrind is installed.
+    pub profile: bool,
+    /// One line per run on stderr.
+    pub progress: bool,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        BenchOptions {
+            repetitions: 3,
+            quick: false,
+            profile: true,
+            progress: true,
+        }
+    }
+}
+
+/// How a reference series maps onto the model's SI front position.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrontReference {
+    pub file: &'static str,
+    pub time_column: &'static str,
+    pub value_column: &'static str,
+    /// Reference time = t_s * time_factor.
+    pub dimensionless_time: bool,
+    /// Reference value = x_m / L (else metres).
+    pub value_over_l: bool,
+    pub note: &'static str,
+}
+
+/// One case of the fixed set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchCase {
+    pub key: String,
+    pub experiment: &'static str,
+    pub scene: &'static str,
+    pub spacing_m: f64,
+    pub kernel: KernelKind,
+    /// None: the scene's end time.
+    pub end_time_s: Option<f64>,
+    pub reference: FrontReference,
+}
+
+const KO_FRONT: FrontReference = FrontReference {
+    file: "reference_data/koshizuka_oka_1996_front_exp.csv",
+    time_column: "T",
+    value_column: "Z",
+    dimensionless_time: true,
+    value_over_l: true,
+    note: "Koshizuka & Oka (1996) experiment, T = t sqrt(2g/L), Z = x/L, while Z < 4 (right wall)",
+};
+
+const CRUCHAGA_FRONT: FrontReference = FrontReference {
+    file: "reference_data/cruchaga_2007_front_photo_estimates.csv",
+    time_column: "t_s",
+    value_column: "x_m_v1",
+    dimensionless_time: false,
+    value_over_l: false,
+    note:
+        "Cruchaga et al. (2007) photo estimates x_m_v1 vs t_s, ROUGH, while x < 0.42 m (right wall)",
+};
+
+/// The fixed set (cubic spline, to the scenes' end time 1.0 s).
+pub fn fixed_cases(quick: bool) -> Vec<BenchCase> {
+    let spacings: (&[f64], &[f64]) = if quick {
+        (&[0.008], &[0.008])
+    } else {
+        (&[0.006, 0.003], &[0.003])
+    };
+    let mut v = Vec::new();
+    for &dr in spacings.0 {
+        v.push(BenchCase {
+            key: format!("exp1-cubic-{dr}"),
+            experiment: "exp1",
+            scene: "studies/scenes/koshizuka_oka_1996.toml",
+            spacing_m: dr,
+            kernel: KernelKind::Cubic,
+            end_time_s: None,
+            reference: KO_FRONT,
+        });
+    }
+    for &dr in spacings.1 {
+        v.push(BenchCase {
+            key: format!("exp2-cubic-{dr}"),
+            experiment: "exp2",
+            scene: "studies/scenes/cruchaga_2007.toml",
+            spacing_m: dr,
+            kernel: KernelKind::Cubic,
+            end_time_s: None,
+            reference: CRUCHAGA_FRONT,
+        });
+    }
+    v
+}
+
+/// The figures of one case (a row of bench.csv).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CaseRow {
+    pub case: String,
+    pub experiment: String,
+    pub kernel: String,
+    pub spacing_m: f64,
+    pub end_time_s: f64,
+    pub t_reached_s: f64,
+    pub repetitions: usize,
+    pub particles: usize,
+    pub fluid_particles: usize,
+    pub steps: usize,
+    pub wall_median_s: f64,
+    pub wall_min_s: f64,
+    pub wall_max_s: f64,
+    pub process_median_s: f64,
+    pub us_per_particle_step: f64,
+    pub ppe_iters_per_step: f64,
+    pub ppe_unconverged_steps: usize,
+    pub share_neighbours: f64,
+    pub share_density: f64,
+    pub share_assembly: f64,
+    pub share_solve: f64,
+    pub share_rest: f64,
+    pub peak_rss_mb: f64,
+    pub mre_pct: f64,
+    pub mre_points: usize,
+    pub threads: usize,
+    /// Every repetition gave the same front series, bit for bit.
+    pub reproducible: bool,
+    /// "complete" or the fault.
+    pub status: String,
+}
+
+pub const CSV_HEADER: &str = "case,experiment,kernel,spacing_m,end_time_s,t_reached_s,repetitions,particles,fluid_particles,steps,wall_median_s,wall_min_s,wall_max_s,process_median_s,us_per_particle_step,ppe_iters_per_step,ppe_unconverged_steps,share_neighbours,share_density,share_assembly,share_solve,share_rest,peak_rss_mb,front_mre_pct,front_mre_points,threads,reproducible,status";
+
+fn csv_quote(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
+    } else {
+        s.to_string()
+    }
+}
+
+impl CaseRow {
+    pub fn csv_line(&self) -> String {
+        let f = |x: f64| {
+            if x.is_finite() {
+                format!("{x}")
+            } else {
+                String::new()
+            }
+        };
+        [
+            csv_quote(&self.case),
+            csv_quote(&self.experiment),
+            csv_quote(&self.kernel),
+            f(self.spacing_m),
+            f(self.end_time_s),
+            f(self.t_reached_s),
+            self.repetitions.to_string(),
+            self.particles.to_string(),
+            self.fluid_particles.to_string(),
+            self.steps.to_string(),
+            f(self.wall_median_s),
+            f(self.wall_min_s),
+            f(self.wall_max_s),
+            f(self.process_median_s),
+            f(self.us_per_particle_step),
+            f(self.ppe_iters_per_step),
+            self.ppe_unconverged_steps.to_string(),
+            f(self.share_neighbours),
+            f(self.share_density),
+            f(self.share_assembly),
+            f(self.share_solve),
+            f(self.share_rest),
+            f(self.peak_rss_mb),
+            f(self.mre_pct),
+            self.mre_points.to_string(),
+            self.threads.to_string(),
+            self.reproducible.to_string(),
+            csv_quote(&self.status),
+        ]
+        .join(",")
+    }
+}
+
+pub fn rows_csv(rows: &[CaseRow]) -> String {
+    let mut s = String::from(CSV_HEADER);
+    s.push('\n');
+    for r in rows {
+        s.push_str(&r.csv_line());
+        s.push('\n');
+    }
+    s
+}
+
+/// Read bench.csv / baseline.csv back (by column name, so a baseline written
+/// by an older version with fewer columns still reads).
+pub fn parse_rows(text: &str) -> Result<Vec<CaseRow>, String> {
+    let (header, rows) = parse_table(text)?;
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let need = |name: &str| col(name).ok_or(format!("no column {name}"));
+    let (ic, iw, im) = (
+        need("case")?,
+        need("wall_median_s")?,
+        need("front_mre_pct")?,
+    );
+    let num = |r: &[String], name: &str| -> f64 {
+        col(name)
+            .and_then(|i| r[i].parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    let int = |r: &[String], name: &str| -> usize {
+        col(name)
+            .and_then(|i| r[i].parse::<usize>().ok())
+            .unwrap_or(0)
+    };
+    let text_of = |r: &[String], name: &str| col(name).map(|i| r[i].clone()).unwrap_or_default();
+    Ok(rows
+        .iter()
+        .map(|r| CaseRow {
+            case: r[ic].clone(),
+            experiment: text_of(r, "experiment"),
+            kernel: text_of(r, "kernel"),
+            spacing_m: num(r, "spacing_m"),
+            end_time_s: num(r, "end_time_s"),
+            t_reached_s: num(r, "t_reached_s"),
+            repetitions: int(r, "repetitions"),
+            particles: int(r, "particles"),
+            fluid_particles: int(r, "fluid_particles"),
+            steps: int(r, "steps"),
+            wall_median_s: r[iw].parse().unwrap_or(f64::NAN),
+            wall_min_s: num(r, "wall_min_s"),
+            wall_max_s: num(r, "wall_max_s"),
+            process_median_s: num(r, "process_median_s"),
+            us_per_particle_step: num(r, "us_per_particle_step"),
+            ppe_iters_per_step: num(r, "ppe_iters_per_step"),
+            ppe_unconverged_steps: int(r, "ppe_unconverged_steps"),
+            share_neighbours: num(r, "share_neighbours"),
+            share_density: num(r, "share_density"),
+            share_assembly: num(r, "share_assembly"),
+            share_solve: num(r, "share_solve"),
+            share_rest: num(r, "share_rest"),
+            peak_rss_mb: num(r, "peak_rss_mb"),
+            mre_pct: r[im].parse().unwrap_or(f64::NAN),
+            mre_points: int(r, "front_mre_points"),
+            threads: int(r, "threads"),
+            reproducible: text_of(r, "reproducible") == "true",
+            status: text_of(r, "status"),
+        })
+        .collect())
+}
+
+/// The front error of one run against a case's reference.
+pub fn front_mre(
+    root: &Path,
+    case: &BenchCase,
+    scene: &isph_solver::Scene,
+    r: &ChildResult,
+) -> Result<(f64, usize), String> {
+    let refr = &case.reference;
+    let cols = read_columns(
+        &root.join(refr.file),
+        &[refr.time_column, refr.value_column],
+    )?;
+    let l = scene.column.width_m;
+    let g = scene.fluid.gravity_m_s2;
+    let ft = if refr.dimensionless_time {
+        (2.0 * g / l).sqrt()
+    } else {
+        1.0
+    };
+    let fv = if refr.value_over_l { 1.0 / l } else { 1.0 };
+    let wall = scene.tank.length_m * fv;
+    // the reference's valid window: before the front reaches the right wall
+    let (rt, rv): (Vec<f64>, Vec<f64>) = cols[0]
+        .iter()
+        .zip(&cols[1])
+        .filter(|(_, v)| **v < wall)
+        .map(|(t, v)| (*t, *v))
+        .unzip();
+    let (mt, mv): (Vec<f64>, Vec<f64>) = r
+        .t_s
+        .iter()
+        .zip(&r.front_x_m)
+        .filter(|(t, v)| t.is_finite() && v.is_finite())
+        .map(|(t, v)| (t * ft, v * fv))
+        .unzip();
+    Ok(stats::mre_pct(&mt, &mv, &rt, &rv))
+}
+
+/// What one bench run produced.
+#[derive(Clone, Debug)]
+pub struct BenchReport {
+    pub rows: Vec<CaseRow>,
+    pub comparisons: Vec<(String, Option<Comparison>)>,
+    /// A baseline was written by this run (none existed).
+    pub wrote_baseline: bool,
+    pub out_dir: PathBuf,
+    pub loadavg_start: String,
+    pub loadavg_end: String,
+    pub profile: Option<Result<Profile, String>>,
+    pub wall_s: f64,
+}
+
+impl BenchReport {
+    /// Any case flagged slower or less accurate than the baseline.
+    pub fn regressions(&self) -> Vec<String> {
+        self.comparisons
+            .iter()
+            .filter_map(|(k, c)| {
+                let c = c.as_ref()?;
+                (c.slower || c.less_accurate).then(|| k.clone())
+            })
+            .collect()
+    }
+}
+
+fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unavailable".into())
+}
+
+fn load1(s: &str) -> f64 {
+    s.split_whitespace()
+        .next()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(f64::NAN)
+}
+
+fn cpus() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|x| x.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
+/// Which solver the figures belong to: the source hash the binary was
+/// built from, whether that is the source on disk, and the git state.
+fn solver_provenance(root: &Path) -> String {
+    let run = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .current_dir(root)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let head = run(&["rev-parse", "--short", "HEAD"]).unwrap_or_else(|| "unknown".into());
+    let last = run(&["log", "-1", "--format=%h %s", "--", "crates/solver"])
+        .unwrap_or_else(|| "unknown".into());
+    let dirty = run(&["status", "--porcelain", "--", "crates/solver"])
+        .map(|s| !s.is_empty())
+        .unwrap_or(false);
+    let on_disk = format!(
+        "{:016x}",
+        crate::solver_source_hash(&root.join("crates/solver"))
+    );
+    let built = crate::BUILT_SOLVER_HASH;
+    format!(
+        "solver source hash `{built}`{}; git HEAD `{head}`, last solver commit `{last}`{}",
+        if on_disk == built {
+            " (the source on disk)".to_string()
+        } else {
+            format!(" (**the source on disk is now `{on_disk}`: the binary is stale**)")
+        },
+        if dirty {
+            ", with uncommitted changes in crates/solver"
+        } else {
+            ""
+        }
+    )
+}
+
+fn utc_now() -> String {
+    std::process::Command::new("date")
+        .args(["-u", "+%Y-%m-%d %H:%M:%S UTC"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default()
+}
+
+/// Figures of one case from its repetitions.
+pub fn case_row(case: &BenchCase, runs: &[ChildResult], mre: (f64, usize)) -> CaseRow {
+    let s0 = &runs[0].summary;
+    let walls: Vec<f64> = runs.iter().map(|r| r.summary.wall_time.total_s).collect();
+    let share = |f: &dyn Fn(&isph_solver::PhaseTimes) -> f64| {
+        stats::median(
+            &runs
+                .iter()
+                .map(|r| f(&r.summary.wall_time) / r.summary.wall_time.total_s)
+                .collect::<Vec<_>>(),
+        )
+    };
+    let (wmin, wmax) = stats::min_max(&walls);
+    let wall_median_s = stats::median(&walls);
+    let reproducible = runs
+        .iter()
+        .all(|r| r.front_x_m == runs[0].front_x_m && r.summary.steps == s0.steps);
+    let status = runs
+        .iter()
+        .find_map(|r| r.fault.clone())
+        .map(|f| format!("fault: {f}"))
+        .unwrap_or_else(|| "complete".into());
+    CaseRow {
+        case: case.key.clone(),
+        experiment: case.experiment.into(),
+        kernel: case.kernel.name().into(),
+        spacing_m: case.spacing_m,
+        end_time_s: s0.end_time_s,
+        t_reached_s: s0.t_reached_s,
+        repetitions: runs.len(),
+        particles: s0.particles.total,
+        fluid_particles: s0.particles.fluid,
+        steps: s0.steps,
+        wall_median_s,
+        wall_min_s: wmin,
+        wall_max_s: wmax,
+        process_median_s: stats::median(&runs.iter().map(|r| r.process_s).collect::<Vec<_>>()),
+        us_per_particle_step: stats::us_per_particle_step(
+            wall_median_s,
+            s0.particles.total,
+            s0.steps,
+        ),
+        ppe_iters_per_step: s0.ppe_iterations.mean,
+        ppe_unconverged_steps: s0.ppe_unconverged_steps,
+        share_neighbours: share(&|p| p.neighbours_s),
+        share_density: share(&|p| p.density_s),
+        share_assembly: share(&|p| p.assembly_s),
+        share_solve: share(&|p| p.solve_s),
+        share_rest: share(&|p| p.rest_s),
+        peak_rss_mb: runs
+            .iter()
+            .filter_map(|r| r.vm_hwm_kb)
+            .max()
+            .map(|kb| kb as f64 / 1024.0)
+            .unwrap_or(f64::NAN),
+        mre_pct: mre.0,
+        mre_points: mre.1,
+        threads: s0.threads,
+        reproducible,
+        status,
+    }
+}
+
+/// Run the fixed set, write `reports/bench/` (or `reports/bench-quick/`):
+/// README.md, bench.csv and, if absent, baseline.csv.
+pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String> {
+    let started = std::time::Instant::now();
+    let out_dir = root.join(if opts.quick {
+        "reports/bench-quick"
+    } else {
+        "reports/bench"
+    });
+    std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let reps = if opts.quick {
+        1
+    } else {
+        opts.repetitions.max(1)
+    };
+    let work = std::env::temp_dir().join(format!("isph-bench-{}", std::process::id()));
+    let loadavg_start = loadavg();
+    if opts.progress {
+        eprintln!("bench: load average at start {loadavg_start}");
+    }
+    let cases = fixed_cases(opts.quick);
+    // every scene and reference is read before any case runs
+    let mut scenes = Vec::new();
+    for c in &cases {
+        let scene = isph_io::load_scene(&root.join(c.scene)).map_err(|e| e.to_string())?;
+        scene
+            .validate_spacing(c.spacing_m)
+            .map_err(|e| format!("{}: {}", c.key, e.message))?;
+        read_columns(
+            &root.join(c.reference.file),
+            &[c.reference.time_column, c.reference.value_column],
+        )?;
+        scenes.push(scene);
+    }
+    let mut rows = Vec::new();
+    for (case, scene) in cases.iter().zip(&scenes) {
+        let spec = CaseSpec {
+            scene: root.join(case.scene),
+            spacing_m: case.spacing_m,
+            kernel: case.kernel,
+            end_time_s: case.end_time_s,
+        };
+        let mut runs = Vec::new();
+        for rep in 0..reps {
+            let r = run_child(&spec, &work, &format!("{}-{rep}", case.key), &[], &[])?;
+            if opts.progress {
+                eprintln!(
+                    "bench: {} run {}/{}: {:.2} s, {} particles, {} steps, load {}",
+                    case.key,
+                    rep + 1,
+                    reps,
+                    r.summary.wall_time.total_s,
+                    r.summary.particles.total,
+                    r.summary.steps,
+                    loadavg()
+                );
+            }
+            runs.push(r);
+        }
+        let mre = front_mre(root, case, scene, &runs[0])?;
+        rows.push(case_row(case, &runs, mre));
+    }
+    let prof = if opts.profile {
+        if opts.progress {
+            eprintln!("bench: profiling a short case (callgrind, 1 thread) ...");
+        }
+        Some(profile::profile_short_case(root, &work, opts.quick))
+    } else {
+        None
+    };
+    let loadavg_end = loadavg();
+    let _ = std::fs::remove_dir_all(&work);
+
+    let baseline_path = out_dir.join("baseline.csv");
+    let baseline = match std::fs::read_to_string(&baseline_path) {
+        Ok(t) => Some(parse_rows(&t).map_err(|e| format!("{}: {e}", baseline_path.display()))?),
+        Err(_) => None,
+    };
+    let comparisons: Vec<(String, Option<Comparison>)> = rows
+        .iter()
+        .map(|r| {
+            let c = baseline.as_ref().and_then(|b| {
+                b.iter().find(|x| x.case == r.case).map(|x| {
+                    stats::compare(
+                        (r.wall_median_s, r.mre_pct),
+                        (x.wall_median_s, x.mre_pct),
+                        THRESHOLDS,
+                    )
+                })
+            });
+            (r.case.clone(), c)
+        })
+        .collect();
+    let csv = rows_csv(&rows);
+    let wrote_baseline = baseline.is_none();
+    let report = BenchReport {
+        rows,
+        comparisons,
+        wrote_baseline,
+        out_dir: out_dir.clone(),
+        loadavg_start,
+        loadavg_end,
+        profile: prof,
+        wall_s: started.elapsed().as_secs_f64(),
+    };
+    let readme = readme(root, opts, reps, &report, baseline.as_deref());
+    let w = |p: &Path, b: &[u8]| isph_io::write_atomic(p, b).map_err(|e| e.to_string());
+    w(&out_dir.join("bench.csv"), csv.as_bytes())?;
+    if wrote_baseline {
+        w(&baseline_path, csv.as_bytes())?;
+    }
+    w(&out_dir.join("README.md"), readme.as_bytes())?;
+    if opts.progress {
+        eprintln!("bench: load average at end {}", report.loadavg_end);
+    }
+    Ok(report)
+}
+
+fn fmt(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "–".into()
+    }
+}
+
+fn pct(x: f64) -> String {
+    fmt(100.0 * x, 1)
+}
+
+fn readme(
+    root: &Path,
+    opts: &BenchOptions,
+    reps: usize,
+    rep: &BenchReport,
+    baseline: Option<&[CaseRow]>,
+) -> String {
+    let mut s = String::new();
+    let n = cpus();
+    let (l0, l1) = (load1(&rep.loadavg_start), load1(&rep.loadavg_end));
+    let _ = writeln!(
+        s,
+        "# Bench{}\n\nGenerated by `cargo xtask bench{}` on {}; {}. \
+         {} CPUs ({}); whole bench {:.0} s.\n",
+        if opts.quick { " (quick)" } else { "" },
+        if opts.quick { " --quick" } else { "" },
+        utc_now(),
+        solver_provenance(root),
+        n,
+        cpu_model(),
+        rep.wall_s
+    );
+    let _ = writeln!(
+        s,
+        "Load average (/proc/loadavg) at start `{}`, at end `{}`.",
+        rep.loadavg_start, rep.loadavg_end
+    );
+    if l0 > 0.5 || l1 > n as f64 + 0.5 {
+        let _ = writeln!(
+            s,
+            "\n> **NOISY MACHINE**: the 1-minute load was {l0:.2} before the bench started \
+             ({n} CPUs): other work shared the cores, so the wall times below are upper bounds \
+             and the min-max spread shows the noise. Compare ratios of runs made on a quiet machine.\n"
+        );
+    } else {
+        s.push_str("\nNo other load detected at the start.\n\n");
+    }
+    s.push_str(
+        "Fixed set: cubic spline, each scene to its end time (1.0 s). Every run is a child \
+         process started one at a time (never two at once). Wall time is the solver's own \
+         step-loop total (`summary.wall_time.total_s`); the figures are medians of the \
+         repetitions. µs/particle-step = median wall / (particles x steps), particles = all \
+         kinds (fluid + wall + dummy + gate at the start). PPE iterations/step: the mean of the \
+         run. Peak memory: VmHWM of the child's /proc/self/status read after its run (its own \
+         resident high-water mark, the max over repetitions). Front MRE: METHOD.md eq. 20, the \
+         model front interpolated onto the reference times while the reference front is short \
+         of the right wall.\n\n",
+    );
+    let _ = writeln!(
+        s,
+        "## Cases ({reps} repetition{})\n",
+        if reps == 1 { "" } else { "s" }
+    );
+    s.push_str(
+        "| case | particles (fluid) | steps | wall median s | min - max s | µs/particle-step | \
+         PPE iters/step | peak MB | front MRE % (points) | threads | status |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in &rep.rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} ({}) | {} | {} | {} - {} | {} | {} | {} | {} ({}) | {} | {}{} |",
+            r.case,
+            r.particles,
+            r.fluid_particles,
+            r.steps,
+            fmt(r.wall_median_s, 2),
+            fmt(r.wall_min_s, 2),
+            fmt(r.wall_max_s, 2),
+            fmt(r.us_per_particle_step, 3),
+            fmt(r.ppe_iters_per_step, 1),
+            fmt(r.peak_rss_mb, 1),
+            fmt(r.mre_pct, 2),
+            r.mre_points,
+            r.threads,
+            r.status,
+            if r.reproducible {
+                ""
+            } else {
+                " (repetitions differ!)"
+            }
+        );
+    }
+    s.push_str(
+        "\n### Share of the wall time per phase (median over repetitions)\n\n\
+         | case | neighbours % | density % | assembly % | solve % | rest % |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    for r in &rep.rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} |",
+            r.case,
+            pct(r.share_neighbours),
+            pct(r.share_density),
+            pct(r.share_assembly),
+            pct(r.share_solve),
+            pct(r.share_rest)
+        );
+    }
+    if let [a, b, ..] = &rep.rows[..] {
+        if a.experiment == b.experiment && a.wall_median_s > 0.0 {
+            let _ = writeln!(
+                s,
+                "\nRatios within this run: {} / {}: wall x{:.2}, particles x{:.2}, steps x{:.2}, \
+                 µs/particle-step x{:.2}.",
+                b.case,
+                a.case,
+                b.wall_median_s / a.wall_median_s,
+                b.particles as f64 / a.particles as f64,
+                b.steps as f64 / a.steps as f64,
+                b.us_per_particle_step / a.us_per_particle_step
+            );
+        }
+    }
+    s.push_str("\n## Against the baseline\n\n");
+    match baseline {
+        None => s.push_str(
+            "No `baseline.csv` existed: this run wrote it (these figures are the baseline).\n",
+        ),
+        Some(base) => {
+            let _ = writeln!(
+                s,
+                "Baseline: `baseline.csv` in this folder. Flagged: a median wall time more than \
+                 {:.0} % above the baseline's, or a front MRE more than {} points above it.\n",
+                THRESHOLDS.slowdown * 100.0,
+                THRESHOLDS.mre_points
+            );
+            s.push_str(
+                "| case | wall s (baseline) | wall ratio | µs/particle-step (baseline) | \
+                 MRE % (baseline) | MRE change, points | flag |\n|---|---|---|---|---|---|---|\n",
+            );
+            for (r, (_, c)) in rep.rows.iter().zip(&rep.comparisons) {
+                match (c, base.iter().find(|b| b.case == r.case)) {
+                    (Some(c), Some(b)) => {
+                        let mut flag = Vec::new();
+                        if c.slower {
+                            flag.push("**⚠ SLOWER**");
+                        }
+                        if c.less_accurate {
+                            flag.push("**⚠ LESS ACCURATE**");
+                        }
+                        let _ = writeln!(
+                            s,
+                            "| {} | {} ({}) | {} | {} ({}) | {} ({}) | {:+.2} | {} |",
+                            r.case,
+                            fmt(r.wall_median_s, 2),
+                            fmt(b.wall_median_s, 2),
+                            fmt(c.wall_ratio, 3),
+                            fmt(r.us_per_particle_step, 3),
+                            fmt(b.us_per_particle_step, 3),
+                            fmt(r.mre_pct, 2),
+                            fmt(b.mre_pct, 2),
+                            c.mre_change_points,
+                            if flag.is_empty() {
+                                "ok".to_string()
+                            } else {
+                                flag.join(" ")
+                            }
+                        );
+                    }
+                    _ => {
+                        let _ = writeln!(s, "| {} | not in the baseline | | | | | |", r.case);
+                    }
+                }
+            }
+            let reg = rep.regressions();
+            if reg.is_empty() {
+                s.push_str("\nNo case is flagged.\n");
+            } else {
+                let _ = writeln!(s, "\n**⚠ REGRESSION** in: {}.", reg.join(", "));
+            }
+        }
+    }
+    s.push_str("\n## Profile\n\n");
+    match &rep.profile {
+        None => s.push_str("Not run (`--no-profile`).\n"),
+        Some(Err(e)) => {
+            let _ = writeln!(s, "Skipped: {e}");
+        }
+        Some(Ok(p)) => s.push_str(&profile::markdown(p)),
+    }
+    s.push_str("\n## Files\n\n`bench.csv`: every figure above, one row per case. `baseline.csv`: the figures compared with; delete it to make the next run the baseline.\n");
+    s
+}

@@ -1,0 +1,161 @@
+//! One bench case in a child process, so that its peak memory (VmHWM of
+//! /proc/self/status, read by the child after its run) is its own and no case
+//! disturbs the next one's heap. The parent re-executes its own binary with
+//! the hidden first argument [`CHILD_ARG`], a case file and a result file.
+
+use isph_solver::{KernelKind, RunSettings, Summary};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+use std::time::Instant;
+
+/// Hidden first argument that turns the binary into a bench child.
+pub const CHILD_ARG: &str = "__isph-bench-case";
+
+/// What a child runs.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CaseSpec {
+    pub scene: PathBuf,
+    pub spacing_m: f64,
+    pub kernel: KernelKind,
+    pub end_time_s: Option<f64>,
+}
+
+/// What a child reports.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ChildResult {
+    pub summary: Summary,
+    /// Sample times (s) and the surge front (m).
+    pub t_s: Vec<f64>,
+    pub front_x_m: Vec<f64>,
+    /// Peak resident set of the child (kB), VmHWM.
+    pub vm_hwm_kb: Option<u64>,
+    /// Wall time of the whole child from before the scene is read (s).
+    pub process_s: f64,
+    pub fault: Option<String>,
+}
+
+/// A value in kB from /proc/self/status text (e.g. "VmHWM:   12345 kB").
+pub fn status_kb(status: &str, key: &str) -> Option<u64> {
+    status.lines().find_map(|l| {
+        let rest = l.strip_prefix(key)?.strip_prefix(':')?;
+        rest.split_whitespace().next()?.parse().ok()
+    })
+}
+
+fn run_spec(spec: &CaseSpec) -> Result<ChildResult, String> {
+    let start = Instant::now();
+    let scene = isph_io::load_scene(&spec.scene).map_err(|e| e.to_string())?;
+    let settings = RunSettings {
+        spacing_m: spec.spacing_m,
+        kernel: spec.kernel,
+        end_time_s: spec.end_time_s,
+    };
+    let out = isph_solver::run(&scene, &settings, &mut isph_solver::Quiet).map_err(|errs| {
+        errs.iter()
+            .map(|e| format!("{}: {}", e.field, e.message))
+            .collect::<Vec<_>>()
+            .join("; ")
+    })?;
+    let k = out
+        .probe_names
+        .iter()
+        .position(|n| n == "front_x_m")
+        .ok_or("the scene has no front probe")?;
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    Ok(ChildResult {
+        t_s: out.samples.iter().map(|s| s.t_s).collect(),
+        front_x_m: out.samples.iter().map(|s| s.values[k]).collect(),
+        summary: out.summary,
+        vm_hwm_kb: status_kb(&status, "VmHWM"),
+        process_s: start.elapsed().as_secs_f64(),
+        fault: out.fault.map(|f| f.to_string()),
+    })
+}
+
+/// Call first thing in `main` of any binary that runs [`crate::run_bench`]:
+/// if the process is a bench child, run the case and return its exit code.
+pub fn child_main_from_args() -> Option<ExitCode> {
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) != Some(CHILD_ARG) {
+        return None;
+    }
+    let code = (|| -> Result<(), String> {
+        let (spec_path, out_path) = match (args.get(2), args.get(3)) {
+            (Some(a), Some(b)) => (a, b),
+            _ => return Err(format!("usage: {CHILD_ARG} <case.json> <result.json>")),
+        };
+        let text = std::fs::read_to_string(spec_path).map_err(|e| format!("{spec_path}: {e}"))?;
+        let spec: CaseSpec = serde_json::from_str(&text).map_err(|e| e.to_string())?;
+        let result = run_spec(&spec)?;
+        let json = serde_json::to_vec(&result).map_err(|e| e.to_string())?;
+        isph_io::write_atomic(Path::new(out_path), &json).map_err(|e| e.to_string())
+    })();
+    Some(match code {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bench child: {e}");
+            ExitCode::from(3)
+        }
+    })
+}
+
+/// Run `spec` in a child: `prefix` (e.g. valgrind and its options) then this
+/// binary. Returns the child's result and the folder of its files.
+pub fn run_child(
+    spec: &CaseSpec,
+    work: &Path,
+    tag: &str,
+    prefix: &[String],
+    envs: &[(&str, &str)],
+) -> Result<ChildResult, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("current executable: {e}"))?;
+    std::fs::create_dir_all(work).map_err(|e| format!("{}: {e}", work.display()))?;
+    let spec_path = work.join(format!("{tag}.case.json"));
+    let out_path = work.join(format!("{tag}.result.json"));
+    let _ = std::fs::remove_file(&out_path);
+    std::fs::write(&spec_path, serde_json::to_vec_pretty(spec).unwrap())
+        .map_err(|e| format!("{}: {e}", spec_path.display()))?;
+    let mut cmd = match prefix.split_first() {
+        Some((tool, rest)) => {
+            let mut c = Command::new(tool);
+            c.args(rest).arg(&exe);
+            c
+        }
+        None => Command::new(&exe),
+    };
+    cmd.arg(CHILD_ARG).arg(&spec_path).arg(&out_path);
+    for (k, v) in envs {
+        cmd.env(k, v);
+    }
+    let output = cmd
+        .output()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    if !output.status.success() {
+        return Err(format!(
+            "bench child {tag} failed ({}): {}{}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr).trim(),
+            if output.status.code() == Some(2) {
+                " -- does this binary's main call isph_bench::child_main_from_args() first?"
+            } else {
+                ""
+            }
+        ));
+    }
+    let text = std::fs::read(&out_path).map_err(|e| format!("{}: {e}", out_path.display()))?;
+    serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", out_path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_the_high_water_mark() {
+        let s = "Name:\tx\nVmPeak:\t  200 kB\nVmHWM:\t   12345 kB\nVmRSS:\t 100 kB\n";
+        assert_eq!(status_kb(s, "VmHWM"), Some(12345));
+        assert_eq!(status_kb(s, "VmRSS"), Some(100));
+        assert_eq!(status_kb(s, "VmSwap"), None);
+    }
+}

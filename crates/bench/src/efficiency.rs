@@ -1,0 +1,574 @@
+//! The efficiency report: run time against error over the efficiency
+//! studies (one factor varied at a time around the default setting, since a
+//! study's [overrides] are a cartesian product). Reads each study's
+//! `reports/<study>/results.csv` (hand-parsed) and its case folders
+//! (`case.json` for the settings, `timeseries.csv` for the error against the
+//! finest run of the same settings); writes `reports/efficiency/README.md`
+//! and one PNG per experiment.
+
+use crate::reference::{parse_table, read_columns};
+use crate::stats;
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The efficiency studies, one factor each (studies/efficiency_*.toml).
+pub const DEFAULT_STUDIES: [&str; 3] = [
+    "efficiency_spacing",
+    "efficiency_tolerance",
+    "efficiency_cfl",
+];
+
+/// The default setting the one-factor studies vary around.
+pub const DEFAULT_SPACING: f64 = 0.006;
+pub const DEFAULT_CFL: f64 = 0.2;
+pub const DEFAULT_TOLERANCE: f64 = 1e-6;
+
+/// One case of an efficiency study, with its front errors.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    pub study: String,
+    pub experiment: String,
+    pub kernel: String,
+    pub spacing_m: f64,
+    pub cfl: f64,
+    pub tolerance: f64,
+    pub wall_s: f64,
+    /// Front MRE % against the experiment (the primary reference).
+    pub mre_pct: f64,
+    pub reference: String,
+    /// Front RMS difference % against the finest run of the same settings.
+    pub self_pct: f64,
+    /// Case id of that finest run (empty if this is it).
+    pub finest: String,
+    pub status: String,
+    pub case_id: String,
+    pub case_dir: PathBuf,
+    pub tank_length_m: f64,
+}
+
+impl Point {
+    /// What differs from the default setting ("default" if nothing).
+    pub fn short_label(&self) -> String {
+        let mut v = Vec::new();
+        if self.kernel != "cubic" {
+            v.push(self.kernel.clone());
+        }
+        if (self.spacing_m - DEFAULT_SPACING).abs() > 1e-12 {
+            v.push(format!("dr {}", self.spacing_m));
+        }
+        if (self.cfl - DEFAULT_CFL).abs() > 1e-12 {
+            v.push(format!("cfl {}", self.cfl));
+        }
+        if (self.tolerance / DEFAULT_TOLERANCE - 1.0).abs() > 1e-9 {
+            v.push(format!("tol {:.0e}", self.tolerance));
+        }
+        if v.is_empty() {
+            "default".into()
+        } else {
+            v.join(", ")
+        }
+    }
+
+    pub fn label(&self) -> String {
+        format!(
+            "{}, dr = {} m, CFL = {}, PPE tol = {:.0e}",
+            self.kernel, self.spacing_m, self.cfl, self.tolerance
+        )
+    }
+}
+
+fn num_at(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
+    let mut x = v;
+    for k in path {
+        x = x.get(k)?;
+    }
+    x.as_f64()
+}
+
+/// The front-probe rows of a study's results.csv against the primary
+/// reference, with the settings from each case's case.json.
+pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
+    let dir = root.join("reports").join(study);
+    let path = dir.join("results.csv");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        format!(
+            "{}: {e} (run `cargo xtask study {study} --jobs 1` first)",
+            path.display()
+        )
+    })?;
+    let (header, rows) = parse_table(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or(format!("{}: no column {name}", path.display()))
+    };
+    let (ie, ik, isp, ip, ir, irole, im, iw, ist, iid) = (
+        col("experiment")?,
+        col("kernel")?,
+        col("spacing_m")?,
+        col("probe")?,
+        col("reference")?,
+        col("role")?,
+        col("mre_pct")?,
+        col("wall_s")?,
+        col("status")?,
+        col("case_id")?,
+    );
+    let mut out = Vec::new();
+    for r in rows {
+        if r[ip] != "front_x_m" || r[irole] != "primary" {
+            continue;
+        }
+        let case_dir = dir.join("cases").join(&r[iid]);
+        let case: serde_json::Value = std::fs::read_to_string(case_dir.join("case.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or(serde_json::Value::Null);
+        let scene = case.get("config").and_then(|c| c.get("scene"));
+        let sn = |p: &[&str], d: f64| scene.and_then(|s| num_at(s, p)).unwrap_or(d);
+        out.push(Point {
+            study: study.to_string(),
+            experiment: r[ie].clone(),
+            kernel: r[ik].clone(),
+            spacing_m: r[isp].parse().unwrap_or(f64::NAN),
+            cfl: sn(&["numerics", "cfl"], DEFAULT_CFL),
+            tolerance: sn(&["numerics", "ppe_tolerance"], DEFAULT_TOLERANCE),
+            wall_s: r[iw].parse().unwrap_or(f64::NAN),
+            mre_pct: r[im].parse().unwrap_or(f64::NAN),
+            reference: r[ir].clone(),
+            self_pct: f64::NAN,
+            finest: String::new(),
+            status: r[ist].clone(),
+            case_id: r[iid].clone(),
+            case_dir,
+            tank_length_m: sn(&["tank", "length_m"], f64::NAN),
+        });
+    }
+    Ok(out)
+}
+
+/// Index of the finest run of the same settings for each point: the same
+/// study, experiment and kernel, the smallest (spacing, CFL, tolerance) in
+/// that order. In a one-factor study that is the finest spacing, the
+/// smallest CFL or the tightest tolerance of the sweep.
+pub fn finest_of(points: &[Point]) -> Vec<usize> {
+    points
+        .iter()
+        .map(|p| {
+            let mut best = None::<usize>;
+            for (j, q) in points.iter().enumerate() {
+                if q.study != p.study || q.experiment != p.experiment || q.kernel != p.kernel {
+                    continue;
+                }
+                let key = |x: &Point| (x.spacing_m, x.cfl, x.tolerance);
+                best = match best {
+                    None => Some(j),
+                    Some(b) => {
+                        let (kq, kb) = (key(q), key(&points[b]));
+                        if kq.partial_cmp(&kb) == Some(std::cmp::Ordering::Less) {
+                            Some(j)
+                        } else {
+                            Some(b)
+                        }
+                    }
+                };
+            }
+            best.unwrap_or(0)
+        })
+        .collect()
+}
+
+fn front_series(dir: &Path) -> Option<(Vec<f64>, Vec<f64>)> {
+    let c = read_columns(&dir.join("timeseries.csv"), &["t_s", "front_x_m"]).ok()?;
+    let mut it = c.into_iter();
+    Some((it.next()?, it.next()?))
+}
+
+/// Fill `self_pct`: the front's RMS difference from the finest run of the
+/// same settings over that run's sample times while its front is short of
+/// the right wall (by two spacings), over the range of its front there.
+pub fn fill_self_errors(points: &mut [Point]) {
+    let fin = finest_of(points);
+    let series: Vec<Option<(Vec<f64>, Vec<f64>)>> =
+        points.iter().map(|p| front_series(&p.case_dir)).collect();
+    for (i, &f) in fin.iter().enumerate() {
+        if i == f {
+            continue;
+        }
+        points[i].finest = points[f].case_id.clone();
+        if let (Some(a), Some(b)) = (&series[i], &series[f]) {
+            let wall = points[f].tank_length_m - 2.0 * points[f].spacing_m;
+            points[i].self_pct = stats::nrms_diff_pct(&a.0, &a.1, &b.0, &b.1, |_, v| v < wall);
+        }
+    }
+}
+
+static FONT: std::sync::Once = std::sync::Once::new();
+
+fn register_fonts() {
+    FONT.call_once(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, ttf_noto_sans::REGULAR)
+            .map_err(|_| "invalid font")
+            .expect("the embedded Noto Sans font is valid");
+    });
+}
+
+const COLORS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+];
+
+type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+fn log_range(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = v
+        .filter(|x| x.is_finite() && *x > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    if !lo.is_finite() {
+        return (0.1, 10.0);
+    }
+    (lo / 1.4, hi * 1.4)
+}
+
+/// Round tick values (1, 2, 5 per decade; more when the range is narrow)
+/// inside [lo, hi].
+pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi > lo && lo.is_finite() && hi.is_finite()) {
+        return Vec::new();
+    }
+    let mults: &[f64] = if hi / lo < 4.0 {
+        &[1.0, 1.2, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]
+    } else if hi / lo < 30.0 {
+        &[1.0, 1.5, 2.0, 3.0, 5.0, 7.0]
+    } else {
+        &[1.0, 2.0, 5.0]
+    };
+    let mut v = Vec::new();
+    let mut e = lo.log10().floor() as i32;
+    while 10f64.powi(e) <= hi {
+        for m in mults {
+            let x = m * 10f64.powi(e);
+            if x >= lo && x <= hi {
+                v.push(x);
+            }
+        }
+        e += 1;
+    }
+    v
+}
+
+fn tick_label(x: &f64) -> String {
+    let s = format!("{:.6}", x);
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
+}
+
+/// One log-log panel: error (`err`) over wall time, one colour per study,
+/// the Pareto front joined by a line and ringed.
+fn panel(
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    title: &str,
+    y_desc: &str,
+    points: &[&Point],
+    studies: &[&str],
+    err: &dyn Fn(&Point) -> f64,
+) -> PlotResult {
+    let pts: Vec<(f64, f64)> = points.iter().map(|p| (p.wall_s, err(p))).collect();
+    let ok = |x: &(f64, f64)| x.0 > 0.0 && x.1 > 0.0 && x.0.is_finite() && x.1.is_finite();
+    let (x0, x1) = log_range(pts.iter().filter(|p| ok(p)).map(|p| p.0));
+    let (y0, y1) = log_range(pts.iter().filter(|p| ok(p)).map(|p| p.1));
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(62)
+        .build_cartesian_2d(
+            (x0..x1).log_scale().with_key_points(log_ticks(x0, x1)),
+            (y0..y1).log_scale().with_key_points(log_ticks(y0, y1)),
+        )?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&tick_label)
+        .y_label_formatter(&tick_label)
+        .x_desc("wall time (s)")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    let front = stats::pareto_front(&pts);
+    let mut fp: Vec<(f64, f64)> = pts
+        .iter()
+        .zip(&front)
+        .filter(|(p, f)| **f && ok(p))
+        .map(|(p, _)| *p)
+        .collect();
+    fp.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if !fp.is_empty() {
+        chart
+            .draw_series(LineSeries::new(
+                fp.iter().copied(),
+                BLACK.mix(0.6).stroke_width(1),
+            ))?
+            .label("Pareto front")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1)));
+        chart.draw_series(fp.iter().map(|&p| Circle::new(p, 8, BLACK.stroke_width(2))))?;
+    }
+    for (k, s) in studies.iter().enumerate() {
+        let c = COLORS[k % COLORS.len()];
+        let mine: Vec<(usize, &&Point)> = points
+            .iter()
+            .enumerate()
+            .filter(|(i, p)| p.study == *s && ok(&pts[*i]))
+            .collect();
+        chart
+            .draw_series(
+                mine.iter()
+                    .map(|(i, _)| Circle::new(pts[*i], 4, c.filled())),
+            )?
+            .label(s.trim_start_matches("efficiency_"))
+            .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+        chart.draw_series(mine.iter().map(|(i, p)| {
+            EmptyElement::at(pts[*i])
+                + Text::new(
+                    p.short_label(),
+                    (7, -14),
+                    ("sans-serif", 12).into_font().color(&c),
+                )
+        }))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(200, 200, 200))
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    Ok(())
+}
+
+fn figure(path: &Path, exp: &str, points: &[&Point], studies: &[&str]) -> Result<(), String> {
+    register_fonts();
+    let tmp = path.with_extension("tmp.png");
+    let r = (|| -> PlotResult {
+        let root = BitMapBackend::new(&tmp, (1400, 560)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let halves = root.split_evenly((1, 2));
+        panel(
+            &halves[0],
+            &format!("{exp}: front MRE against the experiment"),
+            "front MRE (%)",
+            points,
+            studies,
+            &|p| p.mre_pct,
+        )?;
+        panel(
+            &halves[1],
+            &format!("{exp}: front against the finest run of the sweep"),
+            "front RMS difference (% of range)",
+            points,
+            studies,
+            &|p| p.self_pct,
+        )?;
+        root.present()?;
+        Ok(())
+    })();
+    r.map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn f(x: f64, d: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.d$}")
+    } else {
+        "–".into()
+    }
+}
+
+/// Read the studies, write reports/efficiency/README.md and its figures.
+pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String> {
+    let mut points = Vec::new();
+    for s in study_names {
+        points.extend(read_study(root, s)?);
+    }
+    if points.is_empty() {
+        return Err("no front rows against a primary reference in the studies' results".into());
+    }
+    fill_self_errors(&mut points);
+    let out = root.join("reports/efficiency");
+    std::fs::create_dir_all(out.join("figures")).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut experiments: Vec<String> = points.iter().map(|p| p.experiment.clone()).collect();
+    experiments.dedup();
+    experiments.sort();
+    experiments.dedup();
+
+    let mut s = String::new();
+    s.push_str("# Efficiency: run time against error\n\n");
+    let _ = writeln!(
+        s,
+        "Generated by `cargo xtask efficiency` from the studies {} (`studies/<name>.toml`, \
+         results in `reports/<name>/`). A study's `[overrides]` are a cartesian product, so \
+         each factor is swept in its own study around the default setting (cubic, dr = {} m, \
+         CFL = {}, PPE tolerance = {:.0e}): spacing x kernel, PPE tolerance 1e-3 to 1e-8, CFL.\n",
+        study_names
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        DEFAULT_SPACING,
+        DEFAULT_CFL,
+        DEFAULT_TOLERANCE
+    );
+    s.push_str(
+        "Two errors of the surge front: the MRE % (METHOD.md eq. 20) against the experiment \
+         (the primary reference of the study file, inside its valid window), and the RMS \
+         difference from the finest run of the same settings (same study, experiment and \
+         kernel; the smallest spacing, CFL or tolerance of the sweep), over that run's samples \
+         while its front is two spacings short of the right wall, in % of its front's range \
+         there. Wall time: the case's `wall_s` in results.csv (the solver's step loop), as \
+         measured while the study ran (run it with `--jobs 1` for undisturbed times; the \
+         machine is shared, so times are noisy). On the Pareto front: no other setting is both \
+         faster and more accurate. The finest run of each sweep has no error against itself \
+         and is left out of the second measure.\n\n",
+    );
+    for exp in &experiments {
+        let pts: Vec<&Point> = points.iter().filter(|p| &p.experiment == exp).collect();
+        let fig = out.join(format!("figures/efficiency_{exp}.png"));
+        figure(&fig, exp, &pts, study_names)?;
+        let _ = writeln!(
+            s,
+            "## {exp}\n\n![run time against error, {exp}](figures/efficiency_{exp}.png)\n"
+        );
+        for (name, err) in [
+            (
+                "front MRE % against the experiment",
+                &(|p: &Point| p.mre_pct) as &dyn Fn(&Point) -> f64,
+            ),
+            (
+                "front RMS difference % against the finest run of the sweep",
+                &|p: &Point| p.self_pct,
+            ),
+        ] {
+            let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.wall_s, err(p))).collect();
+            match stats::cheapest_within(&xy, 0.10) {
+                Some(k) => {
+                    let best = xy
+                        .iter()
+                        .filter(|p| p.0.is_finite() && p.1.is_finite())
+                        .map(|p| p.1)
+                        .fold(f64::INFINITY, f64::min);
+                    let _ = writeln!(
+                        s,
+                        "**Cheapest setting within 10 % of the best {name}** ({}): {} (`{}`), \
+                         {} s, error {} (best {}).\n",
+                        f(best, 2),
+                        pts[k].label(),
+                        pts[k].study,
+                        f(pts[k].wall_s, 1),
+                        f(xy[k].1, 2),
+                        f(best, 2)
+                    );
+                }
+                None => {
+                    let _ = writeln!(s, "No setting has a finite {name}.\n");
+                }
+            }
+        }
+        let front_mre = stats::pareto_front(
+            &pts.iter()
+                .map(|p| (p.wall_s, p.mre_pct))
+                .collect::<Vec<_>>(),
+        );
+        let front_self = stats::pareto_front(
+            &pts.iter()
+                .map(|p| (p.wall_s, p.self_pct))
+                .collect::<Vec<_>>(),
+        );
+        s.push_str(
+            "| study | setting | wall s | front MRE % | Pareto (MRE) | vs finest % | Pareto (finest) | status | case |\n\
+             |---|---|---|---|---|---|---|---|---|\n",
+        );
+        let mut order: Vec<usize> = (0..pts.len()).collect();
+        order.sort_by(|&a, &b| pts[a].wall_s.total_cmp(&pts[b].wall_s));
+        for i in order {
+            let p = pts[i];
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | `{}` |",
+                p.study.trim_start_matches("efficiency_"),
+                p.label(),
+                f(p.wall_s, 2),
+                f(p.mre_pct, 2),
+                if front_mre[i] { "**yes**" } else { "" },
+                if p.finest.is_empty() {
+                    "(finest)".to_string()
+                } else {
+                    f(p.self_pct, 2)
+                },
+                if front_self[i] { "**yes**" } else { "" },
+                p.status,
+                p.case_id
+            );
+        }
+        s.push('\n');
+    }
+    isph_io::write_atomic(&out.join("README.md"), s.as_bytes()).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pt(study: &str, kernel: &str, dr: f64, cfl: f64, tol: f64) -> Point {
+        Point {
+            study: study.into(),
+            experiment: "exp1".into(),
+            kernel: kernel.into(),
+            spacing_m: dr,
+            cfl,
+            tolerance: tol,
+            wall_s: 1.0,
+            mre_pct: 1.0,
+            reference: String::new(),
+            self_pct: f64::NAN,
+            finest: String::new(),
+            status: "complete".into(),
+            case_id: format!("{study}-{kernel}-{dr}-{cfl}-{tol}"),
+            case_dir: PathBuf::new(),
+            tank_length_m: 0.584,
+        }
+    }
+
+    #[test]
+    fn the_finest_run_of_each_sweep() {
+        let p = vec![
+            pt("sp", "cubic", 0.006, 0.2, 1e-6),   // 0
+            pt("sp", "cubic", 0.004, 0.2, 1e-6),   // 1: finest cubic
+            pt("sp", "quintic", 0.006, 0.2, 1e-6), // 2
+            pt("sp", "quintic", 0.005, 0.2, 1e-6), // 3: finest quintic
+            pt("tol", "cubic", 0.006, 0.2, 1e-3),  // 4
+            pt("tol", "cubic", 0.006, 0.2, 1e-8),  // 5: tightest
+            pt("cfl", "cubic", 0.006, 0.4, 1e-6),  // 6
+            pt("cfl", "cubic", 0.006, 0.1, 1e-6),  // 7: smallest CFL
+        ];
+        assert_eq!(finest_of(&p), vec![1, 1, 3, 3, 5, 5, 7, 7]);
+        assert_eq!(p[0].short_label(), "default");
+        assert_eq!(p[3].short_label(), "quintic, dr 0.005");
+        assert_eq!(p[4].short_label(), "tol 1e-3");
+    }
+
+    #[test]
+    fn round_log_ticks() {
+        assert_eq!(log_ticks(0.8, 60.0), vec![1.0, 2.0, 5.0, 10.0, 20.0, 50.0]);
+        assert_eq!(log_ticks(8.0, 11.0), vec![8.0, 9.0, 10.0]);
+        assert!(log_ticks(0.0, 1.0).is_empty());
+        assert_eq!(tick_label(&2.5), "2.5");
+        assert_eq!(tick_label(&10.0), "10");
+    }
+}
