@@ -1,0 +1,2029 @@
+//! `cargo xtask stress`: where the solver's numerics hold and where they
+//! fail, measured. Runs the stress cases with the solver directly (rayon over
+//! cases) and writes `reports/stress/` (`README.md`, `stress.csv`, figures)
+//! as one folder that appears complete or not at all.
+//!
+//! Sections: still water for 10 s; a CFL sweep with a stated stability
+//! definition; the energy budget of the dam break; a long run to 5 s; harder
+//! scenes (studies/scenes/stress/*.toml); PPE tolerance and free-surface beta
+//! sweeps.
+
+use crate::observe::{SnapStats, Watcher};
+use crate::plots::{line_panels, Line, Panel};
+use isph_solver::kernel::CubicSpline;
+use isph_solver::scene::PressureSensor;
+use isph_solver::{KernelKind, ParticleKind, RunOutput, RunSettings, Scene, Snapshot};
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What `cargo xtask stress` was asked.
+#[derive(Clone, Debug, Default)]
+pub struct StressOptions {
+    /// Shorter end times and fewer sweep points (a minute or two), written to
+    /// `reports/stress-quick/`.
+    pub quick: bool,
+}
+
+/// The headline numbers of a stress run.
+#[derive(Clone, Debug)]
+pub struct StressReport {
+    pub out_dir: PathBuf,
+    pub readme: PathBuf,
+    /// Largest CFL number of the sweep such that it and every smaller one
+    /// are stable (definition in the report); None if even the smallest is not.
+    pub largest_stable_cfl: Option<f64>,
+    /// Still water: change of the bottom pressure error (percentage points of
+    /// rho0 g H) from the first settled second to the last second.
+    pub hydrostatic_drift_pct: f64,
+    /// Still water: largest |bottom pressure error| after settling (% of rho0 g H).
+    pub hydrostatic_max_error_pct: f64,
+    /// Dam break in the closed (0.6 m walls) tank: largest growth of total
+    /// mechanical energy over its initial value (%; negative: it never grew).
+    pub energy_max_growth_pct: f64,
+    /// The same in the paper's tank, counting the energy of removed water.
+    pub energy_max_growth_open_pct: f64,
+    /// Harder scenes: (scene, outcome in words).
+    pub harder: Vec<(String, String)>,
+    pub wall_s: f64,
+}
+
+// ---------------------------------------------------------------------------
+// Stated tolerances (the report quotes each).
+
+/// Stable: total mechanical energy never above (1 + this) times its initial value.
+pub const ENERGY_TOL: f64 = 0.01;
+/// Stable: front within this many spacings of the smallest-CFL run's front.
+pub const FRONT_BAND_DR: f64 = 3.0;
+/// Stable: water removed over the walls within this fraction of the fluid
+/// particles of the smallest-CFL run's count.
+pub const ESCAPE_TOL: f64 = 0.01;
+/// Stable: the PPE met its tolerance on at least this fraction of steps.
+pub const PPE_CONVERGED_MIN: f64 = 0.99;
+/// Still water bounded: the bottom pressure error averaged over every window
+/// (1 s; 0.2 s in quick mode) after settling within +- this (%). Single
+/// samples spike higher (the density-invariant source), hence windows.
+pub const HYDRO_ERR_TOL_PCT: f64 = 5.0;
+/// Still water bounded: RMS spurious speed after settling below this fraction of sqrt(g H).
+pub const HYDRO_SPEED_TOL: f64 = 0.05;
+/// Still water bounded: nearest-neighbour spread (std / dr) at the end below this.
+pub const HYDRO_NN_STD_TOL: f64 = 0.2;
+/// Long run settled: kinetic energy below this fraction of the initial energy.
+pub const SETTLED_KE_TOL: f64 = 0.01;
+/// Long run settled: free-surface top heights within this many spacings (max - min).
+pub const SETTLED_FLAT_DR: f64 = 4.0;
+
+/// Time-step floor of the CFL sweep (s): 20x below the smallest regular
+/// step of the sweep (CFL 0.05 at 3 m/s), so a runaway ends as a fault
+/// instead of crawling on at microsecond steps.
+pub const CFL_DT_FLOOR: f64 = 5e-6;
+
+const HYDRO_DR: f64 = 0.004;
+const EXP1_DR: f64 = 0.006;
+const FINE_DR: f64 = 0.00075;
+
+// ---------------------------------------------------------------------------
+// Jobs.
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Section {
+    Hydro,
+    HydroSweep,
+    Cfl,
+    Energy,
+    Long,
+    Harder,
+    Sweep,
+}
+
+#[derive(Clone, Debug)]
+struct Job {
+    section: Section,
+    label: String,
+    /// The swept value, where there is one.
+    param: Option<(String, f64)>,
+    scene: Result<Scene, String>,
+    settings: RunSettings,
+    snapshot_interval: Option<f64>,
+    disorder: bool,
+    /// Scene file, for the harder scenes.
+    file: Option<PathBuf>,
+}
+
+struct Done {
+    job: Job,
+    out: Result<RunOutput, String>,
+    stats: Vec<SnapStats>,
+    last: Option<Snapshot>,
+    wall_s: f64,
+    rss_added_mb: Option<f64>,
+}
+
+impl Done {
+    fn ok(&self) -> Option<&RunOutput> {
+        self.out.as_ref().ok()
+    }
+    fn series(&self, name: &str) -> Vec<(f64, f64)> {
+        self.ok().map(|o| series(o, name)).unwrap_or_default()
+    }
+    fn dr(&self) -> f64 {
+        self.job.settings.spacing_m
+    }
+    fn scene(&self) -> &Scene {
+        self.job.scene.as_ref().expect("a run implies a scene")
+    }
+}
+
+fn series(out: &RunOutput, name: &str) -> Vec<(f64, f64)> {
+    match out.probe_names.iter().position(|n| n == name) {
+        Some(k) => out.samples.iter().map(|s| (s.t_s, s.values[k])).collect(),
+        None => Vec::new(),
+    }
+}
+
+fn load(root: &Path, rel: &str, sets: &[String]) -> Result<Scene, String> {
+    let overrides = sets
+        .iter()
+        .map(|s| isph_io::parse_override(s))
+        .collect::<Result<Vec<_>, String>>()?;
+    isph_io::load_scene_with_overrides(&root.join(rel), &overrides).map_err(|e| e.to_string())
+}
+
+fn settings(dr: f64, end: f64) -> RunSettings {
+    RunSettings {
+        spacing_m: dr,
+        kernel: KernelKind::Cubic,
+        end_time_s: Some(end),
+    }
+}
+
+fn run_job(job: Job) -> Done {
+    let start = Instant::now();
+    let mut scene = match &job.scene {
+        Ok(s) => s.clone(),
+        Err(e) => {
+            let e = e.clone();
+            return Done {
+                job,
+                out: Err(e),
+                stats: Vec::new(),
+                last: None,
+                wall_s: 0.0,
+                rss_added_mb: None,
+            };
+        }
+    };
+    let dr = job.settings.spacing_m;
+    let end = job.settings.end_time_s.unwrap_or(scene.end_time_s);
+    if let Some(every) = job.snapshot_interval {
+        let n = (end / every + 1e-9).floor() as usize;
+        scene.snapshots.times_s = (0..=n).map(|k| k as f64 * every).collect();
+    }
+    let h = scene.numerics.h_over_dr * dr;
+    let mass = isph_solver::geometry::lattice_mass::<CubicSpline>(scene.fluid.density_kg_m3, dr, h);
+    // Specific energies (mass 1); scaled by the particle mass afterwards.
+    let mut w = Watcher::new(dr, scene.fluid.gravity_m_s2, 1.0, job.disorder);
+    let out = isph_solver::run(&scene, &job.settings, &mut w).map_err(|errs| {
+        errs.iter()
+            .map(|e| e.to_string())
+            .collect::<Vec<_>>()
+            .join("; ")
+    });
+    let mut stats = w.stats.clone();
+    for s in &mut stats {
+        s.removed_energy *= mass;
+    }
+    Done {
+        rss_added_mb: w.rss_added_mb(),
+        last: w.last.take(),
+        job,
+        out,
+        stats,
+        wall_s: start.elapsed().as_secs_f64(),
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Measures.
+
+/// Mean of the y of the points with x in [a, b].
+fn mean_in(pts: &[(f64, f64)], a: f64, b: f64) -> f64 {
+    let v: Vec<f64> = pts
+        .iter()
+        .filter(|(t, _)| *t >= a && *t <= b)
+        .map(|p| p.1)
+        .collect();
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+fn std_of(v: &[f64]) -> f64 {
+    if v.len() < 2 {
+        return f64::NAN;
+    }
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
+
+/// Least-squares slope of y over x.
+fn slope(pts: &[(f64, f64)]) -> f64 {
+    let n = pts.len() as f64;
+    if pts.len() < 2 {
+        return f64::NAN;
+    }
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
+    sxy / sxx
+}
+
+/// RMS of a series about its centred moving average over `half` samples
+/// either side: the high-frequency part, i.e. the noise.
+pub fn noise_rms(v: &[f64], half: usize) -> f64 {
+    if v.len() < 2 * half + 1 {
+        return f64::NAN;
+    }
+    let mut sum2 = 0.0;
+    let mut n = 0;
+    for i in half..v.len() - half {
+        let avg = v[i - half..=i + half].iter().sum::<f64>() / (2 * half + 1) as f64;
+        sum2 += (v[i] - avg).powi(2);
+        n += 1;
+    }
+    (sum2 / n as f64).sqrt()
+}
+
+/// Total mechanical energy over time: (t, kinetic, potential, removed).
+fn energy(d: &Done) -> Vec<(f64, f64, f64, f64)> {
+    let ke = d.series("kinetic_energy_j_per_m");
+    let pe = d.series("potential_energy_j_per_m");
+    let mut out = Vec::new();
+    let mut k = 0;
+    for ((t, kv), (_, pv)) in ke.iter().zip(&pe) {
+        while k + 1 < d.stats.len() && d.stats[k + 1].t_s <= t + 1e-9 {
+            k += 1;
+        }
+        let removed = d
+            .stats
+            .get(k)
+            .filter(|s| s.t_s <= t + 1e-9)
+            .map_or(0.0, |s| s.removed_energy);
+        out.push((*t, *kv, *pv, removed));
+    }
+    out
+}
+
+/// Largest growth of total energy (KE + PE + removed) over the initial (fraction).
+fn max_growth(e: &[(f64, f64, f64, f64)]) -> f64 {
+    let Some(first) = e.first() else {
+        return f64::NAN;
+    };
+    let e0 = first.1 + first.2 + first.3;
+    // After the initial sample (where the growth is 0 by definition).
+    e.iter()
+        .skip(1)
+        .map(|(_, k, p, r)| (k + p + r - e0) / e0)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Largest rise of the total energy over any interval, E(t) - min_{s<t} E(s),
+/// over E0 (fraction): a local gain that the growth over E0 can hide.
+fn max_rise(e: &[(f64, f64, f64, f64)]) -> f64 {
+    let Some(first) = e.first() else {
+        return f64::NAN;
+    };
+    let e0 = first.1 + first.2 + first.3;
+    let mut low = f64::INFINITY;
+    let mut rise: f64 = 0.0;
+    for (_, k, p, r) in e {
+        let total = k + p + r;
+        low = low.min(total);
+        rise = rise.max(total - low);
+    }
+    rise / e0
+}
+
+/// Largest |front - reference front| over samples at the same times, while
+/// the reference front is short of the right wall.
+fn front_deviation(a: &[(f64, f64)], reference: &[(f64, f64)], wall_x: f64, dr: f64) -> f64 {
+    let mut worst: f64 = 0.0;
+    let mut n = 0;
+    for ((ta, fa), (tb, fb)) in a.iter().zip(reference) {
+        if (ta - tb).abs() > 1e-9 || *fb >= wall_x - 2.0 * dr {
+            continue;
+        }
+        worst = worst.max((fa - fb).abs());
+        n += 1;
+    }
+    if a.len() < reference.len() {
+        // A run that stopped early has not followed the reference.
+        return f64::INFINITY;
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        worst
+    }
+}
+
+/// Top of the water in columns of width 2 dr across the tank (away from the
+/// walls): (x centre, highest fluid y).
+fn surface_tops(s: &Snapshot, length: f64, dr: f64) -> Vec<(f64, f64)> {
+    let w = 2.0 * dr;
+    let nb = (length / w).floor() as usize;
+    let mut top = vec![f64::NEG_INFINITY; nb];
+    for i in 0..s.x.len() {
+        if s.kind[i] != ParticleKind::Fluid {
+            continue;
+        }
+        let b = (s.x[i] / w).floor();
+        if b >= 0.0 && (b as usize) < nb {
+            let b = b as usize;
+            top[b] = top[b].max(s.y[i]);
+        }
+    }
+    (0..nb)
+        .map(|b| ((b as f64 + 0.5) * w, top[b]))
+        .filter(|(x, y)| y.is_finite() && *x > 4.0 * dr && *x < length - 4.0 * dr)
+        .collect()
+}
+
+fn all_finite(out: &RunOutput) -> bool {
+    out.samples
+        .iter()
+        .all(|s| s.t_s.is_finite() && s.values.iter().all(|v| v.is_finite()))
+}
+
+// ---------------------------------------------------------------------------
+// Formatting.
+
+fn f(v: f64, digits: usize) -> String {
+    if v.is_nan() {
+        return "n/a".into();
+    }
+    if v.is_infinite() {
+        return if v > 0.0 { "inf".into() } else { "-inf".into() };
+    }
+    let s = format!("{v:.digits$}");
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        s.trim_start_matches('-').to_string()
+    } else {
+        s
+    }
+}
+
+fn e3(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.2e}")
+    } else {
+        f(v, 0)
+    }
+}
+
+fn yes(b: bool) -> &'static str {
+    if b {
+        "yes"
+    } else {
+        "**no**"
+    }
+}
+
+fn fnv(bytes: &[u8], mut h: u64) -> u64 {
+    for b in bytes {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn case_hash(j: &Job) -> u64 {
+    let text = format!(
+        "{}|{}|{}|{:?}|{:?}",
+        j.scene
+            .as_ref()
+            .map(|s| serde_json::to_string(s).unwrap_or_default())
+            .unwrap_or_else(|e| e.clone()),
+        j.settings.spacing_m,
+        j.settings.kernel.name(),
+        j.settings.end_time_s,
+        j.snapshot_interval,
+    );
+    fnv(text.as_bytes(), 0xcbf2_9ce4_8422_2325)
+}
+
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
+        rem / 3600,
+        rem % 3600 / 60
+    )
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let mem = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("MemTotal:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<f64>().ok())
+        })
+        .map(|kb| format!(", {:.0} GB RAM", kb / 1024.0 / 1024.0))
+        .unwrap_or_default();
+    format!(
+        "{cpu}, {cores} logical CPUs{mem}, {} {}",
+        std::env::consts::OS,
+        std::env::consts::ARCH
+    )
+}
+
+/// Long-format rows of stress.csv: section, case, metric, value.
+#[derive(Default)]
+struct Csv(Vec<(String, String, String, f64)>);
+impl Csv {
+    fn put(&mut self, section: &str, case: &str, metric: &str, value: f64) {
+        self.0
+            .push((section.into(), case.into(), metric.into(), value));
+    }
+    fn text(&self) -> String {
+        let mut s = String::from("section,case,metric,value\n");
+        for (a, b, c, v) in &self.0 {
+            let _ = writeln!(s, "{a},{b},{c},{v}");
+        }
+        s
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The plan.
+
+struct Plan {
+    hydro_end: f64,
+    hydro_snap: f64,
+    hydro_settle: f64,
+    hydro_sweep_end: f64,
+    cfls: Vec<f64>,
+    cfl_end: f64,
+    energy_end: f64,
+    long_end: f64,
+    harder_cap: Option<f64>,
+    fine_end: Option<f64>,
+    sweep_end: f64,
+    tols: Vec<f64>,
+    betas: Vec<f64>,
+}
+
+impl Plan {
+    fn new(quick: bool) -> Plan {
+        if quick {
+            Plan {
+                hydro_end: 1.0,
+                hydro_snap: 0.05,
+                hydro_settle: 0.3,
+                hydro_sweep_end: 0.5,
+                cfls: vec![0.05, 0.2, 0.5, 1.0],
+                cfl_end: 0.35,
+                energy_end: 0.5,
+                long_end: 1.0,
+                harder_cap: Some(0.2),
+                fine_end: Some(0.004),
+                sweep_end: 0.4,
+                tols: vec![1e-3, 1e-6],
+                betas: vec![0.95, 0.98],
+            }
+        } else {
+            Plan {
+                hydro_end: 10.0,
+                hydro_snap: 0.1,
+                hydro_settle: 0.5,
+                hydro_sweep_end: 1.0,
+                cfls: vec![0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0],
+                cfl_end: 1.0,
+                energy_end: 2.0,
+                long_end: 5.0,
+                harder_cap: None,
+                fine_end: None,
+                sweep_end: 1.0,
+                tols: vec![1e-2, 1e-3, 1e-4, 1e-6, 1e-8],
+                betas: vec![0.9, 0.95, 0.98, 0.99],
+            }
+        }
+    }
+}
+
+const HYDRO: &str = "studies/scenes/hydrostatic_tank.toml";
+const EXP1: &str = "studies/scenes/koshizuka_oka_1996.toml";
+
+fn jobs(root: &Path, p: &Plan) -> Vec<Job> {
+    let mut v = Vec::new();
+    let job = |section, label: String, scene, settings, snap| Job {
+        section,
+        label,
+        param: None,
+        scene,
+        settings,
+        snapshot_interval: snap,
+        disorder: false,
+        file: None,
+    };
+    // Still water.
+    let mut h = job(
+        Section::Hydro,
+        "still water".into(),
+        load(root, HYDRO, &["probes.energy=true".into()]),
+        settings(HYDRO_DR, p.hydro_end),
+        Some(p.hydro_snap),
+    );
+    h.disorder = true;
+    v.push(h);
+    // Long run: experiment 1 as it is, plus a bottom pressure sensor mid-tank.
+    let long_scene = load(root, EXP1, &["probes.energy=true".into()]).map(|mut s| {
+        s.probes.pressure.push(PressureSensor {
+            name: "bottom_mid".into(),
+            x_m: 0.5 * s.tank.length_m,
+            y_m: 0.0,
+        });
+        s
+    });
+    v.push(job(
+        Section::Long,
+        "experiment 1 to the end".into(),
+        long_scene,
+        settings(EXP1_DR, p.long_end),
+        Some(0.005),
+    ));
+    // Energy budget in a closed tank (walls raised so no water leaves).
+    v.push(job(
+        Section::Energy,
+        "closed tank (walls 0.6 m)".into(),
+        load(
+            root,
+            EXP1,
+            &["probes.energy=true".into(), "tank.height_m=0.6".into()],
+        ),
+        settings(EXP1_DR, p.energy_end),
+        Some(0.005),
+    ));
+    // CFL sweep: dt_max raised to 0.01 s so that the CFL bound is the one
+    // that binds in the surge (the force bound is 0.25 sqrt(h/g) = 6.8 ms).
+    for &c in &p.cfls {
+        let mut j = job(
+            Section::Cfl,
+            format!("cfl {c}"),
+            load(
+                root,
+                EXP1,
+                &[
+                    "probes.energy=true".into(),
+                    format!("numerics.cfl={c}"),
+                    "numerics.dt_max_s=0.01".into(),
+                    format!("numerics.dt_min_s={CFL_DT_FLOOR}"),
+                ],
+            ),
+            settings(EXP1_DR, p.cfl_end),
+            Some(0.005),
+        );
+        j.param = Some(("cfl".into(), c));
+        v.push(j);
+    }
+    // Sweeps of the PPE tolerance and beta, on the dam break and still water.
+    for (sec, rel, dr, end, extra) in [
+        (Section::Sweep, EXP1, EXP1_DR, p.sweep_end, vec![]),
+        (
+            Section::HydroSweep,
+            HYDRO,
+            HYDRO_DR,
+            p.hydro_sweep_end,
+            vec![],
+        ),
+    ] {
+        let mut points: Vec<(String, f64)> = p
+            .tols
+            .iter()
+            .map(|t| ("numerics.ppe_tolerance".to_string(), *t))
+            .collect();
+        points.extend(
+            p.betas
+                .iter()
+                .filter(|b| (**b - 0.98).abs() > 1e-12)
+                .map(|b| ("numerics.free_surface_beta".to_string(), *b)),
+        );
+        for (key, val) in points {
+            let mut sets: Vec<String> = extra.clone();
+            sets.push(format!("{key}={val}"));
+            let mut j = job(
+                sec,
+                format!("{key} = {val}"),
+                load(root, rel, &sets),
+                settings(dr, end),
+                None,
+            );
+            j.param = Some((key, val));
+            v.push(j);
+        }
+    }
+    // Harder scenes (the fine column is run on its own, after the rest).
+    for (name, dr) in [
+        ("tall_column", EXP1_DR),
+        ("fast_gate", EXP1_DR),
+        ("obstacle", EXP1_DR),
+        ("fine_column", FINE_DR),
+    ] {
+        let rel = format!("studies/scenes/stress/{name}.toml");
+        let scene = load(root, &rel, &[]);
+        let end = scene.as_ref().map(|s| s.end_time_s).unwrap_or(1.0);
+        let end = match (name, p.fine_end, p.harder_cap) {
+            ("fine_column", Some(e), _) => e.min(end),
+            (_, _, Some(cap)) if name != "fine_column" => cap.min(end),
+            _ => end,
+        };
+        let mut j = job(
+            Section::Harder,
+            name.into(),
+            scene,
+            settings(dr, end),
+            Some(0.005),
+        );
+        j.file = Some(root.join(rel));
+        v.push(j);
+    }
+    v
+}
+
+/// Run every stress case and write the report.
+pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<StressReport, String> {
+    let start = Instant::now();
+    let plan = Plan::new(opts.quick);
+    let all = jobs(root, &plan);
+    let (fine, rest): (Vec<Job>, Vec<Job>) = all
+        .into_iter()
+        .partition(|j| j.section == Section::Harder && j.label == "fine_column");
+    let cpus = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(cpus)
+        .build()
+        .map_err(|e| e.to_string())?;
+    // Longest first, for a better balance.
+    let mut order = rest;
+    let cost = |j: &Job| {
+        let end = j.settings.end_time_s.unwrap_or(1.0);
+        let cfl = match &j.param {
+            Some((k, v)) if k == "cfl" => 0.2 / v,
+            _ => 1.0,
+        };
+        end * cfl / j.settings.spacing_m.powi(2)
+    };
+    order.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
+    eprintln!(
+        "stress: {} cases on {cpus} threads, then the fine column alone",
+        order.len()
+    );
+    let mut done: Vec<Done> = pool.install(|| {
+        order
+            .into_par_iter()
+            .with_max_len(1)
+            .map(|j| {
+                let d = run_job(j);
+                eprintln!(
+                    "  {:<40} {:>7.1} s{}",
+                    d.job.label,
+                    d.wall_s,
+                    match &d.out {
+                        Err(e) => format!("  refused: {e}"),
+                        Ok(o) => o
+                            .fault
+                            .as_ref()
+                            .map(|f| format!("  fault: {f}"))
+                            .unwrap_or_default(),
+                    }
+                );
+                d
+            })
+            .collect()
+    });
+    for j in fine {
+        let d = pool.install(|| run_job(j));
+        eprintln!("  {:<40} {:>7.1} s", d.job.label, d.wall_s);
+        done.push(d);
+    }
+    let out_dir = root
+        .join("reports")
+        .join(if opts.quick { "stress-quick" } else { "stress" });
+    std::fs::create_dir_all(root.join("reports")).map_err(|e| e.to_string())?;
+    let total = start.elapsed().as_secs_f64();
+    let mut report = None;
+    isph_io::publish_dir(&out_dir, |tmp| -> Result<(), Box<dyn std::error::Error>> {
+        let r = write_report(tmp, &out_dir, &done, &plan, opts, total)?;
+        report = Some(r);
+        Ok(())
+    })
+    .map_err(|e| format!("cannot write {}: {e}", out_dir.display()))?;
+    report.ok_or_else(|| "no report".to_string())
+}
+
+// ---------------------------------------------------------------------------
+// The report.
+
+fn by<'a>(done: &'a [Done], s: Section) -> Vec<&'a Done> {
+    let mut v: Vec<&Done> = done.iter().filter(|d| d.job.section == s).collect();
+    v.sort_by(|a, b| {
+        let ka = a.job.param.as_ref().map(|p| (p.0.clone(), p.1));
+        let kb = b.job.param.as_ref().map(|p| (p.0.clone(), p.1));
+        match (ka, kb) {
+            (Some(x), Some(y)) => x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)),
+            _ => a.job.label.cmp(&b.job.label),
+        }
+    });
+    v
+}
+
+fn outcome(d: &Done) -> String {
+    match &d.out {
+        Err(e) => format!("refused before running: {e}"),
+        Ok(o) => match &o.fault {
+            Some(fl) => format!("fault: {fl}"),
+            None => format!("ran to t = {} s", f(o.summary.t_reached_s, 3)),
+        },
+    }
+}
+
+fn write_report(
+    dir: &Path,
+    final_dir: &Path,
+    done: &[Done],
+    plan: &Plan,
+    opts: &StressOptions,
+    total_wall_s: f64,
+) -> Result<StressReport, Box<dyn std::error::Error>> {
+    let figs = dir.join("figures");
+    std::fs::create_dir_all(&figs)?;
+    let mut md = String::new();
+    let mut csv = Csv::default();
+    let quick_note = if opts.quick {
+        " (**quick mode**: shortened end times and sweeps; the full report is `reports/stress/`)"
+    } else {
+        ""
+    };
+    let _ = writeln!(md, "# Stress tests: where the numerics hold and fail\n");
+    let _ = writeln!(
+        md,
+        "Written by `cargo xtask stress{}` on {}{quick_note}. Every case runs \
+         the solver directly (cubic kernel, h = 1.2 dr, the scene's numerics unless \
+         stated); `stress.csv` holds every number below, `figures/` the plots.\n",
+        if opts.quick { " --quick" } else { "" },
+        utc_now()
+    );
+
+    // ---------------- still water
+    let hydro = by(done, Section::Hydro)[0];
+    let (drift, max_err) = section_hydro(&mut md, &mut csv, hydro, plan, &figs)?;
+
+    // ---------------- CFL sweep
+    let largest = section_cfl(&mut md, &mut csv, &by(done, Section::Cfl), &figs)?;
+
+    // ---------------- energy budget + long run
+    let closed = by(done, Section::Energy)[0];
+    let long = by(done, Section::Long)[0];
+    let (growth_closed, growth_open) = section_energy(&mut md, &mut csv, closed, long, &figs)?;
+    section_long(&mut md, &mut csv, long, &figs)?;
+
+    // ---------------- harder scenes
+    let harder = section_harder(&mut md, &mut csv, &by(done, Section::Harder), &figs)?;
+
+    // ---------------- sweeps
+    section_sweeps(
+        &mut md,
+        &mut csv,
+        &by(done, Section::Sweep),
+        &by(done, Section::HydroSweep),
+        plan,
+        &figs,
+    )?;
+
+    // ---------------- reproducibility
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for d in done {
+        h = fnv(&case_hash(&d.job).to_le_bytes(), h);
+    }
+    let threads: Vec<usize> = done
+        .iter()
+        .filter_map(|d| d.ok().map(|o| o.summary.threads))
+        .collect();
+    let _ = writeln!(md, "## Reproducibility\n");
+    let _ = writeln!(
+        md,
+        "- solver: `{}`\n- configuration hash (FNV-1a 64 of every case's scene, spacing, kernel, end time): `{h:016x}`\n\
+         - machine: {}\n- rayon threads per run: {}; {} cases, total wall time {} s\n\
+         - runs are bit-identical whatever the thread count (solver design, checked by the solver's tests); \
+         per-case hashes are in `stress.csv` (`config_hash_lo32`).\n",
+        isph_solver::SOLVER_VERSION,
+        machine(),
+        threads.iter().max().copied().unwrap_or(0),
+        done.len(),
+        f(total_wall_s, 0),
+    );
+    for d in done {
+        let name = d.job.label.replace(',', ";");
+        csv.put(
+            "all",
+            &name,
+            "config_hash_lo32",
+            (case_hash(&d.job) & 0xffff_ffff) as f64,
+        );
+        csv.put("all", &name, "wall_s", d.wall_s);
+        if let Some(o) = d.ok() {
+            csv.put("all", &name, "steps", o.summary.steps as f64);
+            csv.put("all", &name, "t_reached_s", o.summary.t_reached_s);
+            csv.put("all", &name, "fault", f64::from(o.fault.is_some() as u8));
+        }
+    }
+    isph_io::write_atomic(&dir.join("stress.csv"), csv.text().as_bytes())?;
+    isph_io::write_atomic(&dir.join("README.md"), md.as_bytes())?;
+    Ok(StressReport {
+        out_dir: final_dir.to_path_buf(),
+        readme: final_dir.join("README.md"),
+        largest_stable_cfl: largest,
+        hydrostatic_drift_pct: drift,
+        hydrostatic_max_error_pct: max_err,
+        energy_max_growth_pct: growth_closed,
+        energy_max_growth_open_pct: growth_open,
+        harder,
+        wall_s: total_wall_s,
+    })
+}
+
+fn section_hydro(
+    md: &mut String,
+    csv: &mut Csv,
+    d: &Done,
+    plan: &Plan,
+    figs: &Path,
+) -> Result<(f64, f64), Box<dyn std::error::Error>> {
+    let _ = writeln!(md, "## 1. Still water\n");
+    let Some(o) = d.ok() else {
+        let _ = writeln!(md, "The still-water case did not run: {}\n", outcome(d));
+        return Ok((f64::NAN, f64::NAN));
+    };
+    let s = d.scene();
+    let depth = s.column.height_m;
+    let rho0 = s.fluid.density_kg_m3;
+    let g = s.fluid.gravity_m_s2;
+    let p_ref = rho0 * g * depth;
+    let end = o.summary.t_reached_s;
+    let err: Vec<(f64, f64)> = d
+        .series("pressure_bottom_centre_pa")
+        .into_iter()
+        .map(|(t, p)| (t, 100.0 * (p - p_ref) / p_ref))
+        .collect();
+    let settle = plan.hydro_settle;
+    let settled: Vec<(f64, f64)> = err.iter().copied().filter(|p| p.0 >= settle).collect();
+    let max_err = settled.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
+    let win = if plan.hydro_end > 5.0 { 1.0 } else { 0.2 };
+    let early = mean_in(&err, settle, settle + win);
+    let late = mean_in(&err, end - win, end);
+    let drift = late - early;
+    let trend = slope(&settled);
+    let noise = std_of(&settled.iter().map(|p| p.1).collect::<Vec<_>>());
+    let sqrt_gh = (g * depth).sqrt();
+    let st = &d.stats;
+    let vmax = st.iter().map(|s| s.max_speed).fold(0.0, f64::max);
+    let vmax_settled = st
+        .iter()
+        .filter(|s| s.t_s >= settle)
+        .map(|s| s.max_speed)
+        .fold(0.0, f64::max);
+    let vrms = st.iter().map(|s| s.rms_speed).fold(0.0, f64::max);
+    let worst = st
+        .iter()
+        .filter(|s| s.t_s >= settle)
+        .max_by(|a, b| a.max_speed.total_cmp(&b.max_speed))
+        .cloned()
+        .unwrap_or_default();
+    let last = st.last().cloned().unwrap_or_default();
+    let first = st.first().cloned().unwrap_or_default();
+    let pe = d.series("potential_energy_j_per_m");
+    let ke = d.series("kinetic_energy_j_per_m");
+    let pe0 = pe.first().map_or(f64::NAN, |p| p.1);
+    let pe_drift = pe.last().map_or(f64::NAN, |p| (p.1 - pe0) / pe0 * 100.0);
+    let ke_max = ke.iter().map(|p| p.1).fold(0.0, f64::max);
+    let level = d.series("gauge_x0.100_height_m");
+    let level_drift = match (
+        mean_in(&level, settle, settle + win),
+        mean_in(&level, end - win, end),
+    ) {
+        (a, b) => b - a,
+    };
+    let mut windows = Vec::new();
+    let mut a = settle;
+    while a + win <= end + 1e-9 {
+        windows.push(mean_in(&err, a, a + win));
+        a += win;
+    }
+    let worst_window = windows.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let vrms_settled = st
+        .iter()
+        .filter(|s| s.t_s >= settle)
+        .map(|s| s.rms_speed)
+        .fold(0.0, f64::max);
+    let bounded = o.fault.is_none()
+        && worst_window <= HYDRO_ERR_TOL_PCT
+        && vrms_settled <= HYDRO_SPEED_TOL * sqrt_gh
+        && last.nn_std <= HYDRO_NN_STD_TOL;
+    let _ = writeln!(
+        md,
+        "`hydrostatic_tank.toml` (water {depth} m deep in a {} x {} m closed tank, \
+         `tank.outflow = \"error\"`) at dr = {HYDRO_DR} m ({} fluid particles) for {} s of \
+         physical time ({} steps, {} s wall). Bottom pressure: the `bottom_centre` sensor \
+         (Shepard average at the bottom face, x = 0.1 m) against rho0 g H = {} Pa. \
+         Spurious velocity and particle disorder from snapshots every {} s; disorder is the \
+         distance from each fluid particle to its nearest fluid neighbour over dr.\n",
+        s.tank.length_m,
+        s.tank.height_m,
+        o.summary.particles.fluid,
+        f(end, 2),
+        o.summary.steps,
+        f(d.wall_s, 0),
+        f(p_ref, 1),
+        plan.hydro_snap,
+    );
+    let _ = writeln!(md, "| measure | value |\n|---|---|");
+    let rows: Vec<(&str, String, &str, f64)> = vec![
+        ("outcome", outcome(d), "", f64::NAN),
+        (
+            "bottom pressure error, mean over the first settled window",
+            format!("{} % (t = {settle} .. {} s)", f(early, 2), settle + win),
+            "hydro_err_early_pct",
+            early,
+        ),
+        (
+            "bottom pressure error, mean over the last window",
+            format!(
+                "{} % (t = {} .. {} s)",
+                f(late, 2),
+                f(end - win, 1),
+                f(end, 1)
+            ),
+            "hydro_err_late_pct",
+            late,
+        ),
+        (
+            "**drift** of the bottom pressure error (last - first window)",
+            format!("**{} percentage points** of rho0 g H", f(drift, 2)),
+            "hydro_drift_pct",
+            drift,
+        ),
+        (
+            "trend (least-squares slope after settling)",
+            format!("{} %/s", f(trend, 3)),
+            "hydro_trend_pct_per_s",
+            trend,
+        ),
+        (
+            "largest |window mean of the error| after settling",
+            format!(
+                "{} % over {} windows of {win} s (bound: {HYDRO_ERR_TOL_PCT} %)",
+                f(worst_window, 2),
+                windows.len()
+            ),
+            "hydro_worst_window_err_pct",
+            worst_window,
+        ),
+        (
+            "largest |error| of a single sample after settling",
+            format!("{} % (isolated pressure spikes)", f(max_err, 2)),
+            "hydro_max_err_pct",
+            max_err,
+        ),
+        (
+            "std of the error after settling (pressure noise)",
+            format!("{} %", f(noise, 3)),
+            "hydro_err_std_pct",
+            noise,
+        ),
+        (
+            "largest spurious speed (whole run / after settling)",
+            format!(
+                "{} / {} m/s = {} sqrt(gH) after settling; \
+                 fastest at t = {} s at ({}, {}) m",
+                e3(vmax),
+                e3(vmax_settled),
+                e3(vmax_settled / sqrt_gh),
+                f(worst.t_s, 2),
+                f(worst.fastest_at.0, 4),
+                f(worst.fastest_at.1, 4),
+            ),
+            "hydro_vmax_settled_m_s",
+            vmax_settled,
+        ),
+        (
+            "largest RMS spurious speed (whole run / after settling)",
+            format!(
+                "{} / {} m/s = {} sqrt(gH) after settling (bound: {HYDRO_SPEED_TOL})",
+                e3(vrms),
+                e3(vrms_settled),
+                e3(vrms_settled / sqrt_gh)
+            ),
+            "hydro_vrms_settled_m_s",
+            vrms_settled,
+        ),
+        (
+            "largest kinetic energy",
+            format!("{} J/m ({} of the potential)", e3(ke_max), e3(ke_max / pe0)),
+            "hydro_ke_max_j_per_m",
+            ke_max,
+        ),
+        (
+            "nearest-neighbour distance / dr, start -> end (mean)",
+            format!("{} -> {}", f(first.nn_mean, 3), f(last.nn_mean, 3)),
+            "hydro_nn_mean_end",
+            last.nn_mean,
+        ),
+        (
+            "nearest-neighbour spread (std / dr), start -> end",
+            format!(
+                "{} -> {} (bound: {HYDRO_NN_STD_TOL})",
+                f(first.nn_std, 3),
+                f(last.nn_std, 3)
+            ),
+            "hydro_nn_std_end",
+            last.nn_std,
+        ),
+        (
+            "closest pair / dr at the end",
+            f(last.nn_min, 3),
+            "hydro_nn_min_end",
+            last.nn_min,
+        ),
+        (
+            "potential energy drift over the run",
+            format!("{} % (settling of the lattice)", f(pe_drift, 3)),
+            "hydro_pe_drift_pct",
+            pe_drift,
+        ),
+        (
+            "water level at x = 0.1 m, drift (last - first window)",
+            format!(
+                "{} m = {} dr",
+                e3(level_drift),
+                f(level_drift / HYDRO_DR, 2)
+            ),
+            "hydro_level_drift_m",
+            level_drift,
+        ),
+        (
+            "wall reflections / deepest penetration",
+            format!(
+                "{} / {} m",
+                o.summary.wall_reflections,
+                e3(o.summary.max_wall_penetration_m)
+            ),
+            "hydro_wall_reflections",
+            o.summary.wall_reflections as f64,
+        ),
+        (
+            "PPE steps unconverged",
+            format!("{} of {}", o.summary.ppe_unconverged_steps, o.summary.steps),
+            "hydro_ppe_unconverged",
+            o.summary.ppe_unconverged_steps as f64,
+        ),
+        (
+            "**bounded** (all bounds above met, no fault)",
+            yes(bounded).into(),
+            "hydro_bounded",
+            f64::from(bounded as u8),
+        ),
+    ];
+    for (name, text, key, v) in rows {
+        let _ = writeln!(md, "| {name} | {text} |");
+        if !key.is_empty() {
+            csv.put("still_water", "hydrostatic_tank", key, v);
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\nThe error at the start is the SPH pressure of a column whose top particles are \
+         free-surface particles (p = 0) half a spacing below the nominal surface, plus the \
+         Shepard average at the bottom face; the drift, not the offset, is the stability measure.\n"
+    );
+    let p1 = Panel {
+        title: "bottom pressure error".into(),
+        x_desc: "t (s)".into(),
+        y_desc: "(p - rho0 g H) / rho0 g H (%)".into(),
+        lines: vec![Line::new("bottom_centre", err.clone(), 0)],
+        ..Default::default()
+    };
+    let p2 = Panel {
+        title: "spurious velocity".into(),
+        x_desc: "t (s)".into(),
+        y_desc: "speed (m/s)".into(),
+        lines: vec![
+            Line::new(
+                "max |u|",
+                st.iter().map(|s| (s.t_s, s.max_speed)).collect(),
+                1,
+            ),
+            Line::new(
+                "RMS |u|",
+                st.iter().map(|s| (s.t_s, s.rms_speed)).collect(),
+                2,
+            ),
+        ],
+        ..Default::default()
+    };
+    let p3 = Panel {
+        title: "particle disorder".into(),
+        x_desc: "t (s)".into(),
+        y_desc: "nearest neighbour / dr".into(),
+        lines: vec![
+            Line::new("mean", st.iter().map(|s| (s.t_s, s.nn_mean)).collect(), 0),
+            Line::new("std", st.iter().map(|s| (s.t_s, s.nn_std)).collect(), 3),
+            Line::new("min", st.iter().map(|s| (s.t_s, s.nn_min)).collect(), 4),
+        ],
+        y_range: Some((0.0, 1.3)),
+        ..Default::default()
+    };
+    line_panels(&figs.join("still_water.png"), &[p1, p2, p3], (520, 380))?;
+    let _ = writeln!(md, "![still water](figures/still_water.png)\n");
+    Ok((drift, max_err))
+}
+
+struct CflRow {
+    cfl: f64,
+    ok: bool,
+    finite: bool,
+    escape_ok: bool,
+    energy_ok: bool,
+    front_ok: bool,
+    ppe_ok: bool,
+    growth: f64,
+    front_dev: f64,
+    left: usize,
+}
+
+fn section_cfl(
+    md: &mut String,
+    csv: &mut Csv,
+    runs: &[&Done],
+    figs: &Path,
+) -> Result<Option<f64>, Box<dyn std::error::Error>> {
+    let _ = writeln!(md, "## 2. Time-step (CFL) sweep\n");
+    if runs.is_empty() {
+        return Ok(None);
+    }
+    // Criteria that need no reference: finished cleanly, energy, PPE.
+    let own = |d: &Done| -> (bool, bool, bool, f64) {
+        let (finite, steps, unconv) = match d.ok() {
+            Some(o) => (
+                o.fault.is_none() && all_finite(o),
+                o.summary.steps,
+                o.summary.ppe_unconverged_steps,
+            ),
+            None => (false, 0, 0),
+        };
+        let growth = max_growth(&energy(d));
+        let ppe_ok = steps > 0 && (unconv as f64) <= (1.0 - PPE_CONVERGED_MIN) * steps as f64;
+        (finite, growth <= ENERGY_TOL, ppe_ok, growth)
+    };
+    // The reference: the smallest CFL that passes those on its own.
+    let reference = runs
+        .iter()
+        .find(|d| {
+            let (a, b, c, _) = own(d);
+            a && b && c
+        })
+        .copied()
+        .unwrap_or(runs[0]);
+    let ref_cfl = reference.job.param.as_ref().map_or(f64::NAN, |p| p.1);
+    let dr = reference.dr();
+    let end = reference.job.settings.end_time_s.unwrap_or(1.0);
+    let ref_front = reference.series("front_x_m");
+    let ref_left = reference.ok().map_or(0, |o| o.summary.particles_left_tank);
+    let length = reference
+        .job
+        .scene
+        .as_ref()
+        .map(|s| s.tank.length_m)
+        .unwrap_or(0.584);
+    let _ = writeln!(
+        md,
+        "Experiment 1 (`koshizuka_oka_1996.toml`) at dr = {dr} m to t = {end} s, with \
+         `numerics.dt_max_s = 0.01` so that the CFL bound dt = CFL h / |u|max is the one that \
+         binds once the surge moves (the force bound 0.25 sqrt(h/g) = {} ms binds at the start), \
+         and `numerics.dt_min_s = {CFL_DT_FLOOR}` so that a runaway ends as a time-step-collapse \
+         fault. CFL numbers swept: {}.\n\n\
+         **Stable** means all of:\n\
+         1. the run reaches the end time with no fault (no NaN/Inf, no particle through a wall, \
+            no time-step collapse) and every probe value finite;\n\
+         2. energy bounded: total mechanical energy (kinetic + potential + that of the removed water) \
+            never above (1 + {ENERGY_TOL}) times its initial value;\n\
+         3. the PPE met its tolerance on at least {} % of the steps;\n\
+         4. no escape beyond what is counted: water removed over the 0.3 m walls (counted, \
+            `tank.outflow = \"remove\"`) within {} % of the fluid particles of the reference run's count;\n\
+         5. front within a band: |front - reference front| <= {FRONT_BAND_DR} dr = {} m at every \
+            sample before the reference front reaches the right wall.\n\n\
+         The **reference** (the converged result of 4-5) is the smallest CFL of the sweep that meets \
+         1-3 on its own: here **CFL {ref_cfl}**{}.\n",
+        f(0.25 * (1.2 * dr / 9.81f64).sqrt() * 1e3, 1),
+        runs.iter()
+            .map(|d| d.job.param.as_ref().map_or("?".into(), |p| p.1.to_string()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        PPE_CONVERGED_MIN * 100.0,
+        ESCAPE_TOL * 100.0,
+        f(FRONT_BAND_DR * dr, 3),
+        if Some(reference.job.label.as_str()) == runs.first().map(|d| d.job.label.as_str()) {
+            " (the smallest one)"
+        } else {
+            "; every smaller CFL fails 1-3 itself (see the table)"
+        },
+    );
+    let _ = writeln!(
+        md,
+        "| CFL | outcome | steps | mean dt (ms) | wall (s) | removed particles | max energy growth (%) | max front deviation (dr) | PPE unconverged | finite | escape | energy | front | PPE | **stable** |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let mut rows = Vec::new();
+    for d in runs {
+        let cfl = d.job.param.as_ref().map_or(f64::NAN, |p| p.1);
+        let fluid = d.ok().map_or(1, |o| o.summary.particles.fluid) as f64;
+        let (left, steps, mean_dt, unconv) = match d.ok() {
+            Some(o) => (
+                o.summary.particles_left_tank,
+                o.summary.steps,
+                o.summary.dt_s.mean,
+                o.summary.ppe_unconverged_steps,
+            ),
+            None => (0, 0, f64::NAN, 0),
+        };
+        let (finite, energy_ok, ppe_ok, growth) = own(d);
+        let front_dev = front_deviation(&d.series("front_x_m"), &ref_front, length, dr);
+        let escape_ok = (left as f64 - ref_left as f64).abs() <= ESCAPE_TOL * fluid;
+        let front_ok = front_dev <= FRONT_BAND_DR * dr;
+        let ok = finite && escape_ok && energy_ok && front_ok && ppe_ok;
+        let _ = writeln!(
+            md,
+            "| {cfl} | {} | {steps} | {} | {} | {left} | {} | {} | {unconv} | {} | {} | {} | {} | {} | {} |",
+            outcome(d).replace('|', "/"),
+            f(mean_dt * 1e3, 3),
+            f(d.wall_s, 0),
+            f(growth * 100.0, 2),
+            f(front_dev / dr, 2),
+            yes(finite),
+            yes(escape_ok),
+            yes(energy_ok),
+            yes(front_ok),
+            yes(ppe_ok),
+            if ok { "**yes**" } else { "**no**" },
+        );
+        let case = format!("cfl_{cfl}");
+        csv.put("cfl", &case, "stable", f64::from(ok as u8));
+        csv.put("cfl", &case, "steps", steps as f64);
+        csv.put("cfl", &case, "mean_dt_s", mean_dt);
+        csv.put("cfl", &case, "max_energy_growth_pct", growth * 100.0);
+        csv.put("cfl", &case, "max_front_deviation_m", front_dev);
+        csv.put("cfl", &case, "particles_left_tank", left as f64);
+        csv.put("cfl", &case, "ppe_unconverged_steps", unconv as f64);
+        rows.push(CflRow {
+            cfl,
+            ok,
+            finite,
+            escape_ok,
+            energy_ok,
+            front_ok,
+            ppe_ok,
+            growth,
+            front_dev,
+            left,
+        });
+    }
+    let mut largest = None;
+    for r in rows.iter().filter(|r| r.cfl >= ref_cfl) {
+        if r.ok {
+            largest = Some(r.cfl);
+        } else {
+            break;
+        }
+    }
+    let below: Vec<String> = rows
+        .iter()
+        .filter(|r| r.cfl < ref_cfl)
+        .map(|r| r.cfl.to_string())
+        .collect();
+    let isolated: Vec<String> = rows
+        .iter()
+        .filter(|r| r.cfl >= ref_cfl)
+        .skip_while(|r| r.ok)
+        .filter(|r| r.ok)
+        .map(|r| r.cfl.to_string())
+        .collect();
+    let first_bad = rows.iter().filter(|r| r.cfl >= ref_cfl).find(|r| !r.ok);
+    let why = first_bad.map(|r| {
+        let mut w = Vec::new();
+        if !r.finite {
+            w.push("it did not finish cleanly".to_string());
+        }
+        if !r.escape_ok {
+            w.push(format!("{} particles removed", r.left));
+        }
+        if !r.energy_ok {
+            w.push(format!("energy grew {} %", f(r.growth * 100.0, 2)));
+        }
+        if !r.front_ok {
+            w.push(format!("front off by {} dr", f(r.front_dev / dr, 2)));
+        }
+        if !r.ppe_ok {
+            w.push("PPE unconverged on more than 1 % of steps".into());
+        }
+        format!("CFL {} fails: {}", r.cfl, w.join(", "))
+    });
+    let _ = writeln!(
+        md,
+        "\n**Largest stable CFL: {}** (it and every CFL of the sweep from the reference {ref_cfl} up to it stable). {}{}{}\n",
+        largest.map_or("none".into(), |c| c.to_string()),
+        if below.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "**Too small a time step is unstable too**: CFL {} fail(s) on their own (the PPE source (rho0 - rho*)/(rho0 dt^2) \
+                 grows as dt shrinks, amplifying density errors). ",
+                below.join(", ")
+            )
+        },
+        why.map(|w| format!("{w}. ")).unwrap_or_else(|| "Every CFL of the sweep is stable. ".into()),
+        if isolated.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "Stable again above that: {} (not counted, the stable range must be contiguous).",
+                isolated.join(", ")
+            )
+        }
+    );
+    csv.put(
+        "cfl",
+        "sweep",
+        "largest_stable_cfl",
+        largest.unwrap_or(f64::NAN),
+    );
+    let mut front_lines = Vec::new();
+    let mut energy_lines = Vec::new();
+    for (k, d) in runs.iter().enumerate() {
+        let cfl = d.job.param.as_ref().map_or(f64::NAN, |p| p.1);
+        front_lines.push(Line::new(format!("CFL {cfl}"), d.series("front_x_m"), k));
+        let e = energy(d);
+        if let Some(first) = e.first() {
+            let e0 = first.1 + first.2 + first.3;
+            energy_lines.push(Line::new(
+                format!("CFL {cfl}"),
+                e.iter()
+                    .map(|(t, a, b, c)| (*t, (a + b + c) / e0))
+                    .collect(),
+                k,
+            ));
+        }
+    }
+    line_panels(
+        &figs.join("cfl_sweep.png"),
+        &[
+            Panel {
+                title: "surge front".into(),
+                x_desc: "t (s)".into(),
+                y_desc: "front x (m)".into(),
+                lines: front_lines,
+                ..Default::default()
+            },
+            Panel {
+                title: "total mechanical energy / initial".into(),
+                x_desc: "t (s)".into(),
+                y_desc: "E / E0".into(),
+                lines: energy_lines,
+                ..Default::default()
+            },
+        ],
+        (620, 420),
+    )?;
+    let _ = writeln!(md, "![CFL sweep](figures/cfl_sweep.png)\n");
+    Ok(largest)
+}
+
+fn energy_table(md: &mut String, csv: &mut Csv, case: &str, d: &Done) -> f64 {
+    let e = energy(d);
+    let growth = max_growth(&e);
+    let Some(first) = e.first() else {
+        let _ = writeln!(md, "| {case} | {} | | | | | |", outcome(d));
+        return f64::NAN;
+    };
+    let e0 = first.1 + first.2 + first.3;
+    let last = e.last().copied().unwrap_or(*first);
+    let removed = last.3;
+    let final_total = last.1 + last.2 + last.3;
+    let o = d.ok().expect("energy implies a run");
+    let _ = writeln!(
+        md,
+        "| {case} | {} | {} | **{}** | {} | {} | {} ({} particles, {} kg/m) |",
+        outcome(d),
+        f(e0, 2),
+        e3(growth * 100.0),
+        f(max_rise(&e) * 100.0, 2),
+        f((1.0 - final_total / e0) * 100.0, 1),
+        f(removed, 3),
+        o.summary.particles_left_tank,
+        f(o.summary.mass_left_tank_kg_per_m, 3),
+    );
+    csv.put("energy", case, "initial_energy_j_per_m", e0);
+    csv.put("energy", case, "max_growth_pct", growth * 100.0);
+    csv.put(
+        "energy",
+        case,
+        "dissipated_at_end_pct",
+        (1.0 - final_total / e0) * 100.0,
+    );
+    csv.put("energy", case, "removed_energy_j_per_m", removed);
+    csv.put("energy", case, "max_local_rise_pct", max_rise(&e) * 100.0);
+    growth * 100.0
+}
+
+fn section_energy(
+    md: &mut String,
+    csv: &mut Csv,
+    closed: &Done,
+    open: &Done,
+    figs: &Path,
+) -> Result<(f64, f64), Box<dyn std::error::Error>> {
+    let _ = writeln!(md, "## 3. Energy budget of the dam break\n");
+    let _ = writeln!(
+        md,
+        "Experiment 1 at dr = {EXP1_DR} m, default numerics (CFL 0.2), with the `energy = true` \
+         probes: kinetic energy 1/2 m |u|^2 and potential energy m g y (above the bottom face) of \
+         the fluid, per metre of span, every 5 ms. Water that overtops the 0.3 m walls is removed \
+         by the solver; its energy is counted from snapshots every 5 ms (each removed particle \
+         with its kinetic + potential energy at the last snapshot it was seen in, at most 5 ms \
+         before its removal). The closed tank (walls raised to 0.6 m, nothing leaves) needs no \
+         such estimate. Physically the total can only fall (viscosity, impacts); **tolerance: \
+         the total must never exceed the initial by more than {} %**.\n",
+        ENERGY_TOL * 100.0
+    );
+    let _ = writeln!(
+        md,
+        "| case | outcome | initial E0 (J/m) | **max growth of E over E0 (%)** | largest local rise of E (% of E0) | dissipated at the end (%) | energy of removed water (J/m) |\n|---|---|---|---|---|---|---|"
+    );
+    let g_closed = energy_table(md, csv, "closed tank (walls 0.6 m)", closed);
+    let g_open = energy_table(md, csv, "paper tank (walls 0.3 m), long run", open);
+    let _ = writeln!(
+        md,
+        "\n**Energy budget: the total mechanical energy grows at most {} % above its initial \
+         value in the closed tank ({} % in the paper's tank with removed water counted); \
+         tolerance {} %: {}.** A negative number means it never rose above E0 after the start.\n",
+        e3(g_closed),
+        e3(g_open),
+        ENERGY_TOL * 100.0,
+        if g_closed <= ENERGY_TOL * 100.0 && g_open <= ENERGY_TOL * 100.0 {
+            "met"
+        } else {
+            "**exceeded**"
+        }
+    );
+    let panel = |d: &Done, title: &str| {
+        let e = energy(d);
+        let e0 = e.first().map_or(1.0, |p| p.1 + p.2 + p.3);
+        Panel {
+            title: title.into(),
+            x_desc: "t (s)".into(),
+            y_desc: "energy / E0".into(),
+            lines: vec![
+                Line::new("kinetic", e.iter().map(|p| (p.0, p.1 / e0)).collect(), 0),
+                Line::new("potential", e.iter().map(|p| (p.0, p.2 / e0)).collect(), 1),
+                Line::new(
+                    "removed water",
+                    e.iter().map(|p| (p.0, p.3 / e0)).collect(),
+                    3,
+                ),
+                Line::new(
+                    "total",
+                    e.iter().map(|p| (p.0, (p.1 + p.2 + p.3) / e0)).collect(),
+                    2,
+                ),
+            ],
+            y_range: Some((0.0, 1.1)),
+            ..Default::default()
+        }
+    };
+    line_panels(
+        &figs.join("energy_budget.png"),
+        &[
+            panel(closed, "closed tank (walls 0.6 m)"),
+            panel(open, "paper tank (walls 0.3 m)"),
+        ],
+        (620, 420),
+    )?;
+    let _ = writeln!(md, "![energy budget](figures/energy_budget.png)\n");
+    Ok((g_closed, g_open))
+}
+
+fn section_long(
+    md: &mut String,
+    csv: &mut Csv,
+    d: &Done,
+    figs: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let _ = writeln!(
+        md,
+        "## 4. Long run: experiment 1 until the sloshing settles\n"
+    );
+    let Some(o) = d.ok() else {
+        let _ = writeln!(md, "Did not run: {}\n", outcome(d));
+        return Ok(());
+    };
+    let s = d.scene();
+    let dr = d.dr();
+    let end = o.summary.t_reached_s;
+    let e = energy(d);
+    let e0 = e.first().map_or(f64::NAN, |p| p.1 + p.2 + p.3);
+    let ke_end = e.last().map_or(f64::NAN, |p| p.1);
+    let ke_late_max = e
+        .iter()
+        .filter(|p| p.0 >= end - 0.5)
+        .map(|p| p.1)
+        .fold(0.0, f64::max);
+    let tops = d
+        .last
+        .as_ref()
+        .map(|sn| surface_tops(sn, s.tank.length_m, dr))
+        .unwrap_or_default();
+    let ys: Vec<f64> = tops.iter().map(|p| p.1).collect();
+    let top_range = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - ys.iter().copied().fold(f64::INFINITY, f64::min);
+    let top_std = std_of(&ys);
+    let top_mean = ys.iter().sum::<f64>() / ys.len().max(1) as f64;
+    // Water left in the tank, spread flat: its depth.
+    let fluid_left = d.stats.last().map_or(0, |st| st.fluid);
+    let depth = fluid_left as f64 * dr * dr / s.tank.length_m;
+    let p_bottom = mean_in(&d.series("pressure_bottom_mid_pa"), end - 0.5, end);
+    let p_ref = s.fluid.density_kg_m3 * s.fluid.gravity_m_s2 * depth;
+    let settled =
+        o.fault.is_none() && ke_end / e0 <= SETTLED_KE_TOL && top_range <= SETTLED_FLAT_DR * dr;
+    let _ = writeln!(
+        md,
+        "`koshizuka_oka_1996.toml` at dr = {dr} m to t = {} s ({} steps, {} s wall), a bottom \
+         pressure sensor added at mid-tank. **Close to hydrostatic** means: kinetic energy at \
+         the end below {} % of the initial energy E0, and the free surface flat to within \
+         {SETTLED_FLAT_DR} dr (max - min of the highest fluid particle in 2 dr wide columns, \
+         4 dr away from the walls).\n",
+        f(end, 2),
+        o.summary.steps,
+        f(d.wall_s, 0),
+        SETTLED_KE_TOL * 100.0
+    );
+    let _ = writeln!(md, "| measure | value |\n|---|---|");
+    let rows: Vec<(&str, String, &str, f64)> = vec![
+        ("outcome", outcome(d), "", f64::NAN),
+        (
+            "kinetic energy at the end / E0",
+            format!(
+                "{} (largest over the last 0.5 s: {})",
+                e3(ke_end / e0),
+                e3(ke_late_max / e0)
+            ),
+            "long_ke_fraction_end",
+            ke_end / e0,
+        ),
+        (
+            "free surface: range (max - min) of the top heights",
+            format!("{} m = {} dr", e3(top_range), f(top_range / dr, 2)),
+            "long_surface_range_m",
+            top_range,
+        ),
+        (
+            "free surface: std of the top heights",
+            format!("{} m = {} dr", e3(top_std), f(top_std / dr, 2)),
+            "long_surface_std_m",
+            top_std,
+        ),
+        (
+            "mean top height vs the depth of the water left, spread flat",
+            format!("{} m vs {} m", f(top_mean, 4), f(depth, 4)),
+            "long_depth_m",
+            depth,
+        ),
+        (
+            "bottom pressure at mid-tank (mean over the last 0.5 s) vs rho0 g depth",
+            format!(
+                "{} Pa vs {} Pa ({} %)",
+                f(p_bottom, 1),
+                f(p_ref, 1),
+                f((p_bottom - p_ref) / p_ref * 100.0, 1)
+            ),
+            "long_bottom_pressure_error_pct",
+            (p_bottom - p_ref) / p_ref * 100.0,
+        ),
+        (
+            "water removed over the walls",
+            format!(
+                "{} particles ({} kg/m)",
+                o.summary.particles_left_tank,
+                f(o.summary.mass_left_tank_kg_per_m, 3)
+            ),
+            "long_particles_left",
+            o.summary.particles_left_tank as f64,
+        ),
+        (
+            "wall reflections / deepest penetration",
+            format!(
+                "{} / {} m",
+                o.summary.wall_reflections,
+                e3(o.summary.max_wall_penetration_m)
+            ),
+            "long_wall_reflections",
+            o.summary.wall_reflections as f64,
+        ),
+        (
+            "PPE unconverged steps",
+            format!("{} of {}", o.summary.ppe_unconverged_steps, o.summary.steps),
+            "long_ppe_unconverged",
+            o.summary.ppe_unconverged_steps as f64,
+        ),
+        (
+            "**close to hydrostatic**",
+            yes(settled).into(),
+            "long_settled",
+            f64::from(settled as u8),
+        ),
+    ];
+    for (name, text, key, v) in rows {
+        let _ = writeln!(md, "| {name} | {text} |");
+        if !key.is_empty() {
+            csv.put("long_run", "koshizuka_oka_1996", key, v);
+        }
+    }
+    let ke_line = Line::new(
+        "kinetic / E0",
+        e.iter()
+            .map(|p| (p.0, (p.1 / e0).max(1e-6).log10()))
+            .collect(),
+        0,
+    );
+    line_panels(
+        &figs.join("long_run.png"),
+        &[
+            Panel {
+                title: "kinetic energy (log10 of KE / E0)".into(),
+                x_desc: "t (s)".into(),
+                y_desc: "log10(KE / E0)".into(),
+                lines: vec![ke_line],
+                ..Default::default()
+            },
+            Panel {
+                title: format!("free surface at t = {} s", f(end, 2)),
+                x_desc: "x (m)".into(),
+                y_desc: "top of the water (m)".into(),
+                lines: vec![
+                    Line::new("highest fluid particle", tops.clone(), 0).dots(),
+                    Line::new(
+                        "flat level of the water left",
+                        vec![(0.0, depth), (s.tank.length_m, depth)],
+                        1,
+                    ),
+                ],
+                y_range: Some((0.0, (2.0 * depth).max(0.01))),
+                ..Default::default()
+            },
+        ],
+        (620, 420),
+    )?;
+    let _ = writeln!(md, "\n![long run](figures/long_run.png)\n");
+    Ok(())
+}
+
+fn section_harder(
+    md: &mut String,
+    csv: &mut Csv,
+    runs: &[&Done],
+    figs: &Path,
+) -> Result<Vec<(String, String)>, Box<dyn std::error::Error>> {
+    let _ = writeln!(md, "## 5. Harder scenes\n");
+    let _ = writeln!(
+        md,
+        "Scene files in `studies/scenes/stress/`; each runs with the cubic kernel at the stated \
+         spacing. The fine column (dr = {FINE_DR} m, 4x finer than the paper's finest 0.003 m) \
+         has its end time **capped** by its scene file (the start of the collapse, see the table) to \
+         bound its cost; it runs alone, after the other cases, so that the memory it adds to \
+         the process (peak resident set, sampled every 10 steps, minus the resident set before \
+         it) is its own.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene file | dr (m) | particles (fluid / total) | end time (s) | outcome | steps | wall (s) | ms per step | memory added (MB) | removed | wall reflections | PPE unconverged | max energy growth (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let mut out = Vec::new();
+    let mut lines = Vec::new();
+    for (k, d) in runs.iter().enumerate() {
+        let file = d
+            .job
+            .file
+            .as_ref()
+            .and_then(|p| p.file_name())
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let end = d.job.settings.end_time_s.unwrap_or(f64::NAN);
+        let oc = outcome(d);
+        match d.ok() {
+            Some(o) => {
+                let growth = max_growth(&energy(d));
+                let _ = writeln!(
+                    md,
+                    "| `{file}` | {} | {} / {} | {end} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                    d.dr(),
+                    o.summary.particles.fluid,
+                    o.summary.particles.total,
+                    oc.replace('|', "/"),
+                    o.summary.steps,
+                    f(d.wall_s, 1),
+                    f(d.wall_s / o.summary.steps.max(1) as f64 * 1e3, 1),
+                    d.rss_added_mb.map_or("n/a".into(), |m| f(m, 0)),
+                    o.summary.particles_left_tank,
+                    o.summary.wall_reflections,
+                    o.summary.ppe_unconverged_steps,
+                    f(growth * 100.0, 2),
+                );
+                csv.put(
+                    "harder",
+                    &d.job.label,
+                    "fluid_particles",
+                    o.summary.particles.fluid as f64,
+                );
+                csv.put("harder", &d.job.label, "t_reached_s", o.summary.t_reached_s);
+                csv.put("harder", &d.job.label, "wall_s", d.wall_s);
+                csv.put(
+                    "harder",
+                    &d.job.label,
+                    "memory_added_mb",
+                    d.rss_added_mb.unwrap_or(f64::NAN),
+                );
+                csv.put(
+                    "harder",
+                    &d.job.label,
+                    "fault",
+                    f64::from(o.fault.is_some() as u8),
+                );
+                csv.put(
+                    "harder",
+                    &d.job.label,
+                    "max_energy_growth_pct",
+                    growth * 100.0,
+                );
+                lines.push(Line::new(d.job.label.clone(), d.series("front_x_m"), k));
+            }
+            None => {
+                let _ = writeln!(
+                    md,
+                    "| `{file}` | {} | | {end} | {} | | | | | | | | |",
+                    d.dr(),
+                    oc.replace('|', "/")
+                );
+            }
+        }
+        out.push((d.job.label.clone(), oc));
+    }
+    let _ = writeln!(md);
+    for (name, oc) in &out {
+        let _ = writeln!(md, "- `{name}`: {oc}.");
+    }
+    line_panels(
+        &figs.join("harder_fronts.png"),
+        &[Panel {
+            title: "surge front, harder scenes".into(),
+            x_desc: "t (s)".into(),
+            y_desc: "front x (m)".into(),
+            lines,
+            ..Default::default()
+        }],
+        (700, 420),
+    )?;
+    let _ = writeln!(md, "\n![harder scenes](figures/harder_fronts.png)\n");
+    Ok(out)
+}
+
+fn section_sweeps(
+    md: &mut String,
+    csv: &mut Csv,
+    dam: &[&Done],
+    still: &[&Done],
+    plan: &Plan,
+    figs: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let _ = writeln!(md, "## 6. PPE tolerance and free-surface beta\n");
+    let is_default = |d: &Done| match &d.job.param {
+        Some((k, v)) => k == "numerics.ppe_tolerance" && (*v - 1e-6).abs() < 1e-18,
+        None => false,
+    };
+    let dam_ref = dam.iter().find(|d| is_default(d));
+    let still_ref = still.iter().find(|d| is_default(d));
+    let _ = writeln!(
+        md,
+        "One parameter at a time from the defaults (PPE tolerance 1e-6, beta = 0.98; the \
+         default run appears in both tables). Dam break: experiment 1 at dr = {EXP1_DR} m to \
+         t = {} s; **pressure noise** = RMS of the right-wall sensor (y = 0.01 m) about its \
+         centred 45 ms moving average, after the impact (t >= 0.35 s), and the front's largest \
+         deviation from the default run before the wall. Still water: the hydrostatic tank at \
+         dr = {HYDRO_DR} m to t = {} s; noise = std of the bottom pressure after t = {} s, in % \
+         of rho0 g H, and its mean error.\n",
+        plan.sweep_end, plan.hydro_sweep_end, plan.hydro_settle
+    );
+    for (key, title) in [
+        ("numerics.ppe_tolerance", "PPE tolerance"),
+        ("numerics.free_surface_beta", "free-surface beta"),
+    ] {
+        let pick = |list: &[&Done]| -> Vec<(f64, usize)> {
+            let mut v: Vec<(f64, usize)> = list
+                .iter()
+                .enumerate()
+                .filter_map(|(i, d)| match &d.job.param {
+                    Some((k, val)) if k == key => Some((*val, i)),
+                    _ if key == "numerics.free_surface_beta" && is_default(d) => Some((0.98, i)),
+                    _ => None,
+                })
+                .collect();
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            v
+        };
+        let _ = writeln!(
+            md,
+            "### {title}\n\n| {title} | dam break: outcome | mean PPE iterations | wall (s) | right-wall pressure noise (Pa) | mean right-wall p after impact (Pa) | max front deviation (dr) | still water: bottom p noise (% of rho0 g H) | mean bottom p error (%) | PPE iterations |\n|---|---|---|---|---|---|---|---|---|---|"
+        );
+        let mut traces = Vec::new();
+        for (n, (val, i)) in pick(dam).into_iter().enumerate() {
+            let d = dam[i];
+            let p: Vec<(f64, f64)> = d.series("pressure_right_wall_y0.010_pa");
+            let after: Vec<f64> = p.iter().filter(|q| q.0 >= 0.35).map(|q| q.1).collect();
+            let noise = noise_rms(&after, 4);
+            let mean_p = after.iter().sum::<f64>() / after.len().max(1) as f64;
+            let dev = dam_ref.map_or(f64::NAN, |r| {
+                front_deviation(
+                    &d.series("front_x_m"),
+                    &r.series("front_x_m"),
+                    0.584,
+                    EXP1_DR,
+                )
+            });
+            let (sn, se, sit) = still
+                .iter()
+                .find(|s| match &s.job.param {
+                    Some((k, v)) if k == key => (*v - val).abs() < 1e-15,
+                    _ => {
+                        key == "numerics.free_surface_beta"
+                            && (val - 0.98).abs() < 1e-12
+                            && is_default(s)
+                    }
+                })
+                .and_then(|s| {
+                    let o = s.ok()?;
+                    let sc = s.scene();
+                    let pr = sc.fluid.density_kg_m3 * sc.fluid.gravity_m_s2 * sc.column.height_m;
+                    let v: Vec<f64> = s
+                        .series("pressure_bottom_centre_pa")
+                        .iter()
+                        .filter(|q| q.0 >= plan.hydro_settle)
+                        .map(|q| (q.1 - pr) / pr * 100.0)
+                        .collect();
+                    let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+                    Some((std_of(&v), m, o.summary.ppe_iterations.mean))
+                })
+                .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+            let it = d.ok().map_or(f64::NAN, |o| o.summary.ppe_iterations.mean);
+            let _ = writeln!(
+                md,
+                "| {val} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                outcome(d).replace('|', "/"),
+                f(it, 1),
+                f(d.wall_s, 0),
+                f(noise, 1),
+                f(mean_p, 1),
+                f(dev / EXP1_DR, 2),
+                f(sn, 3),
+                f(se, 2),
+                f(sit, 1),
+            );
+            let case = format!("{key}={val}");
+            csv.put("sweep", &case, "dam_pressure_noise_pa", noise);
+            csv.put("sweep", &case, "dam_front_deviation_m", dev);
+            csv.put("sweep", &case, "dam_ppe_iterations_mean", it);
+            csv.put("sweep", &case, "still_pressure_noise_pct", sn);
+            csv.put("sweep", &case, "still_pressure_error_pct", se);
+            traces.push(Line::new(format!("{val}"), p, n));
+        }
+        let _ = writeln!(md);
+        let file = format!(
+            "sweep_{}.png",
+            key.trim_start_matches("numerics.").replace('.', "_")
+        );
+        line_panels(
+            &figs.join(&file),
+            &[Panel {
+                title: format!("right-wall pressure (y = 0.01 m), {title}"),
+                x_desc: "t (s)".into(),
+                y_desc: "p (Pa)".into(),
+                lines: traces,
+                ..Default::default()
+            }],
+            (900, 420),
+        )?;
+        let _ = writeln!(md, "![{title}](figures/{file})\n");
+    }
+    let _ = still_ref;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_of_a_smooth_ramp_is_zero_and_of_alternation_is_its_amplitude() {
+        let ramp: Vec<f64> = (0..50).map(|k| 3.0 * k as f64).collect();
+        assert!(noise_rms(&ramp, 4) < 1e-9);
+        let alt: Vec<f64> = (0..50)
+            .map(|k| 100.0 + if k % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        // About the 9-point average (which is +-1/9), the residual is 8/9.
+        let n = noise_rms(&alt, 4);
+        assert!((n - 8.0 / 9.0).abs() < 1e-9, "{n}");
+    }
+
+    #[test]
+    fn local_rise_is_seen_below_the_initial_energy() {
+        // Falls from 10 to 8, rises to 9: growth over E0 is -10 %, the rise 10 %.
+        let e = vec![
+            (0.0, 0.0, 10.0, 0.0),
+            (1.0, 0.0, 8.0, 0.0),
+            (2.0, 1.0, 8.0, 0.0),
+        ];
+        assert!((max_growth(&e) + 0.1).abs() < 1e-12);
+        assert!((max_rise(&e) - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn energy_growth_counts_removed_water() {
+        // KE + PE falls by 2, the removed water carries 2: no loss, no growth.
+        let e = vec![
+            (0.0, 0.0, 10.0, 0.0),
+            (1.0, 1.0, 7.0, 2.0),
+            (2.0, 0.5, 7.6, 2.0),
+        ];
+        let g = max_growth(&e);
+        assert!((g - 0.01).abs() < 1e-12, "{g}");
+    }
+
+    #[test]
+    fn front_deviation_ignores_the_wall_and_penalises_early_stops() {
+        let r: Vec<(f64, f64)> = (0..10).map(|k| (k as f64, 0.1 * k as f64)).collect();
+        let mut a = r.clone();
+        a[3].1 += 0.05;
+        a[9].1 += 1.0; // the reference is at the wall there: ignored
+        assert!((front_deviation(&a, &r, 0.9, 0.01) - 0.05).abs() < 1e-12);
+        assert!(front_deviation(&a[..5], &r, 0.9, 0.01).is_infinite());
+    }
+
+    #[test]
+    fn utc_date_is_formatted() {
+        let s = utc_now();
+        assert_eq!(s.len(), "2026-01-01 00:00 UTC".len(), "{s}");
+        assert!(s.starts_with("20"), "{s}");
+    }
+}
