@@ -173,6 +173,7 @@ pub fn run_study_with(
         results: &results,
         invocation_wall_s: start.elapsed().as_secs_f64(),
         shard: opts.shard,
+        jobs: opts.jobs,
     };
     let report = report::write_report(&ctx, &out_dir)?;
     Ok(StudyOutcome {

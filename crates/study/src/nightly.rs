@@ -283,6 +283,40 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_thresholds_match_the_shipped_study() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let t = Thresholds::load(&root.join("studies/nightly_thresholds.toml")).unwrap();
+        let study = crate::load_study(&root, &t.study).unwrap();
+        assert!(!t.checks.is_empty());
+        for c in &t.checks {
+            let exp = study.experiments.iter().find(|e| e.key == c.experiment);
+            let exp =
+                exp.unwrap_or_else(|| panic!("check '{}': no experiment {}", c.name, c.experiment));
+            let probe = exp
+                .probes
+                .iter()
+                .find(|p| p.name == c.probe)
+                .unwrap_or_else(|| panic!("check '{}': no probe", c.name));
+            assert!(
+                probe.scored().any(|r| r.name == c.reference),
+                "check '{}': no scored reference {}",
+                c.name,
+                c.reference
+            );
+            if let Some(k) = &c.kernel {
+                assert!(
+                    study.kernels.iter().any(|x| x.name() == k),
+                    "check '{}'",
+                    c.name
+                );
+            }
+            if let Some(d) = c.spacing_m {
+                assert!(study.spacings_m.contains(&d), "check '{}'", c.name);
+            }
+        }
+    }
+
+    #[test]
     fn a_check_without_limits_is_rejected_with_its_name() {
         let dir = std::env::temp_dir().join(format!("isph-nightly-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

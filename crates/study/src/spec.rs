@@ -842,6 +842,30 @@ window = { below_right_wall = true }
     }
 
     #[test]
+    fn every_shipped_study_parses_and_plans() {
+        let root = repo();
+        let mut n = 0;
+        for e in std::fs::read_dir(root.join("studies")).unwrap().flatten() {
+            let p = e.path();
+            let stem = p.file_stem().unwrap().to_string_lossy().to_string();
+            if p.extension().is_some_and(|x| x == "toml") && stem != "nightly_thresholds" {
+                let s = Study::load(&p, &root).unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(
+                    s.name,
+                    stem,
+                    "{}: name differs from the file name",
+                    p.display()
+                );
+                let cases = crate::case::plan(&s, false).unwrap_or_else(|e| panic!("{e}"));
+                let quick = crate::case::plan(&s, true).unwrap_or_else(|e| panic!("{e}"));
+                assert!(!cases.is_empty() && quick.len() <= cases.len());
+                n += 1;
+            }
+        }
+        assert!(n >= 1);
+    }
+
+    #[test]
     fn good_minimal_study() {
         let s = parse(GOOD).unwrap();
         assert_eq!(s.experiments[0].probes[0].references[0].t.len(), 9);
