@@ -176,6 +176,8 @@ fn run_job(job: Job) -> Done {
     };
     let dr = job.settings.spacing_m;
     let end = job.settings.end_time_s.unwrap_or(scene.end_time_s);
+    // The run's end time is the scene's, so that snapshot times validate.
+    scene.end_time_s = end;
     if let Some(every) = job.snapshot_interval {
         let n = (end / every + 1e-9).floor() as usize;
         scene.snapshots.times_s = (0..=n).map(|k| k as f64 * every).collect();
@@ -726,7 +728,7 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<StressReport, Str
                     d.job.label,
                     d.wall_s,
                     match &d.out {
-                        Err(e) => format!("  refused: {e}"),
+                        Err(e) => format!("  refused: {}", e.chars().take(300).collect::<String>()),
                         Ok(o) => o
                             .fault
                             .as_ref()
@@ -761,7 +763,7 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<StressReport, Str
 // ---------------------------------------------------------------------------
 // The report.
 
-fn by<'a>(done: &'a [Done], s: Section) -> Vec<&'a Done> {
+fn by(done: &[Done], s: Section) -> Vec<&Done> {
     let mut v: Vec<&Done> = done.iter().filter(|d| d.job.section == s).collect();
     v.sort_by(|a, b| {
         let ka = a.job.param.as_ref().map(|p| (p.0.clone(), p.1));
@@ -944,12 +946,7 @@ fn section_hydro(
     let pe_drift = pe.last().map_or(f64::NAN, |p| (p.1 - pe0) / pe0 * 100.0);
     let ke_max = ke.iter().map(|p| p.1).fold(0.0, f64::max);
     let level = d.series("gauge_x0.100_height_m");
-    let level_drift = match (
-        mean_in(&level, settle, settle + win),
-        mean_in(&level, end - win, end),
-    ) {
-        (a, b) => b - a,
-    };
+    let level_drift = mean_in(&level, end - win, end) - mean_in(&level, settle, settle + win);
     let mut windows = Vec::new();
     let mut a = settle;
     while a + win <= end + 1e-9 {
