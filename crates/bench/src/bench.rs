@@ -646,7 +646,8 @@ fn readme(
          repetitions. µs/particle-step = median wall / (particles x steps), particles = all \
          kinds (fluid + wall + dummy + gate at the start). PPE iterations/step: the mean of the \
          run. Peak memory: VmHWM of the child's /proc/self/status read after its run (its own \
-         resident high-water mark, the max over repetitions). Front MRE: METHOD.md eq. 20, the \
+         resident high-water mark, the max over repetitions; it includes the resident pages of the \
+         host binary, so compare it between runs of the same command). Front MRE: METHOD.md eq. 20, the \
          model front interpolated onto the reference times while the reference front is short \
          of the right wall.\n\n",
     );
