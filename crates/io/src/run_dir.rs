@@ -715,6 +715,8 @@ mod tests {
             particles_left_tank: 0,
             mass_left_tank_kg_per_m: 0.0,
             gate_dropped_at_s: None,
+            wall_reflections: 3,
+            max_wall_penetration_m: 1e-4,
             wall_time: PhaseTimes::default(),
             threads: 2,
             solver_version: isph_solver::SOLVER_VERSION.into(),
