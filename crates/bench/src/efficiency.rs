@@ -24,6 +24,10 @@ pub const DEFAULT_SPACING: f64 = 0.006;
 pub const DEFAULT_CFL: f64 = 0.2;
 pub const DEFAULT_TOLERANCE: f64 = 1e-6;
 
+/// Absolute width (percentage points) of "within 10 % of the best error"
+/// where the best is near zero (a sweep's next-to-finest run).
+pub const FLOOR_POINTS: f64 = 0.1;
+
 /// One case of an efficiency study, with its front errors.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Point {
@@ -200,7 +204,16 @@ pub fn fill_self_errors(points: &mut [Point]) {
         points[i].finest = points[f].case_id.clone();
         if let (Some(a), Some(b)) = (&series[i], &series[f]) {
             let wall = points[f].tank_length_m - 2.0 * points[f].spacing_m;
-            points[i].self_pct = stats::nrms_diff_pct(&a.0, &a.1, &b.0, &b.1, |_, v| v < wall);
+            // until the finest run's front first reaches the wall (it may
+            // recede later, when the reflected wave comes back)
+            let t_cut =
+                b.0.iter()
+                    .zip(&b.1)
+                    .find(|(_, v)| **v >= wall)
+                    .map(|(t, _)| *t)
+                    .unwrap_or(f64::INFINITY);
+            points[i].self_pct =
+                stats::nrms_diff_pct(&a.0, &a.1, &b.0, &b.1, |t, v| t < t_cut && v < wall);
         }
     }
 }
@@ -264,6 +277,9 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 fn tick_label(x: &f64) -> String {
+    if x.abs() < 1e-3 && *x != 0.0 {
+        return format!("{x:.0e}");
+    }
     let s = format!("{:.6}", x);
     let s = s.trim_end_matches('0').trim_end_matches('.');
     s.to_string()
@@ -278,6 +294,7 @@ fn panel(
     points: &[&Point],
     studies: &[&str],
     err: &dyn Fn(&Point) -> f64,
+    front_per_study: bool,
 ) -> PlotResult {
     let pts: Vec<(f64, f64)> = points.iter().map(|p| (p.wall_s, err(p))).collect();
     let ok = |x: &(f64, f64)| x.0 > 0.0 && x.1 > 0.0 && x.0.is_finite() && x.1.is_finite();
@@ -302,22 +319,49 @@ fn panel(
         .axis_desc_style(("sans-serif", 16))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    let front = stats::pareto_front(&pts);
-    let mut fp: Vec<(f64, f64)> = pts
-        .iter()
-        .zip(&front)
-        .filter(|(p, f)| **f && ok(p))
-        .map(|(p, _)| *p)
-        .collect();
-    fp.sort_by(|a, b| a.0.total_cmp(&b.0));
-    if !fp.is_empty() {
-        chart
-            .draw_series(LineSeries::new(
-                fp.iter().copied(),
-                BLACK.mix(0.6).stroke_width(1),
-            ))?
-            .label("Pareto front")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1)));
+    let groups: Vec<Vec<usize>> = if front_per_study {
+        studies
+            .iter()
+            .map(|s| {
+                (0..points.len())
+                    .filter(|&i| points[i].study == *s)
+                    .collect()
+            })
+            .collect()
+    } else {
+        vec![(0..points.len()).collect()]
+    };
+    for (g, idx) in groups.iter().enumerate() {
+        let sub: Vec<(f64, f64)> = idx.iter().map(|&i| pts[i]).collect();
+        let front = stats::pareto_front(&sub);
+        let mut fp: Vec<(f64, f64)> = sub
+            .iter()
+            .zip(&front)
+            .filter(|(p, f)| **f && ok(p))
+            .map(|(p, _)| *p)
+            .collect();
+        fp.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if fp.is_empty() {
+            continue;
+        }
+        let color = if front_per_study {
+            COLORS[g % COLORS.len()].mix(0.8)
+        } else {
+            BLACK.mix(0.6)
+        };
+        let series =
+            chart.draw_series(LineSeries::new(fp.iter().copied(), color.stroke_width(1)))?;
+        if g == 0 {
+            series
+                .label(if front_per_study {
+                    "Pareto front of each sweep"
+                } else {
+                    "Pareto front"
+                })
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1))
+                });
+        }
         chart.draw_series(fp.iter().map(|&p| Circle::new(p, 8, BLACK.stroke_width(2))))?;
     }
     for (k, s) in studies.iter().enumerate() {
@@ -348,7 +392,11 @@ fn panel(
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(200, 200, 200))
         .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperRight)
+        .position(if front_per_study {
+            SeriesLabelPosition::LowerLeft
+        } else {
+            SeriesLabelPosition::UpperRight
+        })
         .draw()?;
     Ok(())
 }
@@ -367,6 +415,7 @@ fn figure(path: &Path, exp: &str, points: &[&Point], studies: &[&str]) -> Result
             points,
             studies,
             &|p| p.mre_pct,
+            false,
         )?;
         panel(
             &halves[1],
@@ -375,6 +424,7 @@ fn figure(path: &Path, exp: &str, points: &[&Point], studies: &[&str]) -> Result
             points,
             studies,
             &|p| p.self_pct,
+            true,
         )?;
         root.present()?;
         Ok(())
@@ -430,12 +480,14 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
          (the primary reference of the study file, inside its valid window), and the RMS \
          difference from the finest run of the same settings (same study, experiment and \
          kernel; the smallest spacing, CFL or tolerance of the sweep), over that run's samples \
-         while its front is two spacings short of the right wall, in % of its front's range \
-         there. Wall time: the case's `wall_s` in results.csv (the solver's step loop), as \
+         until its front first comes within two spacings of the right wall, in % of its \
+         front's range there. Wall time: the case's `wall_s` in results.csv (the solver's step loop), as \
          measured while the study ran (run it with `--jobs 1` for undisturbed times; the \
          machine is shared, so times are noisy). On the Pareto front: no other setting is both \
-         faster and more accurate. The finest run of each sweep has no error against itself \
-         and is left out of the second measure.\n\n",
+         faster and more accurate (over every setting for the experiment; within each sweep for \
+         the finest run). The finest run of each sweep has no error against itself and is left \
+         out of the second measure. The default setting is run once in each sweep: the spread of \
+         its wall times is the measurement noise.\n\n",
     );
     for exp in &experiments {
         let pts: Vec<&Point> = points.iter().filter(|p| &p.experiment == exp).collect();
@@ -445,53 +497,76 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
             s,
             "## {exp}\n\n![run time against error, {exp}](figures/efficiency_{exp}.png)\n"
         );
-        for (name, err) in [
-            (
-                "front MRE % against the experiment",
-                &(|p: &Point| p.mre_pct) as &dyn Fn(&Point) -> f64,
-            ),
-            (
-                "front RMS difference % against the finest run of the sweep",
-                &|p: &Point| p.self_pct,
-            ),
-        ] {
-            let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.wall_s, err(p))).collect();
-            match stats::cheapest_within(&xy, 0.10) {
-                Some(k) => {
-                    let best = xy
-                        .iter()
-                        .filter(|p| p.0.is_finite() && p.1.is_finite())
-                        .map(|p| p.1)
-                        .fold(f64::INFINITY, f64::min);
-                    let _ = writeln!(
-                        s,
-                        "**Cheapest setting within 10 % of the best {name}** ({}): {} (`{}`), \
-                         {} s, error {} (best {}).\n",
-                        f(best, 2),
-                        pts[k].label(),
-                        pts[k].study,
-                        f(pts[k].wall_s, 1),
-                        f(xy[k].1, 2),
-                        f(best, 2)
-                    );
+        let best_line =
+            |s: &mut String, what: &str, sel: &[&Point], err: &dyn Fn(&Point) -> f64| {
+                let xy: Vec<(f64, f64)> = sel.iter().map(|p| (p.wall_s, err(p))).collect();
+                match stats::cheapest_within(&xy, 0.10, FLOOR_POINTS) {
+                    Some(k) => {
+                        let best = xy
+                            .iter()
+                            .filter(|p| p.0.is_finite() && p.1.is_finite())
+                            .map(|p| p.1)
+                            .fold(f64::INFINITY, f64::min);
+                        let _ = writeln!(
+                            s,
+                            "| {what} | {} | {} | {} | {} |",
+                            f(best, 2),
+                            sel[k].label(),
+                            f(sel[k].wall_s, 2),
+                            f(xy[k].1, 2)
+                        );
+                    }
+                    None => {
+                        let _ = writeln!(s, "| {what} | – | no finite error | | |");
+                    }
                 }
-                None => {
-                    let _ = writeln!(s, "No setting has a finite {name}.\n");
-                }
+            };
+        let _ = writeln!(
+            s,
+            "**Cheapest setting within 10 % of the best error** (or within {FLOOR_POINTS} points \
+             of it where the best is near zero). Against the experiment, over every setting; \
+             against the finest run, within each sweep (each sweep has its own finest run, so \
+             those errors are not comparable across sweeps).\n\n\
+             | error | best % | cheapest setting within 10 % | wall s | its error % |\n|---|---|---|---|---|"
+        );
+        best_line(
+            &mut s,
+            "front MRE against the experiment, all settings",
+            &pts,
+            &|p: &Point| p.mre_pct,
+        );
+        for st in study_names {
+            let sel: Vec<&Point> = pts.iter().copied().filter(|p| p.study == *st).collect();
+            if !sel.is_empty() {
+                best_line(
+                    &mut s,
+                    &format!("front vs the finest run, sweep `{st}`"),
+                    &sel,
+                    &|p: &Point| p.self_pct,
+                );
             }
         }
+        s.push('\n');
         let front_mre = stats::pareto_front(
             &pts.iter()
                 .map(|p| (p.wall_s, p.mre_pct))
                 .collect::<Vec<_>>(),
         );
-        let front_self = stats::pareto_front(
-            &pts.iter()
-                .map(|p| (p.wall_s, p.self_pct))
-                .collect::<Vec<_>>(),
-        );
+        // the Pareto front against the finest run, within each sweep
+        let mut front_self = vec![false; pts.len()];
+        for st in study_names {
+            let idx: Vec<usize> = (0..pts.len()).filter(|&i| pts[i].study == *st).collect();
+            let fr = stats::pareto_front(
+                &idx.iter()
+                    .map(|&i| (pts[i].wall_s, pts[i].self_pct))
+                    .collect::<Vec<_>>(),
+            );
+            for (k, &i) in idx.iter().enumerate() {
+                front_self[i] = fr[k];
+            }
+        }
         s.push_str(
-            "| study | setting | wall s | front MRE % | Pareto (MRE) | vs finest % | Pareto (finest) | status | case |\n\
+            "| study | setting | wall s | front MRE % | Pareto (MRE) | vs finest % | Pareto in its sweep (finest) | status | case |\n\
              |---|---|---|---|---|---|---|---|---|\n",
         );
         let mut order: Vec<usize> = (0..pts.len()).collect();
@@ -570,5 +645,6 @@ mod tests {
         assert!(log_ticks(0.0, 1.0).is_empty());
         assert_eq!(tick_label(&2.5), "2.5");
         assert_eq!(tick_label(&10.0), "10");
+        assert_eq!(tick_label(&2e-7), "2e-7");
     }
 }

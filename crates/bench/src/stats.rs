@@ -124,8 +124,9 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<bool> {
 }
 
 /// Index of the cheapest point whose error is within `rel` (0.1 = 10 %) of
-/// the best error; None if no point has finite cost and error.
-pub fn cheapest_within(points: &[(f64, f64)], rel: f64) -> Option<usize> {
+/// the best error, or within `floor` (absolute) of it where that is wider
+/// (a best error near zero); None if no point has finite cost and error.
+pub fn cheapest_within(points: &[(f64, f64)], rel: f64, floor: f64) -> Option<usize> {
     let best = points
         .iter()
         .filter(|p| p.0.is_finite() && p.1.is_finite())
@@ -134,7 +135,7 @@ pub fn cheapest_within(points: &[(f64, f64)], rel: f64) -> Option<usize> {
     if !best.is_finite() {
         return None;
     }
-    let limit = best + rel * best.abs();
+    let limit = best + (rel * best.abs()).max(floor);
     points
         .iter()
         .enumerate()
@@ -252,12 +253,19 @@ mod tests {
             vec![true, true, false, true, false, false, true, false]
         );
         // best error 1.0; within 10 %: only point 6
-        assert_eq!(cheapest_within(&pts, 0.1), Some(6));
+        assert_eq!(cheapest_within(&pts, 0.1, 0.0), Some(6));
         // within 100 % (error <= 2): points 3, 5, 6 -> cheapest is 3
-        assert_eq!(cheapest_within(&pts, 1.0), Some(3));
+        assert_eq!(cheapest_within(&pts, 1.0, 0.0), Some(3));
+        // an absolute floor of 1.5 widens 10 % of 1.0: error <= 2.5 -> point 3
+        assert_eq!(cheapest_within(&pts, 0.1, 1.5), Some(3));
+        // a zero best error with a floor
+        assert_eq!(
+            cheapest_within(&[(5.0, 0.0), (1.0, 0.05), (0.5, 0.2)], 0.1, 0.1),
+            Some(1)
+        );
         // identical points both stay on the front
         assert_eq!(pareto_front(&[(1.0, 1.0), (1.0, 1.0)]), vec![true, true]);
-        assert_eq!(cheapest_within(&[(f64::NAN, 1.0)], 0.1), None);
+        assert_eq!(cheapest_within(&[(f64::NAN, 1.0)], 0.1, 0.0), None);
     }
 
     #[test]
