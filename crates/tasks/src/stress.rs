@@ -49,6 +49,36 @@ pub struct StressReport {
     pub wall_s: f64,
 }
 
+impl StressReport {
+    /// The closing lines `cargo xtask stress` prints.
+    pub fn headline(&self) -> String {
+        let mut s = format!("report: {}\n", self.readme.display());
+        let _ = writeln!(
+            s,
+            "largest stable CFL: {}",
+            self.largest_stable_cfl
+                .map_or("none".to_string(), |c| c.to_string())
+        );
+        let _ = writeln!(
+            s,
+            "still water: bottom pressure drift {:.3} percentage points of rho0 g H \
+             (largest single-sample error {:.2} %)",
+            self.hydrostatic_drift_pct, self.hydrostatic_max_error_pct
+        );
+        let _ = writeln!(
+            s,
+            "energy budget: max growth of total mechanical energy {:.3e} % (closed tank), \
+             {:.3e} % (paper tank, removed water counted)",
+            self.energy_max_growth_pct, self.energy_max_growth_open_pct
+        );
+        for (scene, outcome) in &self.harder {
+            let _ = writeln!(s, "  {scene}: {outcome}");
+        }
+        let _ = write!(s, "{:.0} s", self.wall_s);
+        s
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Stated tolerances (the report quotes each).
 
@@ -1741,7 +1771,7 @@ fn section_harder(
          spacing. The fine column (dr = {FINE_DR} m, 4x finer than the paper's finest 0.003 m) \
          has its end time **capped** by its scene file (the start of the collapse, see the table) to \
          bound its cost; it runs alone, after the other cases, so that the memory it adds to \
-         the process (peak resident set, sampled every 10 steps, minus the resident set before \
+         the process (peak resident set, sampled every step, minus the resident set before \
          it) is its own.\n"
     );
     let _ = writeln!(
@@ -1890,7 +1920,11 @@ fn section_sweeps(
             let p: Vec<(f64, f64)> = d.series("pressure_right_wall_y0.010_pa");
             let after: Vec<f64> = p.iter().filter(|q| q.0 >= 0.35).map(|q| q.1).collect();
             let noise = noise_rms(&after, 4);
-            let mean_p = after.iter().sum::<f64>() / after.len().max(1) as f64;
+            let mean_p = if after.is_empty() {
+                f64::NAN
+            } else {
+                after.iter().sum::<f64>() / after.len() as f64
+            };
             let dev = dam_ref.map_or(f64::NAN, |r| {
                 front_deviation(
                     &d.series("front_x_m"),
@@ -1919,7 +1953,11 @@ fn section_sweeps(
                         .filter(|q| q.0 >= plan.hydro_settle)
                         .map(|q| (q.1 - pr) / pr * 100.0)
                         .collect();
-                    let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+                    let m = if v.is_empty() {
+                        f64::NAN
+                    } else {
+                        v.iter().sum::<f64>() / v.len() as f64
+                    };
                     Some((std_of(&v), m, o.summary.ppe_iterations.mean))
                 })
                 .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
