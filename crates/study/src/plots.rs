@@ -481,7 +481,13 @@ pub fn snapshot_panels(
             .y_desc("y / L")
             .label_style(("sans-serif", 12))
             .draw()?;
-        chart.draw_series(pts.iter().map(|&(x, y, p, fluid)| {
+        // Particles outside the drawn part of the tank (jets above the walls,
+        // the walls' upper rows) are left out, not piled up at the edge.
+        let (xmax, ymax) = (extent.0 * 1.02, extent.1 * 1.02);
+        let inside = pts
+            .iter()
+            .filter(|q| q.0 / scale <= xmax && q.1 / scale <= ymax);
+        chart.draw_series(inside.map(|&(x, y, p, fluid)| {
             let c = if fluid {
                 heat(p / pmax)
             } else {

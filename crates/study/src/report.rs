@@ -500,7 +500,7 @@ fn figures(ctx: &Ctx, variant: &str, md: &mut String) -> Result<(), Box<dyn std:
                 let name = format!("snapshots_{}{vtag}.png", exp.key);
                 let ext = (
                     exp.scene.tank.length_m / l,
-                    exp.scene.tank.height_m.min(exp.scene.column.height_m * 1.3) / l,
+                    exp.scene.tank.height_m.min(exp.scene.column.height_m * 2.0) / l,
                 );
                 plots::snapshot_panels(
                     &fig_dir.join(&name),
@@ -850,6 +850,25 @@ pub fn write_report(
             );
         }
     }
+    // First start to last finish of the case folders used (they may come from
+    // earlier invocations or other shards).
+    let span = {
+        let recs: Vec<_> = input
+            .cases
+            .iter()
+            .filter_map(|c| input.data.get(&c.id))
+            .map(|d| &d.record)
+            .collect();
+        let end = recs
+            .iter()
+            .map(|r| r.finished_unix_s as f64)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let start = recs
+            .iter()
+            .map(|r| r.finished_unix_s as f64 - r.wall_s)
+            .fold(f64::INFINITY, f64::min);
+        (end >= start).then_some(end - start)
+    };
     let case_wall: f64 = input
         .cases
         .iter()
@@ -877,7 +896,8 @@ pub fn write_report(
     );
     let _ = writeln!(
         md,
-        "| sum of case wall times | {case_wall:.1} s (cases run concurrently) |\n"
+        "| sum of case wall times | {case_wall:.1} s (cases run concurrently) |\n| wall time of the cases, first start to last finish | {} |\n",
+        span.map_or("–".to_string(), |s| format!("{s:.0} s ({:.1} min)", s / 60.0))
     );
 
     // ---- failures
