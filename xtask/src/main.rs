@@ -2,6 +2,9 @@
 //!
 //!   cargo xtask study <name> [--quick] [--force] [--shard K/N] [--jobs N]
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
+//!   cargo xtask bench [--quick] [--repetitions N] [--no-profile]
+//!   cargo xtask efficiency [--report-only] [--force] [--jobs N]
+//!   cargo xtask stress [--quick]
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -44,6 +47,33 @@ enum Task {
         quick: bool,
         #[command(flatten)]
         run: RunArgs,
+    },
+    /// The fixed speed bench -> reports/bench/ (exit 1 if flagged against baseline.csv).
+    Bench {
+        /// One repetition of the dr = 0.008 cases, into reports/bench-quick/.
+        #[arg(long)]
+        quick: bool,
+        /// Runs of every case (the median is reported).
+        #[arg(long, value_name = "N", default_value_t = 3)]
+        repetitions: usize,
+        /// Skip the callgrind profile of a short case.
+        #[arg(long)]
+        no_profile: bool,
+    },
+    /// The efficiency studies (studies/efficiency_*.toml, one case at a time
+    /// unless --jobs), then reports/efficiency/.
+    Efficiency {
+        /// Only rewrite the report from the studies' results.
+        #[arg(long)]
+        report_only: bool,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Numerical stability stress tests -> reports/stress/ (quick: reports/stress-quick/).
+    Stress {
+        /// Shorter end times and fewer sweep points.
+        #[arg(long)]
+        quick: bool,
     },
     /// The full convergence study, then the error thresholds; non-zero exit on regression.
     Nightly {
@@ -93,12 +123,90 @@ fn print_outcome(o: &isph_study::StudyOutcome) {
 }
 
 fn main() -> ExitCode {
+    // a bench case re-executes this binary with a hidden argument
+    if let Some(code) = isph_bench::child_main_from_args() {
+        return code;
+    }
     let cli = Cli::parse();
     match cli.task {
         Task::Study { name, quick, run } => {
             match isph_study::run_study(&options(name, quick, &run)) {
                 Ok(o) => {
                     print_outcome(&o);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Task::Stress { quick } => {
+            match isph_tasks::stress::run_stress(
+                &root(),
+                &isph_tasks::stress::StressOptions { quick },
+            ) {
+                Ok(report) => {
+                    println!("{}", report.headline());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("stress: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Task::Bench {
+            quick,
+            repetitions,
+            no_profile,
+        } => {
+            let opts = isph_bench::BenchOptions {
+                repetitions,
+                quick,
+                profile: !no_profile,
+                progress: true,
+            };
+            match isph_bench::run_bench(&root(), &opts) {
+                Ok(r) => {
+                    println!("report: {}", r.out_dir.join("README.md").display());
+                    let flagged = r.regressions();
+                    if flagged.is_empty() {
+                        ExitCode::SUCCESS
+                    } else {
+                        println!("flagged against baseline.csv: {}", flagged.join(", "));
+                        ExitCode::from(1)
+                    }
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Task::Efficiency { report_only, run } => {
+            let studies = isph_bench::efficiency::DEFAULT_STUDIES;
+            if !report_only {
+                let run = RunArgs {
+                    jobs: Some(run.jobs.unwrap_or(1)),
+                    ..run
+                };
+                for name in studies {
+                    match isph_study::run_study(&options(name.to_string(), false, &run)) {
+                        Ok(o) => print_outcome(&o),
+                        Err(e) => {
+                            eprintln!("{e}");
+                            return ExitCode::from(2);
+                        }
+                    }
+                }
+            }
+            match isph_bench::efficiency_report(&root(), &studies) {
+                Ok(()) => {
+                    println!(
+                        "report: {}",
+                        root().join("reports/efficiency/README.md").display()
+                    );
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
