@@ -59,23 +59,37 @@ pub fn dot(a: &[f64], b: &[f64], partial: &mut Vec<f64>) -> f64 {
     partial.iter().sum()
 }
 
-/// y = A x, rows in parallel.
+/// y = A x, rows in parallel for long vectors. The product is the solver's
+/// hot spot (about 60% of all instructions, callgrind, experiment 1 at
+/// dr = 0.006), so the row loop indexes without bounds checks.
 pub fn mat_vec(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
+    assert_eq!(x.len(), a.cols(), "x has the matrix's column count");
+    assert_eq!(y.len(), a.rows(), "y has the matrix's row count");
     let indptr = a.indptr();
     let indptr = indptr.raw_storage();
     let indices = a.indices();
     let data = a.data();
-    y.par_iter_mut()
-        .with_min_len(MIN_LEN / 8)
-        .enumerate()
-        .for_each(|(i, yi)| {
-            let (s, e) = (indptr[i], indptr[i + 1]);
-            *yi = data[s..e]
-                .iter()
-                .zip(&indices[s..e])
-                .map(|(a, &j)| a * x[j])
-                .sum();
-        });
+    let row = |i: usize| {
+        let (s, e) = (indptr[i], indptr[i + 1]);
+        let mut acc = 0.0;
+        for k in s..e {
+            // SAFETY: a CsMat's indptr is non-decreasing and bounded by
+            // nnz = data.len() = indices.len(), and every column index is
+            // below cols = x.len() (checked by CsMat::new and above).
+            unsafe { acc += *data.get_unchecked(k) * *x.get_unchecked(*indices.get_unchecked(k)) }
+        }
+        acc
+    };
+    if y.len() < 2048 {
+        for (i, yi) in y.iter_mut().enumerate() {
+            *yi = row(i);
+        }
+    } else {
+        y.par_iter_mut()
+            .with_min_len(MIN_LEN / 8)
+            .enumerate()
+            .for_each(|(i, yi)| *yi = row(i));
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
