@@ -210,7 +210,8 @@ fn run_job(job: Job) -> Done {
     scene.end_time_s = end;
     if let Some(every) = job.snapshot_interval {
         let n = (end / every + 1e-9).floor() as usize;
-        scene.snapshots.times_s = (0..=n).map(|k| k as f64 * every).collect();
+        // k * every may round a hair past the end time: clamp it there.
+        scene.snapshots.times_s = (0..=n).map(|k| (k as f64 * every).min(end)).collect();
     }
     let h = scene.numerics.h_over_dr * dr;
     let mass = isph_solver::geometry::lattice_mass::<CubicSpline>(scene.fluid.density_kg_m3, dr, h);
@@ -553,7 +554,8 @@ impl Plan {
                 energy_end: 0.5,
                 long_end: 1.0,
                 harder_cap: Some(0.2),
-                fine_end: Some(0.004),
+                // One sample interval (0.005 s): the shortest end time allowed.
+                fine_end: Some(0.005),
                 sweep_end: 0.4,
                 tols: vec![1e-3, 1e-6],
                 betas: vec![0.95, 0.98],
