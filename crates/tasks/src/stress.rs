@@ -1459,10 +1459,11 @@ fn section_cfl(
                 ..Default::default()
             },
             Panel {
-                title: "total mechanical energy / initial".into(),
+                title: "total mechanical energy / initial (runaways off the top)".into(),
                 x_desc: "t (s)".into(),
                 y_desc: "E / E0".into(),
                 lines: energy_lines,
+                y_range: Some((0.5, 1.1)),
                 ..Default::default()
             },
         ],
