@@ -44,7 +44,12 @@ fn main() {
         }
     }
     println!("cargo:rustc-env=ISPH_SOLVER_SOURCE_HASH={h:016x}");
+    // Every file by name: a directory in rerun-if-changed was seen not to
+    // trigger a rerun after an edit inside it, which left stale case ids.
     println!("cargo:rerun-if-changed={}", solver.join("src").display());
+    for p in &list {
+        println!("cargo:rerun-if-changed={}", p.display());
+    }
     println!(
         "cargo:rerun-if-changed={}",
         solver.join("Cargo.toml").display()
