@@ -1,7 +1,7 @@
 //! The hash of the solver's source this binary is built from
 //! (ISPH_BENCH_SOLVER_HASH), printed in the bench report.
 
-include!("src/source_hash.rs");
+include!("../solver/source_hash.rs");
 
 fn main() {
     let solver = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../solver");

@@ -18,7 +18,7 @@ pub mod stats;
 pub const BUILT_SOLVER_HASH: &str = env!("ISPH_BENCH_SOLVER_HASH");
 
 mod source_hash {
-    include!("source_hash.rs");
+    include!("../../solver/source_hash.rs");
 }
 pub use source_hash::solver_source_hash;
 

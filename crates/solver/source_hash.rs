@@ -1,8 +1,8 @@
 // FNV-1a 64 over crates/solver/src/**/*.rs and crates/solver/Cargo.toml
-// (relative path, NUL, bytes, in path order): the same hash as the study's
-// case ids use. Included by build.rs (at build time) and by the library (at
-// run time), so a report can tell whether the binary's solver is the one on
-// disk.
+// (relative path, NUL, bytes, in path order). Kept outside src/ so that it
+// is not part of what it hashes. Included by the build scripts of isph-study
+// (case ids) and isph-bench, and by isph-bench's library at run time, so a
+// report can tell whether the binary's solver is the one on disk.
 
 pub fn solver_source_hash(solver: &std::path::Path) -> u64 {
     fn files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
