@@ -16,6 +16,7 @@ pub mod pressure_poisson;
 pub mod probes;
 pub mod scene;
 pub mod solver;
+pub mod team;
 
 pub use kernel::KernelKind;
 pub use output::{

@@ -4,6 +4,7 @@
 //! run in parallel with a fixed chunking, so that results are bit-identical
 //! whatever the thread count.
 
+use crate::team::Team;
 use rayon::prelude::*;
 use sprs::CsMat;
 
@@ -245,6 +246,408 @@ impl BiCgStab {
     }
 }
 
+/// Symmetric successive over-relaxation (SSOR) as a split preconditioner,
+/// applied with Eisenstat's trick (Eisenstat 1981; Saad, Iterative Methods
+/// for Sparse Linear Systems, 2nd ed., sec. 9.2.2). With A = D + L + U + O,
+/// L and U the strict lower and upper parts inside diagonal blocks of rows
+/// and O the couplings between blocks, M1 = D/omega + L, M2 = D/omega + U,
+/// BiCGSTAB runs on A^ = M1^-1 A M2^-1, and
+///   A^ v = t + M1^-1 (v - (2 - omega) (D/omega) t + O t),  t = M2^-1 v:
+/// one backward and one forward sweep, the cost of one product. The blocks
+/// (block SSOR) let the sweeps run in parallel; their count depends on the
+/// system's size only, never on the thread count, so results do not either.
+#[derive(Default)]
+pub struct SsorBiCgStab {
+    lo: Vec<usize>,
+    diag_pos: Vec<usize>,
+    hi: Vec<usize>,
+    diag: Vec<f64>,
+    y: Vec<f64>,
+    r: Vec<f64>,
+    r_hat: Vec<f64>,
+    p: Vec<f64>,
+    v: Vec<f64>,
+    s: Vec<f64>,
+    t: Vec<f64>,
+    work: Vec<f64>,
+    partial: Vec<f64>,
+}
+
+/// Rows per SSOR block: one block below 3,000 unknowns, else an even number
+/// of blocks of at least 1,500 rows, so that two threads share the sweeps
+/// (`examples/ppe_solver_compare.rs` measures the choice). The count depends
+/// on n only.
+pub fn ssor_block_len(n: usize) -> usize {
+    let blocks = if n < 3000 { 1 } else { (n / 1500) & !1 };
+    n.div_ceil(blocks).max(1)
+}
+
+/// The parts of a CSR matrix the sweeps read. Row i's entries are
+/// indptr[i] .. lo[i] (columns of earlier blocks), lo[i] .. diag_pos[i]
+/// (lower, in block), diag_pos[i] (diagonal), .. hi[i] (upper, in block),
+/// hi[i] .. indptr[i + 1] (later blocks).
+struct Sweeps<'a> {
+    indptr: &'a [usize],
+    indices: &'a [usize],
+    data: &'a [f64],
+    lo: &'a [usize],
+    diag_pos: &'a [usize],
+    hi: &'a [usize],
+    /// D / omega.
+    diag: &'a [f64],
+    block_len: usize,
+}
+
+impl Sweeps<'_> {
+    // SAFETY (all sweeps): a CsMat's indptr is non-decreasing and bounded by
+    // nnz, every column index is below n = the vectors' length (asserted by
+    // `solve`), indptr[i] <= lo[i] <= diag_pos[i] < hi[i] <= indptr[i + 1]
+    // and the columns in lo[i] .. hi[i] lie in row i's block (built so), so
+    // `c - start` indexes the block's own chunk.
+
+    /// Solve (D/omega + L) y = w in place, block by block (y holds w).
+    fn forward_block(&self, start: usize, y: &mut [f64]) {
+        for li in 0..y.len() {
+            let i = start + li;
+            unsafe {
+                let mut acc = *y.get_unchecked(li);
+                for k in *self.lo.get_unchecked(i)..*self.diag_pos.get_unchecked(i) {
+                    acc -= *self.data.get_unchecked(k)
+                        * *y.get_unchecked(*self.indices.get_unchecked(k) - start);
+                }
+                *y.get_unchecked_mut(li) = acc / *self.diag.get_unchecked(i);
+            }
+        }
+    }
+
+    /// Solve (D/omega + U) t = v in place, block by block.
+    fn backward_block(&self, start: usize, t: &mut [f64]) {
+        for li in (0..t.len()).rev() {
+            let i = start + li;
+            unsafe {
+                let mut acc = *t.get_unchecked(li);
+                for k in *self.diag_pos.get_unchecked(i) + 1..*self.hi.get_unchecked(i) {
+                    acc -= *self.data.get_unchecked(k)
+                        * *t.get_unchecked(*self.indices.get_unchecked(k) - start);
+                }
+                *t.get_unchecked_mut(li) = acc / *self.diag.get_unchecked(i);
+            }
+        }
+    }
+
+    fn backward(&self, team: &Team, t: &mut [f64]) {
+        assert_eq!(t.len(), self.diag.len());
+        team.chunks_mut(t, self.block_len, |start, tb| {
+            self.backward_block(start, tb)
+        });
+    }
+
+    fn forward(&self, team: &Team, y: &mut [f64]) {
+        assert_eq!(y.len(), self.diag.len());
+        team.chunks_mut(y, self.block_len, |start, yb| self.forward_block(start, yb));
+    }
+
+    /// out = (D/omega + U) v.
+    fn upper_product(&self, v: &[f64], out: &mut [f64]) {
+        for i in 0..v.len() {
+            let mut acc = self.diag[i] * v[i];
+            for k in self.diag_pos[i] + 1..self.hi[i] {
+                acc += self.data[k] * v[self.indices[k]];
+            }
+            out[i] = acc;
+        }
+    }
+
+    /// out = A^ v = t + M1^-1 (v - (2 - omega) (D/omega) t + O t), t = M2^-1 v.
+    fn apply(&self, team: &Team, v: &[f64], k_scale: f64, t: &mut [f64], out: &mut [f64]) {
+        assert!(v.len() == t.len() && v.len() == out.len() && v.len() == self.diag.len());
+        t.copy_from_slice(v);
+        self.backward(team, t);
+        let t: &[f64] = t;
+        team.chunks_mut(out, self.block_len, |start, ob| {
+            for (li, o) in ob.iter_mut().enumerate() {
+                let i = start + li;
+                let mut acc = v[i] - k_scale * self.diag[i] * t[i];
+                for k in (self.indptr[i]..self.lo[i]).chain(self.hi[i]..self.indptr[i + 1]) {
+                    acc += self.data[k] * t[self.indices[k]];
+                }
+                *o = acc;
+            }
+            self.forward_block(start, ob);
+            for (li, o) in ob.iter_mut().enumerate() {
+                *o += t[start + li];
+            }
+        });
+    }
+}
+
+impl SsorBiCgStab {
+    /// Solve A x = b from the initial guess in `x`, stopping at
+    /// ||b - A x|| <= tol ||b|| (the true residual, checked on x itself) or
+    /// after `max_iter` iterations; `omega` in (0, 2) is the relaxation.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve(
+        &mut self,
+        team: &Team,
+        a: &CsMat<f64>,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iter: usize,
+        omega: f64,
+    ) -> SolveReport {
+        assert!(a.is_csr() && a.rows() == a.cols() && b.len() == a.rows());
+        assert!(omega > 0.0 && omega < 2.0, "SSOR needs 0 < omega < 2");
+        let n = b.len();
+        for v in [
+            &mut self.diag,
+            &mut self.y,
+            &mut self.r,
+            &mut self.r_hat,
+            &mut self.p,
+            &mut self.v,
+            &mut self.s,
+            &mut self.t,
+            &mut self.work,
+        ] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        self.lo.clear();
+        self.diag_pos.clear();
+        self.hi.clear();
+        let block_len = ssor_block_len(n);
+        let indptr = a.indptr();
+        let indptr = indptr.raw_storage();
+        let (indices, data) = (a.indices(), a.data());
+        for i in 0..n {
+            let row = &indices[indptr[i]..indptr[i + 1]];
+            assert!(
+                row.windows(2).all(|w| w[0] < w[1]),
+                "SSOR needs sorted rows"
+            );
+            let block_start = i / block_len * block_len;
+            let block_end = (block_start + block_len).min(n);
+            self.lo
+                .push(indptr[i] + row.partition_point(|&c| c < block_start));
+            self.hi
+                .push(indptr[i] + row.partition_point(|&c| c < block_end));
+            let k = indptr[i] + row.partition_point(|&c| c < i);
+            let d = if k < indptr[i + 1] && indices[k] == i {
+                data[k]
+            } else {
+                0.0
+            };
+            // A row without a positive diagonal cannot be swept: the caller's
+            // matrix is wrong, so say so rather than divide by zero.
+            assert!(d > 0.0, "SSOR needs a positive diagonal (row {i}: {d})");
+            self.diag_pos.push(k);
+            self.diag[i] = d / omega;
+        }
+        let k_scale = 2.0 - omega; // (2/omega - 1) D = (2 - omega) D/omega
+        let sw = Sweeps {
+            indptr,
+            indices,
+            data,
+            lo: &self.lo,
+            diag_pos: &self.diag_pos,
+            hi: &self.hi,
+            diag: &self.diag,
+            block_len,
+        };
+
+        let b_norm = dot(b, b, &mut self.partial).sqrt();
+        if b_norm == 0.0 {
+            x.iter_mut().for_each(|v| *v = 0.0);
+            return SolveReport {
+                iterations: 0,
+                relative_residual: 0.0,
+                converged: true,
+            };
+        }
+        // r^ = M1^-1 (b - A x0), y = M2 x0.
+        mat_vec(a, x, &mut self.work);
+        for i in 0..n {
+            self.r[i] = b[i] - self.work[i];
+        }
+        let mut res = dot(&self.r, &self.r, &mut self.partial).sqrt() / b_norm;
+        if res <= tol {
+            return SolveReport {
+                iterations: 0,
+                relative_residual: res,
+                converged: true,
+            };
+        }
+        sw.forward(team, &mut self.r);
+        sw.upper_product(x, &mut self.y);
+        // The split system's residual is a proxy for the true one: iterate
+        // until the proxy is below `target`, then check the true residual
+        // and tighten the target if it is not yet met.
+        let r_hat_norm0 = dot(&self.r, &self.r, &mut self.partial).sqrt();
+        let mut target = tol / res * r_hat_norm0;
+        self.r_hat.copy_from_slice(&self.r);
+        let (mut rho_old, mut alpha, mut omega_k) = (1.0, 1.0, 1.0);
+        let mut it = 0;
+        while it < max_iter {
+            it += 1;
+            let rho = dot(&self.r_hat, &self.r, &mut self.partial);
+            if rho == 0.0 || !rho.is_finite() {
+                break;
+            }
+            let beta = (rho / rho_old) * (alpha / omega_k);
+            for i in 0..n {
+                self.p[i] = self.r[i] + beta * (self.p[i] - omega_k * self.v[i]);
+            }
+            sw.apply(team, &self.p, k_scale, &mut self.work, &mut self.v);
+            alpha = rho / dot(&self.r_hat, &self.v, &mut self.partial);
+            for i in 0..n {
+                self.s[i] = self.r[i] - alpha * self.v[i];
+            }
+            let s_norm = dot(&self.s, &self.s, &mut self.partial).sqrt();
+            if s_norm <= target {
+                for i in 0..n {
+                    self.y[i] += alpha * self.p[i];
+                }
+                let r = true_residual(
+                    team,
+                    a,
+                    &sw,
+                    b,
+                    b_norm,
+                    &self.y,
+                    x,
+                    &mut self.work,
+                    &mut self.partial,
+                );
+                res = r;
+                if r <= tol {
+                    return SolveReport {
+                        iterations: it,
+                        relative_residual: r,
+                        converged: true,
+                    };
+                }
+                target *= 0.5 * tol / r;
+                restart(
+                    team,
+                    &sw,
+                    &self.work,
+                    &mut self.r,
+                    &mut self.r_hat,
+                    &mut self.p,
+                    &mut self.v,
+                );
+                (rho_old, alpha, omega_k) = (1.0, 1.0, 1.0);
+                continue;
+            }
+            sw.apply(team, &self.s, k_scale, &mut self.work, &mut self.t);
+            let tt = dot(&self.t, &self.t, &mut self.partial);
+            omega_k = if tt > 0.0 {
+                dot(&self.t, &self.s, &mut self.partial) / tt
+            } else {
+                0.0
+            };
+            for i in 0..n {
+                self.y[i] += alpha * self.p[i] + omega_k * self.s[i];
+                self.r[i] = self.s[i] - omega_k * self.t[i];
+            }
+            let r_norm = dot(&self.r, &self.r, &mut self.partial).sqrt();
+            if r_norm <= target || omega_k == 0.0 {
+                let r = true_residual(
+                    team,
+                    a,
+                    &sw,
+                    b,
+                    b_norm,
+                    &self.y,
+                    x,
+                    &mut self.work,
+                    &mut self.partial,
+                );
+                res = r;
+                if r <= tol {
+                    return SolveReport {
+                        iterations: it,
+                        relative_residual: r,
+                        converged: true,
+                    };
+                }
+                if omega_k == 0.0 {
+                    break;
+                }
+                target *= 0.5 * tol / r;
+                restart(
+                    team,
+                    &sw,
+                    &self.work,
+                    &mut self.r,
+                    &mut self.r_hat,
+                    &mut self.p,
+                    &mut self.v,
+                );
+                (rho_old, alpha, omega_k) = (1.0, 1.0, 1.0);
+                continue;
+            }
+            rho_old = rho;
+        }
+        let r = true_residual(
+            team,
+            a,
+            &sw,
+            b,
+            b_norm,
+            &self.y,
+            x,
+            &mut self.work,
+            &mut self.partial,
+        );
+        SolveReport {
+            iterations: it,
+            relative_residual: if r.is_finite() { r } else { res },
+            converged: false,
+        }
+    }
+}
+
+/// Restart BiCGSTAB from the true residual (in `true_r`): r = M1^-1 true_r.
+fn restart(
+    team: &Team,
+    sw: &Sweeps,
+    true_r: &[f64],
+    r: &mut [f64],
+    r_hat: &mut [f64],
+    p: &mut [f64],
+    v: &mut [f64],
+) {
+    r.copy_from_slice(true_r);
+    sw.forward(team, r);
+    r_hat.copy_from_slice(r);
+    p.iter_mut().for_each(|e| *e = 0.0);
+    v.iter_mut().for_each(|e| *e = 0.0);
+}
+
+/// x = M2^-1 y and ||b - A x|| / ||b||; `work` is left holding b - A x.
+#[allow(clippy::too_many_arguments)]
+fn true_residual(
+    team: &Team,
+    a: &CsMat<f64>,
+    sw: &Sweeps,
+    b: &[f64],
+    b_norm: f64,
+    y: &[f64],
+    x: &mut [f64],
+    work: &mut [f64],
+    partial: &mut Vec<f64>,
+) -> f64 {
+    x.copy_from_slice(y);
+    sw.backward(team, x);
+    mat_vec(a, x, work);
+    for (w, bi) in work.iter_mut().zip(b) {
+        *w = bi - *w;
+    }
+    dot(work, work, partial).sqrt() / b_norm
+}
+
 fn precondition(inv_diag: &[f64], v: &[f64], out: &mut [f64]) {
     update(out, |i, _| inv_diag[i] * v[i]);
 }
@@ -323,6 +726,75 @@ mod tests {
         let rep = BiCgStab::default().solve(&a, &b, &mut x, 1e-14, 3);
         assert!(!rep.converged, "3 iterations cannot reach 1e-14");
         assert_eq!(rep.iterations, 3);
+    }
+
+    #[test]
+    fn ssor_recovers_a_known_solution_with_one_and_with_several_blocks() {
+        // 30 x 30 = 900 unknowns: one block; 64 x 64 = 4096: two blocks.
+        for (n, blocks) in [(30usize, 1usize), (64, 2)] {
+            assert_eq!((n * n).div_ceil(ssor_block_len(n * n)), blocks);
+            for convection in [0.0, 5.0] {
+                let (a, exact) = system(n, convection);
+                let mut b = vec![0.0; exact.len()];
+                mat_vec(&a, &exact, &mut b);
+                for omega in [1.0, 1.4] {
+                    let mut x = vec![0.0; exact.len()];
+                    let rep = SsorBiCgStab::default().solve(
+                        &Team::new(2),
+                        &a,
+                        &b,
+                        &mut x,
+                        1e-10,
+                        2000,
+                        omega,
+                    );
+                    assert!(rep.converged, "{rep:?}");
+                    // The reported residual is the true one.
+                    let mut ax = vec![0.0; b.len()];
+                    mat_vec(&a, &x, &mut ax);
+                    let r = ax.iter().zip(&b).map(|(p, q)| (p - q).powi(2)).sum::<f64>();
+                    let bn = b.iter().map(|v| v * v).sum::<f64>();
+                    assert!((r / bn).sqrt() <= 1e-10);
+                    assert!((rep.relative_residual - (r / bn).sqrt()).abs() < 1e-12);
+                    let err = x
+                        .iter()
+                        .zip(&exact)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max);
+                    assert!(err < 1e-7, "max error {err} (n {n}, omega {omega})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ssor_needs_fewer_iterations_than_jacobi_and_is_thread_count_independent() {
+        let (a, exact) = system(64, 1.0);
+        let mut b = vec![0.0; exact.len()];
+        mat_vec(&a, &exact, &mut b);
+        let mut xj = vec![0.0; b.len()];
+        let jacobi = BiCgStab::default().solve(&a, &b, &mut xj, 1e-8, 5000);
+        let mut runs = Vec::new();
+        for threads in [1, 2, 3] {
+            let mut x = vec![0.0; b.len()];
+            let rep =
+                SsorBiCgStab::default().solve(&Team::new(threads), &a, &b, &mut x, 1e-8, 5000, 1.4);
+            runs.push((rep.iterations, x));
+        }
+        assert!(
+            2 * runs[0].0 < jacobi.iterations,
+            "SSOR {} vs Jacobi {} iterations",
+            runs[0].0,
+            jacobi.iterations
+        );
+        for r in &runs[1..] {
+            assert_eq!(r.0, runs[0].0);
+            assert!(r
+                .1
+                .iter()
+                .zip(&runs[0].1)
+                .all(|(p, q)| p.to_bits() == q.to_bits()));
+        }
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! 3 x 3 cells around each particle. Lists are built with a skin around the
 //! kernel support so that one search serves both positions of a step.
 
-use rayon::prelude::*;
+use crate::team::Team;
 
 /// A neighbour pair as seen from particle i, at the current positions.
 #[derive(Clone, Copy, Debug, Default)]
@@ -45,7 +45,14 @@ impl CellGrid {
 
     /// Lay the grid over the points and compute the cell-sort order
     /// (`order[new] = old`), stable so that equal cells keep index order.
-    pub fn sort(&mut self, x: &[f64], y: &[f64], cell_size: f64, order: &mut Vec<u32>) {
+    pub fn sort(
+        &mut self,
+        team: &Team,
+        x: &[f64],
+        y: &[f64],
+        cell_size: f64,
+        order: &mut Vec<u32>,
+    ) {
         let n = x.len();
         let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for i in 0..n {
@@ -69,22 +76,18 @@ impl CellGrid {
         self.cell_of.resize(n, 0);
         let cells: &mut Vec<u32> = &mut self.cell_of;
         let grid = (self.x0, self.y0, self.nx, self.ny, cell_size);
-        cells
-            .par_iter_mut()
-            .with_min_len(256)
-            .enumerate()
-            .for_each(|(i, c)| {
-                let g = CellGrid {
-                    x0: grid.0,
-                    y0: grid.1,
-                    nx: grid.2,
-                    ny: grid.3,
-                    cell_size: grid.4,
-                    ..Default::default()
-                };
-                let (cx, cy) = g.cell_coords(x[i], y[i]);
-                *c = (cy * g.nx + cx) as u32;
-            });
+        team.for_each_mut(cells, 1024, |i, c| {
+            let g = CellGrid {
+                x0: grid.0,
+                y0: grid.1,
+                nx: grid.2,
+                ny: grid.3,
+                cell_size: grid.4,
+                ..Default::default()
+            };
+            let (cx, cy) = g.cell_coords(x[i], y[i]);
+            *c = (cy * g.nx + cx) as u32;
+        });
         self.cell_start.clear();
         self.cell_start.resize(ncells + 1, 0);
         for &c in self.cell_of.iter() {
@@ -101,42 +104,50 @@ impl CellGrid {
         }
     }
 
-    /// Candidate neighbours of every point within `radius` (excluding the
-    /// point itself), in increasing index order. Points must already be
-    /// sorted by `sort`'s order.
-    pub fn search(&self, x: &[f64], y: &[f64], radius: f64, lists: &mut Vec<Vec<u32>>) {
+    /// Candidate neighbours within `radius` (excluding the point itself), in
+    /// increasing index order, of every point i with `wanted(i)` (the others
+    /// get an empty list). Points must already be sorted by `sort`'s order.
+    pub fn search(
+        &self,
+        team: &Team,
+        x: &[f64],
+        y: &[f64],
+        radius: f64,
+        wanted: impl Fn(usize) -> bool + Sync,
+        lists: &mut Vec<Vec<u32>>,
+    ) {
         let n = x.len();
         lists.resize_with(n, Vec::new);
         let r2 = radius * radius;
-        lists
-            .par_iter_mut()
-            .with_min_len(256)
-            .enumerate()
-            .for_each(|(i, list)| {
-                list.clear();
-                let (cx, cy) = self.cell_coords(x[i], y[i]);
-                for ry in cy - 1..=cy + 1 {
-                    let row = ry * self.nx;
-                    let start = self.cell_start[row + cx - 1] as usize;
-                    let end = self.cell_start[row + cx + 2] as usize;
-                    for j in start..end {
-                        if j == i {
-                            continue;
-                        }
-                        let dx = x[i] - x[j];
-                        let dy = y[i] - y[j];
-                        if dx * dx + dy * dy < r2 {
-                            list.push(j as u32);
-                        }
+        team.for_each_mut(lists, 256, |i, list| {
+            list.clear();
+            if !wanted(i) {
+                return;
+            }
+            let (cx, cy) = self.cell_coords(x[i], y[i]);
+            for ry in cy - 1..=cy + 1 {
+                let row = ry * self.nx;
+                let start = self.cell_start[row + cx - 1] as usize;
+                let end = self.cell_start[row + cx + 2] as usize;
+                for j in start..end {
+                    if j == i {
+                        continue;
+                    }
+                    let dx = x[i] - x[j];
+                    let dy = y[i] - y[j];
+                    if dx * dx + dy * dy < r2 {
+                        list.push(j as u32);
                     }
                 }
-            });
+            }
+        });
     }
 }
 
 /// Recompute pair geometry and kernel values of every candidate at the
 /// current positions, keeping the pairs inside the support.
 pub fn pairs_at<K: crate::kernel::Kernel>(
+    team: &Team,
     x: &[f64],
     y: &[f64],
     h: f64,
@@ -147,30 +158,26 @@ pub fn pairs_at<K: crate::kernel::Kernel>(
     pairs.resize_with(n, Vec::new);
     let support = K::SUPPORT * h;
     let s2 = support * support;
-    pairs
-        .par_iter_mut()
-        .with_min_len(256)
-        .enumerate()
-        .for_each(|(i, out)| {
-            out.clear();
-            for &j in &candidates[i] {
-                let dx = x[i] - x[j as usize];
-                let dy = y[i] - y[j as usize];
-                let r2 = dx * dx + dy * dy;
-                if r2 < s2 {
-                    let r = r2.sqrt();
-                    let f = if r > 0.0 { K::dw_dr(r, h) / r } else { 0.0 };
-                    out.push(Pair {
-                        j,
-                        dx,
-                        dy,
-                        r,
-                        w: K::w(r, h),
-                        f,
-                    });
-                }
+    team.for_each_mut(pairs, 256, |i, out| {
+        out.clear();
+        for &j in &candidates[i] {
+            let dx = x[i] - x[j as usize];
+            let dy = y[i] - y[j as usize];
+            let r2 = dx * dx + dy * dy;
+            if r2 < s2 {
+                let r = r2.sqrt();
+                let f = if r > 0.0 { K::dw_dr(r, h) / r } else { 0.0 };
+                out.push(Pair {
+                    j,
+                    dx,
+                    dy,
+                    r,
+                    w: K::w(r, h),
+                    f,
+                });
             }
-        });
+        }
+    });
 }
 
 #[cfg(test)]
@@ -189,16 +196,20 @@ mod tests {
     fn check_against_brute_force(x: &[f64], y: &[f64], radius: f64, cell: f64) {
         let mut grid = CellGrid::default();
         let mut order = Vec::new();
-        grid.sort(x, y, cell, &mut order);
+        let team = Team::new(2);
+        grid.sort(&team, x, y, cell, &mut order);
         let xs: Vec<f64> = order.iter().map(|&o| x[o as usize]).collect();
         let ys: Vec<f64> = order.iter().map(|&o| y[o as usize]).collect();
         // Sorted: cells non-decreasing along the new order.
         let mut lists = Vec::new();
-        grid.search(&xs, &ys, radius, &mut lists);
+        grid.search(&team, &xs, &ys, radius, |i| i % 7 != 3, &mut lists);
         for i in 0..xs.len() {
+            // Points that are not wanted get no list.
             let mut brute: Vec<u32> = (0..xs.len())
                 .filter(|&j| {
-                    j != i && (xs[i] - xs[j]).powi(2) + (ys[i] - ys[j]).powi(2) < radius * radius
+                    i % 7 != 3
+                        && j != i
+                        && (xs[i] - xs[j]).powi(2) + (ys[i] - ys[j]).powi(2) < radius * radius
                 })
                 .map(|j| j as u32)
                 .collect();
@@ -247,7 +258,7 @@ mod tests {
         let y: Vec<f64> = (0..1000).map(|_| rng(&mut seed)).collect();
         let mut grid = CellGrid::default();
         let mut order = Vec::new();
-        grid.sort(&x, &y, 0.05, &mut order);
+        grid.sort(&Team::new(1), &x, &y, 0.05, &mut order);
         let mut seen = order.clone();
         seen.sort_unstable();
         assert_eq!(seen, (0..1000).collect::<Vec<u32>>(), "a permutation");

@@ -14,7 +14,7 @@
 
 use crate::neighbours::Pair;
 use crate::particles::ParticleKind;
-use rayon::prelude::*;
+use crate::team::Team;
 use sprs::CsMat;
 
 pub const NOT_UNKNOWN: u32 = u32::MAX;
@@ -53,7 +53,7 @@ pub struct PpeInput<'a> {
 impl PressurePoisson {
     /// Build the matrix and right-hand side; returns the sprs matrix, which
     /// the caller hands back through `recycle` after the solve.
-    pub fn assemble(&mut self, inp: &PpeInput) -> CsMat<f64> {
+    pub fn assemble(&mut self, team: &Team, inp: &PpeInput) -> CsMat<f64> {
         let n = inp.kind.len();
         self.unknown_of.clear();
         self.particle_of.clear();
@@ -72,55 +72,53 @@ impl PressurePoisson {
         let unknown_of = &self.unknown_of;
         let particle_of = &self.particle_of;
         let inv_dt2 = 1.0 / (inp.rho0 * inp.dt * inp.dt);
-        self.rows
-            .par_iter_mut()
-            .with_min_len(256)
-            .zip(self.rhs.par_iter_mut())
-            .zip(self.solution.par_iter_mut())
-            .enumerate()
-            .for_each(|(row, ((entries, b), x0))| {
-                let i = particle_of[row] as usize;
-                entries.clear();
-                let mut diag = 0.0;
-                for pr in &inp.pairs[i] {
-                    let j = pr.j as usize;
-                    let rho_sum = inp.rho[i] + inp.rho[j];
-                    let f = (pr.dx * pr.dx + pr.dy * pr.dy) * pr.f / (pr.r * pr.r + inp.eta2);
-                    // -c_ij >= 0 since r . grad W <= 0.
-                    let a = -8.0 * inp.mass[j] * f / (rho_sum * rho_sum);
-                    diag += a;
-                    let m = inp.mirror[j] as usize;
-                    let col = unknown_of[m];
-                    if m == i {
-                        diag -= a; // a dummy copying p_i: no net coupling
-                    } else if col != NOT_UNKNOWN {
-                        entries.push((col, -a));
-                    }
+        // Right-hand side and warm start: cheap, on the calling thread.
+        for (row, (b, x0)) in self.rhs.iter_mut().zip(&mut self.solution).enumerate() {
+            let i = particle_of[row] as usize;
+            // A wall row is partly wetted more often than not, so its
+            // density deficit is missing fluid, not expansion: a wall
+            // pushes back under compression and never pulls.
+            let deficit = inp.rho[i] - inp.rho0;
+            *b = if inp.kind[i] == ParticleKind::Fluid {
+                deficit
+            } else {
+                deficit.max(0.0)
+            } * inv_dt2;
+            *x0 = inp.p_old[i];
+        }
+        team.for_each_mut(&mut self.rows, 256, |row, entries| {
+            let i = particle_of[row] as usize;
+            entries.clear();
+            let mut diag = 0.0;
+            for pr in &inp.pairs[i] {
+                let j = pr.j as usize;
+                let rho_sum = inp.rho[i] + inp.rho[j];
+                let f = (pr.dx * pr.dx + pr.dy * pr.dy) * pr.f / (pr.r * pr.r + inp.eta2);
+                // -c_ij >= 0 since r . grad W <= 0.
+                let a = -8.0 * inp.mass[j] * f / (rho_sum * rho_sum);
+                diag += a;
+                let m = inp.mirror[j] as usize;
+                let col = unknown_of[m];
+                if m == i {
+                    diag -= a; // a dummy copying p_i: no net coupling
+                } else if col != NOT_UNKNOWN {
+                    entries.push((col, -a));
                 }
-                entries.push((row as u32, diag));
-                entries.sort_unstable_by_key(|e| e.0);
-                // Merge repeated columns (several dummies on one wall particle).
-                let mut w = 0;
-                for r in 1..entries.len() {
-                    if entries[r].0 == entries[w].0 {
-                        entries[w].1 += entries[r].1;
-                    } else {
-                        w += 1;
-                        entries[w] = entries[r];
-                    }
-                }
-                entries.truncate(w + 1);
-                // A wall row is partly wetted more often than not, so its
-                // density deficit is missing fluid, not expansion: a wall
-                // pushes back under compression and never pulls.
-                let deficit = inp.rho[i] - inp.rho0;
-                *b = if inp.kind[i] == ParticleKind::Fluid {
-                    deficit
+            }
+            entries.push((row as u32, diag));
+            entries.sort_unstable_by_key(|e| e.0);
+            // Merge repeated columns (several dummies on one wall particle).
+            let mut w = 0;
+            for r in 1..entries.len() {
+                if entries[r].0 == entries[w].0 {
+                    entries[w].1 += entries[r].1;
                 } else {
-                    deficit.max(0.0)
-                } * inv_dt2;
-                *x0 = inp.p_old[i];
-            });
+                    w += 1;
+                    entries[w] = entries[r];
+                }
+            }
+            entries.truncate(w + 1);
+        });
         self.indptr.clear();
         self.indices.clear();
         self.data.clear();

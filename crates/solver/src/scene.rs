@@ -218,6 +218,13 @@ pub struct Numerics {
     pub ppe_tolerance: f64,
     #[serde(default = "d_maxit")]
     pub ppe_max_iterations: usize,
+    /// Preconditioner of the PPE's BiCGSTAB: "ssor" (Eisenstat's SSOR,
+    /// the default) or "jacobi".
+    #[serde(default)]
+    pub ppe_preconditioner: PpePreconditioner,
+    /// SSOR relaxation factor, 0 < omega < 2.
+    #[serde(default = "d_omega")]
+    pub ppe_ssor_omega: f64,
     /// Time shift added to the simulated time when probes are written (s):
     /// an explicit, reported gate-release delay; 0 by default.
     #[serde(default)]
@@ -255,6 +262,18 @@ fn d_tol() -> f64 {
 fn d_maxit() -> usize {
     2000
 }
+fn d_omega() -> f64 {
+    1.4
+}
+
+/// Preconditioner of the PPE solve (see `linear_solver`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum PpePreconditioner {
+    #[default]
+    Ssor,
+    Jacobi,
+}
 
 impl Default for Numerics {
     fn default() -> Self {
@@ -268,6 +287,8 @@ impl Default for Numerics {
             dt_min_s: d_dt_min(),
             ppe_tolerance: d_tol(),
             ppe_max_iterations: d_maxit(),
+            ppe_preconditioner: PpePreconditioner::default(),
+            ppe_ssor_omega: d_omega(),
             time_shift_s: 0.0,
             wall_reflection: true,
         }
@@ -537,6 +558,11 @@ impl Scene {
             n.ppe_max_iterations >= 1,
             "numerics.ppe_max_iterations",
             "allowed: >= 1".into(),
+        );
+        need(
+            n.ppe_ssor_omega > 0.0 && n.ppe_ssor_omega < 2.0,
+            "numerics.ppe_ssor_omega",
+            format!("is {}; allowed: 0 < ppe_ssor_omega < 2", n.ppe_ssor_omega),
         );
         need(
             n.time_shift_s.is_finite() && n.time_shift_s.abs() < self.end_time_s.max(0.0) + 1.0,

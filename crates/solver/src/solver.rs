@@ -10,14 +10,14 @@
 
 use crate::geometry;
 use crate::kernel::{CubicSpline, Kernel, KernelKind, QuarticSpline, QuinticSpline, WendlandC2};
-use crate::linear_solver::BiCgStab;
+use crate::linear_solver::{BiCgStab, SsorBiCgStab};
 use crate::neighbours::{pairs_at, CellGrid, Pair};
 use crate::output::*;
 use crate::particles::{ParticleKind, Particles};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
 use crate::probes;
-use crate::scene::{Outflow, Scene, SceneError};
-use rayon::prelude::*;
+use crate::scene::{Outflow, PpePreconditioner, Scene, SceneError};
+use crate::team::Team;
 use std::time::Instant;
 
 /// Run one case to its end time (or until a fault, recorded in the output).
@@ -75,6 +75,9 @@ pub struct Simulation<K: Kernel> {
     pairs: Vec<Vec<Pair>>,
     ppe: PressurePoisson,
     krylov: BiCgStab,
+    ssor: SsorBiCgStab,
+    /// The threads of this run's parallel loops (rayon's current count).
+    team: Team,
     max_accel: f64,
     times: PhaseTimes,
     left_tank: usize,
@@ -85,9 +88,10 @@ pub struct Simulation<K: Kernel> {
     /// Neighbours of a particle inside a full lattice.
     lattice_neighbours: usize,
     /// When set, every step keeps a copy of its PPE system (matrix, rhs) in
-    /// `last_system`, for solver comparisons.
+    /// `last_system` (matrix, right-hand side, warm-start guess), for
+    /// solver comparisons.
     pub keep_system: bool,
-    pub last_system: Option<(sprs::CsMat<f64>, Vec<f64>)>,
+    pub last_system: Option<(sprs::CsMat<f64>, Vec<f64>, Vec<f64>)>,
     _kernel: std::marker::PhantomData<K>,
 }
 
@@ -126,6 +130,8 @@ impl<K: Kernel> Simulation<K> {
             pairs: Vec::new(),
             ppe: PressurePoisson::default(),
             krylov: BiCgStab::default(),
+            ssor: SsorBiCgStab::default(),
+            team: Team::new(rayon::current_num_threads()),
             max_accel: scene.fluid.gravity_m_s2,
             times: PhaseTimes::default(),
             left_tank: 0,
@@ -149,9 +155,20 @@ impl<K: Kernel> Simulation<K> {
     fn sort_and_search(&mut self) {
         let radius = self.search_radius();
         let ps = &mut self.particles;
-        self.grid.sort(&ps.x, &ps.y, radius, &mut self.order);
+        self.grid
+            .sort(&self.team, &ps.x, &ps.y, radius, &mut self.order);
         ps.permute(&self.order, &mut self.inverse, &mut self.scratch);
-        self.grid.search(&ps.x, &ps.y, radius, &mut self.candidates);
+        // A dummy needs no neighbours of its own: it copies its wall
+        // particle's density and pressure and never moves with the fluid.
+        let kind = &ps.kind;
+        self.grid.search(
+            &self.team,
+            &ps.x,
+            &ps.y,
+            radius,
+            |i| kind[i] != ParticleKind::Dummy,
+            &mut self.candidates,
+        );
     }
 
     /// Summation density, eq. 10; a dummy takes its wall particle's density.
@@ -159,17 +176,13 @@ impl<K: Kernel> Simulation<K> {
         let ps = &mut self.particles;
         let (mass, pairs) = (&ps.mass, &self.pairs);
         let w0 = K::w(0.0, self.h);
-        ps.rho
-            .par_iter_mut()
-            .with_min_len(256)
-            .enumerate()
-            .for_each(|(i, rho)| {
-                let mut s = mass[i] * w0;
-                for pr in &pairs[i] {
-                    s += mass[pr.j as usize] * pr.w;
-                }
-                *rho = s;
-            });
+        self.team.for_each_mut(&mut ps.rho, 512, |i, rho| {
+            let mut s = mass[i] * w0;
+            for pr in &pairs[i] {
+                s += mass[pr.j as usize] * pr.w;
+            }
+            *rho = s;
+        });
         for i in 0..ps.len() {
             if ps.kind[i] == ParticleKind::Dummy {
                 ps.rho[i] = ps.rho[ps.mirror[i] as usize];
@@ -206,6 +219,7 @@ impl<K: Kernel> Simulation<K> {
         let t_start = Instant::now();
         self.sort_and_search();
         pairs_at::<K>(
+            &self.team,
             &self.particles.x,
             &self.particles.y,
             self.h,
@@ -226,6 +240,7 @@ impl<K: Kernel> Simulation<K> {
         }
         let t_nb2 = Instant::now();
         pairs_at::<K>(
+            &self.team,
             &self.particles.x,
             &self.particles.y,
             self.h,
@@ -236,30 +251,43 @@ impl<K: Kernel> Simulation<K> {
         self.mark_free_surface();
         let t_dens2 = Instant::now();
 
-        let a = self.ppe.assemble(&PpeInput {
-            kind: &self.particles.kind,
-            mass: &self.particles.mass,
-            rho: &self.particles.rho,
-            mirror: &self.particles.mirror,
-            free_surface: &self.particles.free_surface,
-            p_old: &self.particles.p,
-            pairs: &self.pairs,
-            rho0: self.rho0,
-            dt,
-            eta2: self.eta2,
-        });
-        let t_asm = Instant::now();
-        let n = &self.scene.numerics;
-        let report = self.krylov.solve(
-            &a,
-            &self.ppe.rhs,
-            &mut self.ppe.solution,
-            n.ppe_tolerance,
-            n.ppe_max_iterations,
+        let a = self.ppe.assemble(
+            &self.team,
+            &PpeInput {
+                kind: &self.particles.kind,
+                mass: &self.particles.mass,
+                rho: &self.particles.rho,
+                mirror: &self.particles.mirror,
+                free_surface: &self.particles.free_surface,
+                p_old: &self.particles.p,
+                pairs: &self.pairs,
+                rho0: self.rho0,
+                dt,
+                eta2: self.eta2,
+            },
         );
+        let t_asm = Instant::now();
+        let warm_start = self.keep_system.then(|| self.ppe.solution.clone());
+        let n = &self.scene.numerics;
+        let (rhs, x) = (&self.ppe.rhs, &mut self.ppe.solution);
+        let report = match n.ppe_preconditioner {
+            PpePreconditioner::Ssor => self.ssor.solve(
+                &self.team,
+                &a,
+                rhs,
+                x,
+                n.ppe_tolerance,
+                n.ppe_max_iterations,
+                n.ppe_ssor_omega,
+            ),
+            PpePreconditioner::Jacobi => {
+                self.krylov
+                    .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
+            }
+        };
         let unknowns = a.rows();
         if self.keep_system {
-            self.last_system = Some((a.clone(), self.ppe.rhs.clone()));
+            self.last_system = Some((a.clone(), self.ppe.rhs.clone(), warm_start.unwrap()));
         }
         self.ppe.recycle(a);
         let t_solve = Instant::now();
@@ -321,12 +349,8 @@ impl<K: Kernel> Simulation<K> {
             &self.pairs,
         );
         let (nu, g, eta2) = (self.nu, self.g, self.eta2);
-        ps.vx
-            .par_iter_mut()
-            .with_min_len(256)
-            .zip(ps.vy.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (vx, vy))| {
+        self.team
+            .for_each_mut2(&mut ps.vx, &mut ps.vy, 512, |i, vx, vy| {
                 if kind[i] != ParticleKind::Fluid {
                     return;
                 }
@@ -431,15 +455,10 @@ impl<K: Kernel> Simulation<K> {
     fn corrector(&mut self, dt: f64) {
         let ps = &mut self.particles;
         let (kind, mass, rho, p, pairs) = (&ps.kind, &ps.mass, &ps.rho, &ps.p, &self.pairs);
-        let max_accel = ps
-            .vx
-            .par_iter_mut()
-            .with_min_len(256)
-            .zip(ps.vy.par_iter_mut())
-            .enumerate()
-            .map(|(i, (vx, vy))| {
+        self.team
+            .for_each_mut2(&mut ps.vx, &mut ps.vy, 512, |i, vx, vy| {
                 if kind[i] != ParticleKind::Fluid {
-                    return 0.0;
+                    return;
                 }
                 let pi = p[i] / (rho[i] * rho[i]);
                 let (mut gx, mut gy) = (0.0, 0.0);
@@ -451,14 +470,11 @@ impl<K: Kernel> Simulation<K> {
                 }
                 *vx -= dt * gx;
                 *vy -= dt * gy;
-                (gx * gx + gy * gy).sqrt()
-            })
-            .reduce(|| 0.0, f64::max);
+            });
         // The pressure acceleration is implicit in the projection; only body
         // and viscous forces enter the force bound (feeding the pressure
         // term back would shrink dt, which raises the density-invariant
         // source ~ 1/dt^2, which raises the pressure: a runaway).
-        let _ = max_accel;
         let reflect = self.scene.numerics.wall_reflection;
         let (length, top) = (self.tank_length, self.wall_height);
         for i in 0..ps.len() {
@@ -765,7 +781,7 @@ impl<K: Kernel> Simulation<K> {
             wall_reflections: self.wall_reflections,
             max_wall_penetration_m: self.max_wall_penetration,
             wall_time: self.times,
-            threads: rayon::current_num_threads(),
+            threads: self.team.threads(),
             solver_version: crate::SOLVER_VERSION.to_string(),
         };
         RunOutput {

@@ -1167,7 +1167,7 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
         .filter(|(_, e)| e.paper.cpu.is_some())
         .collect();
     if !cpu_exps.is_empty() {
-        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; up to {} cases ran at a time on this machine's {} logical CPUs, each also using the solver's threads; any other load on the machine counts too) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours; † marks a case that ended in a fault before its end time. Particles: all kinds, ours (paper).\n", kt.name(), ctx.input.jobs, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; up to {} cases ran at a time on this machine's {} logical CPUs, each with {} solver thread(s); any other load on the machine counts too) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours; † marks a case that ended in a fault before its end time. Particles: all kinds, ours (paper).\n", kt.name(), ctx.input.jobs, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), crate::runner::threads_per_case(ctx.input.jobs));
         let _ = write!(md, "| dr (m) |");
         for (_, e) in &cpu_exps {
             let _ = write!(

@@ -71,6 +71,14 @@ fn panic_text(p: Box<dyn std::any::Any + Send>) -> String {
     }
 }
 
+/// The solver threads each case gets when `jobs` cases run at once.
+pub fn threads_per_case(jobs: usize) -> usize {
+    let cpus = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    (cpus / jobs.max(1)).max(1)
+}
+
 /// Run every case not yet complete (all with `force`), `jobs` at a time.
 pub fn run_cases(
     cases: &[Case],
@@ -128,6 +136,10 @@ pub fn run_cases(
         .num_threads(jobs.max(1))
         .build()
         .expect("a thread pool");
+    // The solver's threads per case: the CPUs shared among the cases that
+    // run at once (the solver's helper threads spin, so more threads than
+    // CPUs would only take turns).
+    let threads_per_case = threads_per_case(jobs);
     let ran: Vec<CaseResult> = pool.install(|| {
         order
             .par_iter()
@@ -155,8 +167,12 @@ pub fn run_cases(
                     end_time_s: Some(case.end_time_s),
                 };
                 let start = Instant::now();
+                let case_pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads_per_case)
+                    .build()
+                    .expect("a thread pool");
                 let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    run(&case.scene, &settings, &mut obs)
+                    case_pool.install(|| run(&case.scene, &settings, &mut obs))
                 }));
                 let wall = start.elapsed().as_secs_f64();
                 let outcome = match res {
