@@ -367,11 +367,19 @@ impl Sweeps<'_> {
         team.chunks_mut(out, self.block_len, |start, ob| {
             for (li, o) in ob.iter_mut().enumerate() {
                 let i = start + li;
-                let mut acc = v[i] - k_scale * self.diag[i] * t[i];
-                for k in (self.indptr[i]..self.lo[i]).chain(self.hi[i]..self.indptr[i + 1]) {
-                    acc += self.data[k] * t[self.indices[k]];
+                // SAFETY: as for the sweeps; t has n elements.
+                unsafe {
+                    let mut acc = v[i] - k_scale * self.diag.get_unchecked(i) * t[i];
+                    for k in *self.indptr.get_unchecked(i)..*self.lo.get_unchecked(i) {
+                        acc += *self.data.get_unchecked(k)
+                            * *t.get_unchecked(*self.indices.get_unchecked(k));
+                    }
+                    for k in *self.hi.get_unchecked(i)..*self.indptr.get_unchecked(i + 1) {
+                        acc += *self.data.get_unchecked(k)
+                            * *t.get_unchecked(*self.indices.get_unchecked(k));
+                    }
+                    *o = acc;
                 }
-                *o = acc;
             }
             self.forward_block(start, ob);
             for (li, o) in ob.iter_mut().enumerate() {

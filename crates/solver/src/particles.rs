@@ -84,26 +84,28 @@ impl Particles {
     }
 
     /// Reorder every array by `order` (new index -> old index), remapping the
-    /// mirror links; `inverse` is scratch of the same length.
-    pub fn permute(&mut self, order: &[u32], inverse: &mut Vec<u32>, scratch_f: &mut Vec<f64>) {
+    /// mirror links. The scratch buffers keep their capacity between calls,
+    /// so the step loop does not allocate; an identity order (no particle
+    /// changed cell rank, the common case between two steps) costs one scan.
+    pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
         let n = self.len();
+        if order.iter().enumerate().all(|(new, &old)| new == old as usize) {
+            return;
+        }
+        let inverse = &mut scratch.inverse;
         inverse.resize(n, 0);
         for (new, &old) in order.iter().enumerate() {
             inverse[old as usize] = new as u32;
         }
-        fn apply<T: Copy>(v: &mut [T], order: &[u32]) {
-            let old: Vec<T> = v.to_vec();
+        fn apply<T: Copy>(v: &mut [T], order: &[u32], old: &mut Vec<T>) {
+            old.clear();
+            old.extend_from_slice(v);
             for (new, &o) in order.iter().enumerate() {
                 v[new] = old[o as usize];
             }
         }
-        let mut applyf = |v: &mut Vec<f64>| {
-            scratch_f.clear();
-            scratch_f.extend_from_slice(v);
-            for (new, &o) in order.iter().enumerate() {
-                v[new] = scratch_f[o as usize];
-            }
-        };
+        let scratch_f = &mut scratch.f64s;
+        let mut applyf = |v: &mut Vec<f64>| apply(v, order, scratch_f);
         applyf(&mut self.x);
         applyf(&mut self.y);
         applyf(&mut self.vx);
@@ -115,12 +117,12 @@ impl Particles {
         applyf(&mut self.y_prev);
         applyf(&mut self.vx_prev);
         applyf(&mut self.vy_prev);
-        apply(&mut self.id, order);
-        apply(&mut self.kind, order);
-        apply(&mut self.free_surface, order);
-        apply(&mut self.mirror, order);
+        apply(&mut self.id, order, &mut scratch.u32s);
+        apply(&mut self.kind, order, &mut scratch.kinds);
+        apply(&mut self.free_surface, order, &mut scratch.bools);
+        apply(&mut self.mirror, order, &mut scratch.u32s);
         for m in self.mirror.iter_mut() {
-            *m = inverse[*m as usize];
+            *m = scratch.inverse[*m as usize];
         }
     }
 
@@ -167,4 +169,14 @@ impl Particles {
             *m = nm;
         }
     }
+}
+
+/// Reusable buffers of `Particles::permute`.
+#[derive(Default)]
+pub struct PermuteScratch {
+    inverse: Vec<u32>,
+    f64s: Vec<f64>,
+    u32s: Vec<u32>,
+    kinds: Vec<ParticleKind>,
+    bools: Vec<bool>,
 }

@@ -88,36 +88,49 @@ impl PressurePoisson {
         }
         team.for_each_mut(&mut self.rows, 256, |row, entries| {
             let i = particle_of[row] as usize;
-            entries.clear();
-            let mut diag = 0.0;
-            for pr in &inp.pairs[i] {
+            let coefficient = |pr: &Pair| {
                 let j = pr.j as usize;
                 let rho_sum = inp.rho[i] + inp.rho[j];
                 let f = (pr.dx * pr.dx + pr.dy * pr.dy) * pr.f / (pr.r * pr.r + inp.eta2);
                 // -c_ij >= 0 since r . grad W <= 0.
-                let a = -8.0 * inp.mass[j] * f / (rho_sum * rho_sum);
+                -8.0 * inp.mass[j] * f / (rho_sum * rho_sum)
+            };
+            entries.clear();
+            let mut diag = 0.0;
+            // Neighbours come in increasing index order (the cell search)
+            // and unknown numbers grow with particle index, so the direct
+            // couplings arrive sorted by column, with no sort; a dummy's
+            // coupling goes to its wall particle's column, merged after.
+            let mut has_dummy = false;
+            for pr in &inp.pairs[i] {
+                let j = pr.j as usize;
+                let a = coefficient(pr);
                 diag += a;
-                let m = inp.mirror[j] as usize;
-                let col = unknown_of[m];
-                if m == i {
-                    diag -= a; // a dummy copying p_i: no net coupling
-                } else if col != NOT_UNKNOWN {
-                    entries.push((col, -a));
+                if inp.mirror[j] as usize != j {
+                    has_dummy = true;
+                } else if unknown_of[j] != NOT_UNKNOWN {
+                    entries.push((unknown_of[j], -a));
                 }
             }
-            entries.push((row as u32, diag));
-            entries.sort_unstable_by_key(|e| e.0);
-            // Merge repeated columns (several dummies on one wall particle).
-            let mut w = 0;
-            for r in 1..entries.len() {
-                if entries[r].0 == entries[w].0 {
-                    entries[w].1 += entries[r].1;
-                } else {
-                    w += 1;
-                    entries[w] = entries[r];
+            debug_assert!(entries.windows(2).all(|w| w[0].0 < w[1].0));
+            let at = entries.partition_point(|e| e.0 < row as u32);
+            entries.insert(at, (row as u32, diag));
+            if has_dummy {
+                for pr in &inp.pairs[i] {
+                    let (j, m) = (pr.j as usize, inp.mirror[pr.j as usize] as usize);
+                    if m == j || unknown_of[m] == NOT_UNKNOWN {
+                        continue;
+                    }
+                    // A dummy copying p_i itself cancels its diagonal share.
+                    let col = unknown_of[m];
+                    let at = entries.partition_point(|e| e.0 < col);
+                    if at < entries.len() && entries[at].0 == col {
+                        entries[at].1 -= coefficient(pr);
+                    } else {
+                        entries.insert(at, (col, -coefficient(pr)));
+                    }
                 }
             }
-            entries.truncate(w + 1);
         });
         self.indptr.clear();
         self.indices.clear();

@@ -13,7 +13,7 @@ use crate::kernel::{CubicSpline, Kernel, KernelKind, QuarticSpline, QuinticSplin
 use crate::linear_solver::{BiCgStab, SsorBiCgStab};
 use crate::neighbours::{pairs_at, CellGrid, Pair};
 use crate::output::*;
-use crate::particles::{ParticleKind, Particles};
+use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
 use crate::probes;
 use crate::scene::{Outflow, PpePreconditioner, Scene, SceneError};
@@ -69,8 +69,7 @@ pub struct Simulation<K: Kernel> {
     pub steps: usize,
     grid: CellGrid,
     order: Vec<u32>,
-    inverse: Vec<u32>,
-    scratch: Vec<f64>,
+    scratch: PermuteScratch,
     candidates: Vec<Vec<u32>>,
     pairs: Vec<Vec<Pair>>,
     ppe: PressurePoisson,
@@ -124,8 +123,7 @@ impl<K: Kernel> Simulation<K> {
             steps: 0,
             grid: CellGrid::default(),
             order: Vec::new(),
-            inverse: Vec::new(),
-            scratch: Vec::new(),
+            scratch: PermuteScratch::default(),
             candidates: Vec::new(),
             pairs: Vec::new(),
             ppe: PressurePoisson::default(),
@@ -157,7 +155,7 @@ impl<K: Kernel> Simulation<K> {
         let ps = &mut self.particles;
         self.grid
             .sort(&self.team, &ps.x, &ps.y, radius, &mut self.order);
-        ps.permute(&self.order, &mut self.inverse, &mut self.scratch);
+        ps.permute(&self.order, &mut self.scratch);
         // A dummy needs no neighbours of its own: it copies its wall
         // particle's density and pressure and never moves with the fluid.
         let kind = &ps.kind;
