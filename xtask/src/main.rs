@@ -3,7 +3,7 @@
 //!   cargo xtask study <name> [--quick] [--force] [--shard K/N] [--jobs N]
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
 //!   cargo xtask bench [--quick] [--repetitions N] [--no-profile]
-//!   cargo xtask efficiency [--report-only] [--force] [--jobs N]
+//!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
 //!   cargo xtask stress [--quick]
 
 use clap::{Parser, Subcommand};
@@ -129,6 +129,15 @@ fn main() -> ExitCode {
     }
     let cli = Cli::parse();
     match cli.task {
+        // The efficiency "study" is three study files (a study file is one
+        // cartesian product, and each factor is swept on its own).
+        Task::Study {
+            name,
+            quick: false,
+            run,
+        } if name == "efficiency" && !root().join("studies/efficiency.toml").exists() => {
+            efficiency(false, run)
+        }
         Task::Study { name, quick, run } => {
             match isph_study::run_study(&options(name, quick, &run)) {
                 Ok(o) => {
@@ -184,37 +193,7 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Task::Efficiency { report_only, run } => {
-            let studies = isph_bench::efficiency::DEFAULT_STUDIES;
-            if !report_only {
-                let run = RunArgs {
-                    jobs: Some(run.jobs.unwrap_or(1)),
-                    ..run
-                };
-                for name in studies {
-                    match isph_study::run_study(&options(name.to_string(), false, &run)) {
-                        Ok(o) => print_outcome(&o),
-                        Err(e) => {
-                            eprintln!("{e}");
-                            return ExitCode::from(2);
-                        }
-                    }
-                }
-            }
-            match isph_bench::efficiency_report(&root(), &studies) {
-                Ok(()) => {
-                    println!(
-                        "report: {}",
-                        root().join("reports/efficiency/README.md").display()
-                    );
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    ExitCode::from(2)
-                }
-            }
-        }
+        Task::Efficiency { report_only, run } => efficiency(report_only, run),
         Task::Nightly { thresholds, run } => {
             let opts = options("convergence".into(), false, &run);
             let file =
@@ -236,6 +215,40 @@ fn main() -> ExitCode {
                     ExitCode::from(2)
                 }
             }
+        }
+    }
+}
+
+/// The efficiency studies, then reports/efficiency/ (`cargo xtask efficiency`,
+/// also `cargo xtask study efficiency`).
+fn efficiency(report_only: bool, run: RunArgs) -> ExitCode {
+    let studies = isph_bench::efficiency::DEFAULT_STUDIES;
+    if !report_only {
+        let run = RunArgs {
+            jobs: Some(run.jobs.unwrap_or(1)),
+            ..run
+        };
+        for name in studies {
+            match isph_study::run_study(&options(name.to_string(), false, &run)) {
+                Ok(o) => print_outcome(&o),
+                Err(e) => {
+                    eprintln!("{e}");
+                    return ExitCode::from(2);
+                }
+            }
+        }
+    }
+    match isph_bench::efficiency_report(&root(), &studies) {
+        Ok(()) => {
+            println!(
+                "report: {}",
+                root().join("reports/efficiency/README.md").display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(2)
         }
     }
 }

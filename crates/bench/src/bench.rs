@@ -304,6 +304,58 @@ pub fn front_mre(
     Ok(stats::mre_pct(&mt, &mv, &rt, &rv))
 }
 
+/// The end of the last reference window, as `end_time_s = "auto"` of a
+/// study resolves it: the last reference point short of the right wall, in
+/// simulated seconds, plus one probe sample interval.
+pub fn auto_end_time_s(
+    root: &Path,
+    case: &BenchCase,
+    scene: &isph_solver::Scene,
+) -> Result<f64, String> {
+    let refr = &case.reference;
+    let cols = read_columns(
+        &root.join(refr.file),
+        &[refr.time_column, refr.value_column],
+    )?;
+    let l = scene.column.width_m;
+    let g = scene.fluid.gravity_m_s2;
+    let ft = if refr.dimensionless_time {
+        (2.0 * g / l).sqrt()
+    } else {
+        1.0
+    };
+    let fv = if refr.value_over_l { 1.0 / l } else { 1.0 };
+    let wall = scene.tank.length_m * fv;
+    let last = cols[0]
+        .iter()
+        .zip(&cols[1])
+        .filter(|(_, v)| **v < wall)
+        .map(|(t, _)| *t / ft)
+        .fold(f64::NAN, f64::max);
+    if !last.is_finite() {
+        return Err(format!(
+            "{}: no reference point short of the right wall",
+            refr.file
+        ));
+    }
+    Ok((last - scene.numerics.time_shift_s + scene.probes.sample_interval_s).min(scene.end_time_s))
+}
+
+/// A skip measured: the same case stopped at the end of the last reference
+/// window (`end_time_s = "auto"`) against the full run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SkipRow {
+    pub case: String,
+    pub full_end_s: f64,
+    pub auto_end_s: f64,
+    pub full_wall_s: f64,
+    pub auto_wall_s: f64,
+    pub full_mre_pct: f64,
+    pub auto_mre_pct: f64,
+    /// Every sample of the short run equals the full run's at the same time.
+    pub samples_identical: bool,
+}
+
 /// What one bench run produced.
 #[derive(Clone, Debug)]
 pub struct BenchReport {
@@ -315,6 +367,7 @@ pub struct BenchReport {
     pub loadavg_start: String,
     pub loadavg_end: String,
     pub profile: Option<Result<Profile, String>>,
+    pub skips: Vec<SkipRow>,
     pub wall_s: f64,
 }
 
@@ -507,6 +560,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         scenes.push(scene);
     }
     let mut rows = Vec::new();
+    let mut skips = Vec::new();
     for (case, scene) in cases.iter().zip(&scenes) {
         let spec = CaseSpec {
             scene: root.join(case.scene),
@@ -533,6 +587,49 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         }
         let mre = front_mre(root, case, scene, &runs[0])?;
         rows.push(case_row(case, &runs, mre));
+        // The same case to the end of its reference window, once.
+        let auto_end = auto_end_time_s(root, case, scene)?;
+        let short = run_child(
+            &CaseSpec {
+                end_time_s: Some(auto_end),
+                ..spec.clone()
+            },
+            &work,
+            &format!("{}-auto", case.key),
+            &[],
+            &[],
+        )?;
+        let short_mre = front_mre(root, case, scene, &short)?;
+        let full = &runs[0];
+        // The short run's last step is cut to land on its end time, so its
+        // last sample may fall between the full run's: compare the others.
+        let before_end = short.t_s.len().saturating_sub(1);
+        let samples_identical = before_end > 0
+            && short.t_s[..before_end]
+                .iter()
+                .zip(&short.front_x_m)
+                .all(|(t, x)| {
+                    full.t_s
+                        .iter()
+                        .position(|ft| ft.to_bits() == t.to_bits())
+                        .is_some_and(|k| full.front_x_m[k].to_bits() == x.to_bits())
+                });
+        if opts.progress {
+            eprintln!(
+                "bench: {} to the reference window's end ({auto_end:.3} s): {:.2} s",
+                case.key, short.summary.wall_time.total_s
+            );
+        }
+        skips.push(SkipRow {
+            case: case.key.clone(),
+            full_end_s: full.summary.t_reached_s,
+            auto_end_s: auto_end,
+            full_wall_s: rows.last().map_or(f64::NAN, |r: &CaseRow| r.wall_median_s),
+            auto_wall_s: short.summary.wall_time.total_s,
+            full_mre_pct: mre.0,
+            auto_mre_pct: short_mre.0,
+            samples_identical,
+        });
     }
     let prof = if opts.profile {
         if opts.progress {
@@ -575,6 +672,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         loadavg_start,
         loadavg_end,
         profile: prof,
+        skips,
         wall_s: started.elapsed().as_secs_f64(),
     };
     let readme = readme(root, opts, reps, &report, baseline.as_deref());
@@ -717,6 +815,34 @@ fn readme(
                 b.us_per_particle_step / a.us_per_particle_step
             );
         }
+    }
+    s.push_str("\n## Skips: stopping at the end of the reference window\n\n");
+    s.push_str(
+        "A study that only scores the front against a reference may stop where the reference \
+         ends (`end_time_s = \"auto\"` in a study file: the last reference point short of the \
+         right wall plus one sample interval). Each case once more, to that time: the front MRE \
+         and every sample before the last must be the full run's, bit for bit (the step \
+         sequence does not depend on the end time; only the last step is cut to land on it). Wall times: the full run's median above, the short \
+         run's single run.\n\n| case | end s (full) | end s (auto) | wall s (full) | wall s (auto) | wall ratio | front MRE % (full) | front MRE % (auto) | samples identical |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for k in &rep.skips {
+        let _ = writeln!(
+            s,
+            "| {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.3} | {} | {} | {} |",
+            k.case,
+            k.full_end_s,
+            k.auto_end_s,
+            k.full_wall_s,
+            k.auto_wall_s,
+            k.auto_wall_s / k.full_wall_s,
+            fmt(k.full_mre_pct, 2),
+            fmt(k.auto_mre_pct, 2),
+            if k.samples_identical && k.full_mre_pct.to_bits() == k.auto_mre_pct.to_bits() {
+                "yes"
+            } else {
+                "**no**"
+            }
+        );
     }
     s.push_str("\n## Against the baseline\n\n");
     match baseline {

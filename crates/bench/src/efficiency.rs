@@ -480,8 +480,9 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
          (the primary reference of the study file, inside its valid window), and the RMS \
          difference from the finest run of the same settings (same study, experiment and \
          kernel; the smallest spacing, CFL or tolerance of the sweep), over that run's samples \
-         until its front first comes within two spacings of the right wall, in % of its \
-         front's range there. Wall time: the case's `wall_s` in results.csv (the solver's step loop), as \
+         until its front first comes within two spacings of the right wall or the run ends, in % \
+         of its front's range there. The runs stop at `end_time_s = \"auto\"`: the last \
+         valid point of the scored reference plus one sample interval. Wall time: the case's `wall_s` in results.csv (the solver's step loop), as \
          measured while the study ran (run it with `--jobs 1` for undisturbed times; the \
          machine is shared, so times are noisy). On the Pareto front: no other setting is both \
          faster and more accurate (over every setting for the experiment; within each sweep for \

@@ -89,7 +89,11 @@ impl Particles {
     /// changed cell rank, the common case between two steps) costs one scan.
     pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
         let n = self.len();
-        if order.iter().enumerate().all(|(new, &old)| new == old as usize) {
+        if order
+            .iter()
+            .enumerate()
+            .all(|(new, &old)| new == old as usize)
+        {
             return;
         }
         let inverse = &mut scratch.inverse;

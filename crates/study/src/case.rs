@@ -150,10 +150,16 @@ pub fn plan(study: &Study, quick: bool) -> Result<Vec<Case>, StudyErrors> {
                     continue;
                 }
             };
-            let end = exp
-                .end_time_s
-                .or(study.end_time_s)
-                .unwrap_or(scene.end_time_s);
+            let Some(end) = exp.end_time_s(study, &scene) else {
+                errs.push(
+                    StudyError::new(
+                        &study.file,
+                        format!("experiment '{}': end_time_s = \"auto\" needs a scored reference with points in its window; allowed: a time in seconds, or add a reference", exp.key),
+                    )
+                    .field("end_time_s"),
+                );
+                continue;
+            };
             let mut all: Vec<(String, toml::Value)> = exp.fixed_overrides.clone();
             all.extend(combo.iter().cloned());
             for &kernel in &study.kernels {

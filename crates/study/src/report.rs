@@ -399,8 +399,7 @@ fn figures(ctx: &Ctx, variant: &str, md: &mut String) -> Result<(), Box<dyn std:
             panel.lines.extend(lines);
             panel.x_range = Some((
                 0.0,
-                exp.end_time_s
-                    .or(study.end_time_s)
+                exp.end_time_s(study, &exp.scene)
                     .unwrap_or(exp.scene.end_time_s)
                     * (2.0 * g / l).sqrt(),
             ));
@@ -793,7 +792,13 @@ pub fn write_report(
             s.column.height_m,
             s.tank.length_m,
             s.tank.height_m,
-            e.end_time_s.or(study.end_time_s).unwrap_or(s.end_time_s),
+            match e.end_time_s.or(study.end_time_s) {
+                Some(crate::spec::EndTime::Auto) => format!(
+                    "auto = {:.3}",
+                    e.end_time_s(study, s).unwrap_or(s.end_time_s)
+                ),
+                _ => format!("{}", e.end_time_s(study, s).unwrap_or(s.end_time_s)),
+            },
             s.probe_names().join(", "),
             s.numerics.time_shift_s
         );

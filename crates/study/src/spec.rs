@@ -22,7 +22,7 @@ struct RawStudy {
     quick_spacings_m: Option<Spanned<Vec<f64>>>,
     kernels: Vec<Spanned<String>>,
     #[serde(default)]
-    end_time_s: Option<f64>,
+    end_time_s: Option<toml::Value>,
     #[serde(default)]
     paper_tables: Option<String>,
     #[serde(default)]
@@ -66,7 +66,7 @@ struct RawExperiment {
     title: String,
     scene: Spanned<String>,
     #[serde(default)]
-    end_time_s: Option<f64>,
+    end_time_s: Option<toml::Value>,
     #[serde(default)]
     overrides: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
     #[serde(default)]
@@ -274,6 +274,59 @@ impl Reference {
     }
 }
 
+/// `end_time_s` of a study or an experiment: seconds, or "auto".
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum EndTime {
+    Seconds(f64),
+    /// Stop at the end of the last reference window (see
+    /// `Experiment::end_time_s`).
+    Auto,
+}
+
+impl EndTime {
+    const ALLOWED: &'static str = "allowed: a time in seconds > 0, or \"auto\" (stop at the end of the last reference window)";
+    fn parse(v: &toml::Value) -> Result<EndTime, String> {
+        let t = match v {
+            toml::Value::String(s) if s == "auto" => return Ok(EndTime::Auto),
+            toml::Value::Float(f) => *f,
+            toml::Value::Integer(i) => *i as f64,
+            other => return Err(format!("is {other}; {}", Self::ALLOWED)),
+        };
+        if t.is_finite() && t > 0.0 {
+            Ok(EndTime::Seconds(t))
+        } else {
+            Err(format!("is {t}; {}", Self::ALLOWED))
+        }
+    }
+}
+
+impl Experiment {
+    /// The simulated end time of a case of this experiment whose scene (after
+    /// sweeps) is `scene`: the experiment's `end_time_s`, else the study's,
+    /// else the scene's. "auto" is the latest valid point of any scored
+    /// reference, in simulated time (less the scene's time shift), plus one
+    /// probe sample interval so that the point is bracketed by samples,
+    /// capped at the scene's end time; None if no scored reference has a
+    /// point in its window.
+    pub fn end_time_s(&self, study: &Study, scene: &Scene) -> Option<f64> {
+        match self.end_time_s.or(study.end_time_s) {
+            None => Some(scene.end_time_s),
+            Some(EndTime::Seconds(t)) => Some(t),
+            Some(EndTime::Auto) => {
+                let last = self
+                    .probes
+                    .iter()
+                    .filter_map(|p| crate::analysis::self_window_end(p, scene))
+                    .fold(None, |acc: Option<f64>, x| {
+                        Some(acc.map_or(x, |a| a.max(x)))
+                    })?;
+                let end = last - scene.numerics.time_shift_s + scene.probes.sample_interval_s;
+                Some(end.min(scene.end_time_s))
+            }
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProbeSpec {
     pub name: String,
@@ -303,7 +356,7 @@ pub struct Experiment {
     pub base: toml::Table,
     /// The same, as a scene (no sweep applied).
     pub scene: Scene,
-    pub end_time_s: Option<f64>,
+    pub end_time_s: Option<EndTime>,
     pub fixed_overrides: Vec<(String, toml::Value)>,
     pub paper: PaperLinks,
     pub probes: Vec<ProbeSpec>,
@@ -319,7 +372,7 @@ pub struct Study {
     pub spacings_m: Vec<f64>,
     pub quick_spacings_m: Vec<f64>,
     pub kernels: Vec<KernelKind>,
-    pub end_time_s: Option<f64>,
+    pub end_time_s: Option<EndTime>,
     pub paper_tables: Option<PathBuf>,
     /// Sweeps: dotted scene key and its values (cartesian product).
     pub sweeps: Vec<(String, Vec<toml::Value>)>,
@@ -463,13 +516,13 @@ impl Study {
                     .field("kernels"),
             );
         }
-        if let Some(t) = raw.end_time_s {
-            if !(t.is_finite() && t > 0.0) {
-                errs.push(
-                    StudyError::new(file, format!("is {t}; allowed: > 0 s")).field("end_time_s"),
-                );
+        let study_end = match raw.end_time_s.as_ref().map(EndTime::parse).transpose() {
+            Ok(e) => e,
+            Err(m) => {
+                errs.push(StudyError::new(file, m).field("end_time_s"));
+                None
             }
-        }
+        };
         let [lo, hi] = raw.convergence.order_band;
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
             errs.push(
@@ -560,14 +613,13 @@ impl Study {
                 }
                 fixed.push((k.get_ref().clone(), v.get_ref().clone()));
             }
-            if let Some(t) = re.end_time_s {
-                if !(t.is_finite() && t > 0.0) {
-                    errs.push(
-                        StudyError::new(file, format!("is {t}; allowed: > 0 s"))
-                            .field(ef("end_time_s")),
-                    );
+            let exp_end = match re.end_time_s.as_ref().map(EndTime::parse).transpose() {
+                Ok(e) => e,
+                Err(m) => {
+                    errs.push(StudyError::new(file, m).field(ef("end_time_s")));
+                    None
                 }
-            }
+            };
             let scene = match scene_from_table(&base) {
                 Ok(s) => s,
                 Err(m) => {
@@ -725,7 +777,7 @@ impl Study {
                 scene_file,
                 base,
                 scene,
-                end_time_s: re.end_time_s,
+                end_time_s: exp_end,
                 fixed_overrides: fixed,
                 paper: re.paper.clone(),
                 probes,
@@ -752,7 +804,7 @@ impl Study {
             spacings_m,
             quick_spacings_m,
             kernels,
-            end_time_s: raw.end_time_s,
+            end_time_s: study_end,
             paper_tables,
             sweeps,
             convergence: raw.convergence,
@@ -863,6 +915,61 @@ window = { below_right_wall = true }
             }
         }
         assert!(n >= 1);
+    }
+
+    #[test]
+    fn auto_end_time_is_the_last_valid_reference_point_plus_a_sample() {
+        let s = parse(&GOOD.replace(
+            "kernels = [\"cubic\"]",
+            "kernels = [\"cubic\"]\nend_time_s = \"auto\"",
+        ))
+        .unwrap();
+        assert_eq!(s.end_time_s, Some(EndTime::Auto));
+        let exp = &s.experiments[0];
+        let scene = &exp.scene;
+        let r = &exp.probes[0].references[0];
+        let (t, z) = r.window_points(scene);
+        // The last Koshizuka & Oka point short of the right wall, in s.
+        assert!(*z.last().unwrap() < 4.0);
+        let t_last =
+            t.last().unwrap() / (2.0 * scene.fluid.gravity_m_s2 / scene.column.width_m).sqrt();
+        let end = exp.end_time_s(&s, scene).unwrap();
+        assert!(
+            (end - (t_last + scene.probes.sample_interval_s)).abs() < 1e-12,
+            "{end} vs {t_last}"
+        );
+        assert!(end < scene.end_time_s);
+        // A time shift moves the simulated end by as much.
+        let mut shifted = scene.clone();
+        shifted.numerics.time_shift_s = 0.05;
+        let e2 = exp.end_time_s(&s, &shifted).unwrap();
+        assert!((end - e2 - 0.05).abs() < 1e-12);
+        // An experiment's number overrides the study's "auto".
+        let s = parse(
+            &GOOD
+                .replace(
+                    "kernels = [\"cubic\"]",
+                    "kernels = [\"cubic\"]\nend_time_s = \"auto\"",
+                )
+                .replace("title = \"x\"", "title = \"x\"\nend_time_s = 0.5"),
+        )
+        .unwrap();
+        assert_eq!(
+            s.experiments[0].end_time_s(&s, &s.experiments[0].scene),
+            Some(0.5)
+        );
+    }
+
+    #[test]
+    fn a_bad_end_time_names_the_field_and_what_is_allowed() {
+        for bad in ["\"soon\"", "-1.0", "[1]"] {
+            let e = one_error(&GOOD.replace(
+                "kernels = [\"cubic\"]",
+                &format!("kernels = [\"cubic\"]\nend_time_s = {bad}"),
+            ));
+            assert_eq!(e.field.as_deref(), Some("end_time_s"), "{e}");
+            assert!(e.to_string().contains("\"auto\""), "{e}");
+        }
     }
 
     #[test]
