@@ -141,7 +141,7 @@ pub fn plan(study: &Study, quick: bool) -> Result<Vec<Case>, StudyErrors> {
             for (k, v) in &combo {
                 set_dotted(&mut table, k, v.clone()).expect("checked when the study was read");
             }
-            let scene = match scene_from_table(&table) {
+            let mut scene = match scene_from_table(&table) {
                 Ok(s) => s,
                 Err(m) => {
                     errs.push(
@@ -150,6 +150,7 @@ pub fn plan(study: &Study, quick: bool) -> Result<Vec<Case>, StudyErrors> {
                     continue;
                 }
             };
+            let auto = exp.end_time_s.or(study.end_time_s) == Some(crate::spec::EndTime::Auto);
             let Some(end) = exp.end_time_s(study, &scene) else {
                 errs.push(
                     StudyError::new(
@@ -160,6 +161,11 @@ pub fn plan(study: &Study, quick: bool) -> Result<Vec<Case>, StudyErrors> {
                 );
                 continue;
             };
+            if auto {
+                // A run cut at its last reference point skips the scene's
+                // later snapshots, which are pictures, not scores.
+                scene.snapshots.times_s.retain(|t| *t <= end);
+            }
             let mut all: Vec<(String, toml::Value)> = exp.fixed_overrides.clone();
             all.extend(combo.iter().cloned());
             for &kernel in &study.kernels {

@@ -944,6 +944,10 @@ window = { below_right_wall = true }
         shifted.numerics.time_shift_s = 0.05;
         let e2 = exp.end_time_s(&s, &shifted).unwrap();
         assert!((end - e2 - 0.05).abs() < 1e-12);
+        // The scene's snapshots after the auto end are dropped, not an error.
+        let cases = crate::case::plan(&s, false).unwrap();
+        assert!(cases.iter().all(|c| (c.end_time_s - end).abs() < 1e-12));
+        assert!(cases[0].scene.snapshots.times_s.iter().all(|t| *t <= end));
         // An experiment's number overrides the study's "auto".
         let s = parse(
             &GOOD
