@@ -258,6 +258,9 @@ impl BiCgStab {
 /// system's size only, never on the thread count, so results do not either.
 #[derive(Default)]
 pub struct SsorBiCgStab {
+    /// The matrix's column indices as u32, in-block ones relative to the
+    /// block's first row (half the index traffic of the sweeps, no offset).
+    local: Vec<u32>,
     lo: Vec<usize>,
     diag_pos: Vec<usize>,
     hi: Vec<usize>,
@@ -288,7 +291,9 @@ pub fn ssor_block_len(n: usize) -> usize {
 /// hi[i] .. indptr[i + 1] (later blocks).
 struct Sweeps<'a> {
     indptr: &'a [usize],
-    indices: &'a [usize],
+    /// Column of entry k: relative to the row's block start for
+    /// lo[i] <= k < hi[i], else global.
+    local: &'a [u32],
     data: &'a [f64],
     lo: &'a [usize],
     diag_pos: &'a [usize],
@@ -313,7 +318,7 @@ impl Sweeps<'_> {
                 let mut acc = *y.get_unchecked(li);
                 for k in *self.lo.get_unchecked(i)..*self.diag_pos.get_unchecked(i) {
                     acc -= *self.data.get_unchecked(k)
-                        * *y.get_unchecked(*self.indices.get_unchecked(k) - start);
+                        * *y.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
                 *y.get_unchecked_mut(li) = acc / *self.diag.get_unchecked(i);
             }
@@ -328,7 +333,7 @@ impl Sweeps<'_> {
                 let mut acc = *t.get_unchecked(li);
                 for k in *self.diag_pos.get_unchecked(i) + 1..*self.hi.get_unchecked(i) {
                     acc -= *self.data.get_unchecked(k)
-                        * *t.get_unchecked(*self.indices.get_unchecked(k) - start);
+                        * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
                 *t.get_unchecked_mut(li) = acc / *self.diag.get_unchecked(i);
             }
@@ -351,8 +356,9 @@ impl Sweeps<'_> {
     fn upper_product(&self, v: &[f64], out: &mut [f64]) {
         for i in 0..v.len() {
             let mut acc = self.diag[i] * v[i];
+            let start = i / self.block_len * self.block_len;
             for k in self.diag_pos[i] + 1..self.hi[i] {
-                acc += self.data[k] * v[self.indices[k]];
+                acc += self.data[k] * v[start + self.local[k] as usize];
             }
             out[i] = acc;
         }
@@ -372,11 +378,11 @@ impl Sweeps<'_> {
                     let mut acc = v[i] - k_scale * self.diag.get_unchecked(i) * t[i];
                     for k in *self.indptr.get_unchecked(i)..*self.lo.get_unchecked(i) {
                         acc += *self.data.get_unchecked(k)
-                            * *t.get_unchecked(*self.indices.get_unchecked(k));
+                            * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                     }
                     for k in *self.hi.get_unchecked(i)..*self.indptr.get_unchecked(i + 1) {
                         acc += *self.data.get_unchecked(k)
-                            * *t.get_unchecked(*self.indices.get_unchecked(k));
+                            * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                     }
                     *o = acc;
                 }
@@ -421,6 +427,8 @@ impl SsorBiCgStab {
             v.clear();
             v.resize(n, 0.0);
         }
+        assert!(n < u32::MAX as usize, "SSOR indexes columns with u32");
+        self.local.clear();
         self.lo.clear();
         self.diag_pos.clear();
         self.hi.clear();
@@ -436,10 +444,20 @@ impl SsorBiCgStab {
             );
             let block_start = i / block_len * block_len;
             let block_end = (block_start + block_len).min(n);
-            self.lo
-                .push(indptr[i] + row.partition_point(|&c| c < block_start));
-            self.hi
-                .push(indptr[i] + row.partition_point(|&c| c < block_end));
+            let (lo, hi) = (
+                indptr[i] + row.partition_point(|&c| c < block_start),
+                indptr[i] + row.partition_point(|&c| c < block_end),
+            );
+            self.lo.push(lo);
+            self.hi.push(hi);
+            self.local.extend((indptr[i]..indptr[i + 1]).map(|k| {
+                let c = indices[k];
+                (if (lo..hi).contains(&k) {
+                    c - block_start
+                } else {
+                    c
+                }) as u32
+            }));
             let k = indptr[i] + row.partition_point(|&c| c < i);
             let d = if k < indptr[i + 1] && indices[k] == i {
                 data[k]
@@ -455,7 +473,7 @@ impl SsorBiCgStab {
         let k_scale = 2.0 - omega; // (2/omega - 1) D = (2 - omega) D/omega
         let sw = Sweeps {
             indptr,
-            indices,
+            local: &self.local,
             data,
             lo: &self.lo,
             diag_pos: &self.diag_pos,
