@@ -188,6 +188,48 @@ impl Team {
     }
 }
 
+/// Run `f` on every item with `workers` plain threads taking items in
+/// order, each item inside a rayon pool of `threads_each` threads (so that
+/// a run's `Team` has that many); results in item order. Not a rayon pool
+/// of workers: a rayon worker blocked in another pool's `install` runs other
+/// jobs of its own pool meanwhile, so more items than `workers` would run
+/// at once, each with spinning helpers (measured: per-case wall times of a
+/// study 3-30x inflated).
+pub fn fan_out<T: Sync, R: Send>(
+    items: &[T],
+    workers: usize,
+    threads_each: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<R>>> =
+        items.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    thread::scope(|scope| {
+        for _ in 0..workers.max(1).min(items.len()) {
+            scope.spawn(|| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads_each.max(1))
+                    .build()
+                    .expect("a thread pool");
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(item) = items.get(k) else { break };
+                    let r = pool.install(|| f(item));
+                    *slots[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+                }
+            });
+        }
+    });
+    slots
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .unwrap_or_else(|e| e.into_inner())
+                .expect("every item ran")
+        })
+        .collect()
+}
+
 struct SendPtr<T>(*mut T);
 // SAFETY: only used to hand disjoint ranges of one slice to team threads.
 unsafe impl<T: Send> Sync for SendPtr<T> {}
@@ -269,6 +311,28 @@ mod tests {
                 });
             }
             assert_eq!(count.load(Ordering::Relaxed), 10_000);
+        }
+    }
+
+    #[test]
+    fn fan_out_runs_every_item_once_in_order_with_the_asked_threads() {
+        let items: Vec<usize> = (0..17).collect();
+        for (workers, each) in [(1, 1), (2, 1), (3, 2)] {
+            let running = AtomicUsize::new(0);
+            let peak = AtomicUsize::new(0);
+            let out = fan_out(&items, workers, each, |&i| {
+                let now = running.fetch_add(1, Ordering::SeqCst) + 1;
+                peak.fetch_max(now, Ordering::SeqCst);
+                thread::sleep(Duration::from_millis(2));
+                running.fetch_sub(1, Ordering::SeqCst);
+                (i * 10, rayon::current_num_threads())
+            });
+            assert_eq!(out.len(), items.len());
+            assert!(out
+                .iter()
+                .enumerate()
+                .all(|(i, r)| r.0 == i * 10 && r.1 == each));
+            assert!(peak.load(Ordering::SeqCst) <= workers);
         }
     }
 

@@ -8,7 +8,6 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use isph_solver::{
     Observer, RunOutput, RunSettings, Sample, Scene, SceneError, Snapshot, StepRecord,
 };
-use rayon::prelude::*;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::sync::Mutex;
@@ -132,106 +131,92 @@ pub fn run_cases(
     let mut order = todo.clone();
     order.sort_by(|a, b| a.spacing_m.total_cmp(&b.spacing_m));
     let log = Mutex::new(());
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
-        .build()
-        .expect("a thread pool");
     // The solver's threads per case: the CPUs shared among the cases that
     // run at once (the solver's helper threads spin, so more threads than
     // CPUs would only take turns).
     let threads_per_case = threads_per_case(jobs);
-    let ran: Vec<CaseResult> = pool.install(|| {
-        order
-            .par_iter()
-            .with_max_len(1)
-            .map(|case| {
-                let bar = mp.insert_before(
-                    &overall,
-                    ProgressBar::new((case.end_time_s * 1000.0).round() as u64),
-                );
-                bar.set_style(line_style.clone());
-                bar.set_prefix(format!(
-                    "{} {} {}",
-                    case.experiment_key,
-                    case.kernel.name(),
-                    case.spacing_m
-                ));
-                let mut obs = CaseObserver {
-                    bar: bar.clone(),
-                    snapshots: Vec::new(),
-                    steps: 0,
+    let run_one = |case: &&Case| -> CaseResult {
+        let bar = mp.insert_before(
+            &overall,
+            ProgressBar::new((case.end_time_s * 1000.0).round() as u64),
+        );
+        bar.set_style(line_style.clone());
+        bar.set_prefix(format!(
+            "{} {} {}",
+            case.experiment_key,
+            case.kernel.name(),
+            case.spacing_m
+        ));
+        let mut obs = CaseObserver {
+            bar: bar.clone(),
+            snapshots: Vec::new(),
+            steps: 0,
+        };
+        let settings = RunSettings {
+            spacing_m: case.spacing_m,
+            kernel: case.kernel,
+            end_time_s: Some(case.end_time_s),
+        };
+        let start = Instant::now();
+        let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            run(&case.scene, &settings, &mut obs)
+        }));
+        let wall = start.elapsed().as_secs_f64();
+        let outcome = match res {
+            Err(p) => Outcome::Failed(format!("solver panicked: {}", panic_text(p))),
+            Ok(Err(errs)) => Outcome::Failed(format!(
+                "the solver refused the case: {}",
+                errs.iter()
+                    .map(|e| e.to_string())
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            )),
+            Ok(Ok(out)) => {
+                let wall_s = if out.summary.wall_time.total_s > 0.0 {
+                    out.summary.wall_time.total_s
+                } else {
+                    wall
                 };
-                let settings = RunSettings {
-                    spacing_m: case.spacing_m,
-                    kernel: case.kernel,
-                    end_time_s: Some(case.end_time_s),
-                };
-                let start = Instant::now();
-                let case_pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads_per_case)
-                    .build()
-                    .expect("a thread pool");
-                let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    case_pool.install(|| run(&case.scene, &settings, &mut obs))
-                }));
-                let wall = start.elapsed().as_secs_f64();
-                let outcome = match res {
-                    Err(p) => Outcome::Failed(format!("solver panicked: {}", panic_text(p))),
-                    Ok(Err(errs)) => Outcome::Failed(format!(
-                        "the solver refused the case: {}",
-                        errs.iter()
-                            .map(|e| e.to_string())
-                            .collect::<Vec<_>>()
-                            .join("; ")
-                    )),
-                    Ok(Ok(out)) => {
-                        let wall_s = if out.summary.wall_time.total_s > 0.0 {
-                            out.summary.wall_time.total_s
-                        } else {
-                            wall
-                        };
-                        match store::publish_case(cases_root, case, &out, &obs.snapshots, wall_s) {
-                            Ok(_) => Outcome::Ran {
-                                wall_s,
-                                fault: out.fault.as_ref().map(|f| f.to_string()),
-                            },
-                            Err(e) => {
-                                Outcome::Failed(format!("could not write the case folder: {e}"))
-                            }
-                        }
-                    }
-                };
-                bar.finish_and_clear();
-                mp.remove(&bar);
-                overall.inc(1);
-                let text = match &outcome {
-                    Outcome::Ran {
+                match store::publish_case(cases_root, case, &out, &obs.snapshots, wall_s) {
+                    Ok(_) => Outcome::Ran {
                         wall_s,
-                        fault: None,
-                    } => format!("done in {wall_s:.1} s"),
-                    Outcome::Ran {
-                        wall_s,
-                        fault: Some(f),
-                    } => format!("FAULT after {wall_s:.1} s: {f}"),
-                    Outcome::Failed(m) => format!("FAILED: {m}"),
-                    Outcome::Cached => "cached".into(),
-                };
-                {
-                    let _g = log.lock();
-                    if tty {
-                        let _ = mp.println(format!("{}: {text}", case.label()));
-                    } else if progress {
-                        eprintln!("{}: {text}", case.label());
-                    }
+                        fault: out.fault.as_ref().map(|f| f.to_string()),
+                    },
+                    Err(e) => Outcome::Failed(format!("could not write the case folder: {e}")),
                 }
-                CaseResult {
-                    id: case.id.clone(),
-                    label: case.label(),
-                    outcome,
-                }
-            })
-            .collect()
-    });
+            }
+        };
+        bar.finish_and_clear();
+        mp.remove(&bar);
+        overall.inc(1);
+        let text = match &outcome {
+            Outcome::Ran {
+                wall_s,
+                fault: None,
+            } => format!("done in {wall_s:.1} s"),
+            Outcome::Ran {
+                wall_s,
+                fault: Some(f),
+            } => format!("FAULT after {wall_s:.1} s: {f}"),
+            Outcome::Failed(m) => format!("FAILED: {m}"),
+            Outcome::Cached => "cached".into(),
+        };
+        {
+            let _g = log.lock();
+            if tty {
+                let _ = mp.println(format!("{}: {text}", case.label()));
+            } else if progress {
+                eprintln!("{}: {text}", case.label());
+            }
+        }
+        CaseResult {
+            id: case.id.clone(),
+            label: case.label(),
+            outcome,
+        }
+    };
+    // `jobs` cases at a time, each with its own threads (see `fan_out`).
+    let ran = isph_solver::team::fan_out(&order, jobs, threads_per_case, run_one);
     overall.finish_and_clear();
     results.extend(ran);
     results

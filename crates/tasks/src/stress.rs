@@ -13,7 +13,6 @@ use crate::plots::{line_panels, Line, Panel};
 use isph_solver::kernel::CubicSpline;
 use isph_solver::scene::PressureSensor;
 use isph_solver::{KernelKind, ParticleKind, RunOutput, RunSettings, Scene, Snapshot};
-use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -730,10 +729,6 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<StressReport, Str
     let cpus = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(cpus)
-        .build()
-        .map_err(|e| e.to_string())?;
     // Longest first, for a better balance.
     let mut order = rest;
     let cost = |j: &Job| {
@@ -749,31 +744,29 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<StressReport, Str
         "stress: {} cases on {cpus} threads, then the fine column alone",
         order.len()
     );
-    let mut done: Vec<Done> = pool.install(|| {
-        order
-            .into_par_iter()
-            .with_max_len(1)
-            .map(|j| {
-                let d = run_job(j);
-                eprintln!(
-                    "  {:<40} {:>7.1} s{}",
-                    d.job.label,
-                    d.wall_s,
-                    match &d.out {
-                        Err(e) => format!("  refused: {}", e.chars().take(300).collect::<String>()),
-                        Ok(o) => o
-                            .fault
-                            .as_ref()
-                            .map(|f| format!("  fault: {f}"))
-                            .unwrap_or_default(),
-                    }
-                );
-                d
-            })
-            .collect()
+    // One case per CPU, each on one thread (see `fan_out`).
+    let mut done: Vec<Done> = isph_solver::team::fan_out(&order, cpus, 1, |j| {
+        let d = run_job(j.clone());
+        eprintln!(
+            "  {:<40} {:>7.1} s{}",
+            d.job.label,
+            d.wall_s,
+            match &d.out {
+                Err(e) => format!("  refused: {}", e.chars().take(300).collect::<String>()),
+                Ok(o) => o
+                    .fault
+                    .as_ref()
+                    .map(|f| format!("  fault: {f}"))
+                    .unwrap_or_default(),
+            }
+        );
+        d
     });
     for j in fine {
-        let d = pool.install(|| run_job(j));
+        // Alone, with every CPU.
+        let d = isph_solver::team::fan_out(&[j], 1, cpus, |j| run_job(j.clone()))
+            .pop()
+            .expect("one result");
         eprintln!("  {:<40} {:>7.1} s", d.job.label, d.wall_s);
         done.push(d);
     }
