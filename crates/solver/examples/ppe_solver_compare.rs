@@ -12,6 +12,9 @@ use sprs::linalg::bicgstab::BiCGSTAB;
 use sprs::CsVec;
 use std::time::Instant;
 
+/// A named solve from a given initial guess.
+type NamedSolver<'a> = (String, Box<dyn Fn(&mut [f64]) -> SolveReport + 'a>);
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -53,7 +56,7 @@ fn main() {
         };
         for (start, x0) in [("zero", &zero), ("warm", &warm)] {
             let mut jacobi_ms = f64::NAN;
-            let mut solvers: Vec<(String, Box<dyn Fn(&mut [f64]) -> SolveReport>)> = vec![(
+            let mut solvers: Vec<NamedSolver> = vec![(
                 "Jacobi".into(),
                 Box::new(|x: &mut [f64]| BiCgStab::default().solve(&a, &b, x, tol, 10_000)),
             )];

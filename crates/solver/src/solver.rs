@@ -290,9 +290,22 @@ impl<K: Kernel> Simulation<K> {
         self.ppe.recycle(a);
         let t_solve = Instant::now();
         if !report.relative_residual.is_finite() {
+            // Name the particle: the first with a non-finite PPE source or
+            // pressure, else the one with the largest |source|.
+            let (rhs, x) = (&self.ppe.rhs, &self.ppe.solution);
+            let row = (0..rhs.len())
+                .find(|&r| !rhs[r].is_finite() || !x[r].is_finite())
+                .or_else(|| (0..rhs.len()).max_by(|&a, &b| rhs[a].abs().total_cmp(&rhs[b].abs())));
+            let particle = row.map(|r| self.particles.id[self.ppe.particle_of[r] as usize]);
+            let what = match row {
+                Some(r) if !rhs[r].is_finite() => format!("its PPE source is {}", rhs[r]),
+                Some(r) if !x[r].is_finite() => format!("its pressure is {}", x[r]),
+                Some(r) => format!("the largest |PPE source|, {:.3e} Pa/m^2", rhs[r]),
+                None => "no unknown".into(),
+            };
             return Err(self.fault(
-                None,
-                "the PPE solve diverged (residual is not finite)".into(),
+                particle,
+                format!("the PPE solve diverged (residual is not finite); particle: {what}"),
             ));
         }
         self.scatter_pressure();

@@ -24,6 +24,21 @@ use std::time::{Duration, Instant};
 /// How long a helper spins without work before it parks.
 const SPIN: Duration = Duration::from_millis(2);
 
+/// Busy-wait iterations before a waiting thread also yields its core each
+/// time round: with more runnable threads than cores (two simulations at
+/// once, say), a pure spin would hold the core the awaited thread needs.
+const SPINS_BEFORE_YIELD: u32 = 2000;
+
+#[inline]
+fn spin_or_yield(spins: &mut u32) {
+    *spins = spins.saturating_add(1);
+    if *spins > SPINS_BEFORE_YIELD {
+        thread::yield_now();
+    } else {
+        std::hint::spin_loop();
+    }
+}
+
 struct Job {
     /// The caller's closure, its lifetime erased: the caller does not return
     /// before every helper has acknowledged the job.
@@ -126,8 +141,9 @@ impl Team {
             }
         }
         job.run_parts();
+        let mut spins = 0u32;
         while sh.acks.load(Ordering::Acquire) < self.helpers.len() {
-            std::hint::spin_loop();
+            spin_or_yield(&mut spins);
         }
         if job.panicked.load(Ordering::Acquire) {
             resume_unwind(Box::new("a part of a team job panicked"));
@@ -255,7 +271,7 @@ fn helper(sh: &Shared, me: usize) {
     let mut seen = 0;
     loop {
         let mut idle_since = Instant::now();
-        let mut spins = 0u32;
+        let (mut spins, mut rounds) = (0u32, 0u32);
         let epoch = loop {
             let e = sh.epoch.load(Ordering::Acquire);
             if e != seen {
@@ -264,8 +280,8 @@ fn helper(sh: &Shared, me: usize) {
             if sh.shutdown.load(Ordering::Acquire) {
                 return;
             }
-            spins = spins.wrapping_add(1);
-            if spins % 1024 == 0 && idle_since.elapsed() > SPIN {
+            rounds = rounds.wrapping_add(1);
+            if rounds.is_multiple_of(1024) && idle_since.elapsed() > SPIN {
                 // Dekker with the caller: it bumps the epoch, then reads
                 // `sleeping`; we set `sleeping`, then re-read the epoch.
                 sh.sleeping[me].store(true, Ordering::SeqCst);
@@ -274,8 +290,9 @@ fn helper(sh: &Shared, me: usize) {
                 }
                 sh.sleeping[me].store(false, Ordering::SeqCst);
                 idle_since = Instant::now();
+                spins = 0;
             }
-            std::hint::spin_loop();
+            spin_or_yield(&mut spins);
         };
         seen = epoch;
         // SAFETY: the caller keeps the job alive until our acknowledgement.

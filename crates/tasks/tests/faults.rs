@@ -145,18 +145,19 @@ fn non_finite_values_stop_the_run_with_step_time_and_cause() {
     assert_folder_keeps(&dir, &out);
 }
 
-/// Solver change requested (see the stress report's closing note): a PPE
-/// divergence should name a particle (the first whose pressure or PPE
+/// A PPE divergence names a particle (the first whose pressure or PPE
 /// source is non-finite, or the largest |source|), as the other faults do.
 #[test]
-#[ignore = "the solver does not yet name a particle for a diverged PPE solve"]
 fn a_diverged_ppe_solve_names_a_particle() {
     let out = run(
         &["fluid.gravity_m_s2=1e150", "numerics.dt_min_s=1e-300"],
         0.3,
     );
     let f = out.fault.expect("a fault");
-    assert!(f.particle.is_some(), "{f}");
+    assert!(f.cause.contains("PPE solve diverged"), "{f}");
+    let p = f.particle.expect("a particle is named") as usize;
+    assert!(p < out.summary.particles.total, "{f}");
+    assert!(f.cause.contains("particle: "), "{f}");
 }
 
 /// A 0.3 m long tank with walls as high as the water (0.1 m): the surge
