@@ -266,13 +266,23 @@ pub fn parse_rows(text: &str) -> Result<Vec<CaseRow>, String> {
         .collect())
 }
 
-/// The front error of one run against a case's reference.
-pub fn front_mre(
+/// The reference front inside its valid window (before the front reaches
+/// the right wall), in its own units, with the factors that take the
+/// model's seconds and metres to them.
+struct WindowedReference {
+    /// Reference time = t_s * time_factor.
+    time_factor: f64,
+    /// Reference value = x_m * value_factor.
+    value_factor: f64,
+    t: Vec<f64>,
+    v: Vec<f64>,
+}
+
+fn windowed_reference(
     root: &Path,
     case: &BenchCase,
     scene: &isph_solver::Scene,
-    r: &ChildResult,
-) -> Result<(f64, usize), String> {
+) -> Result<WindowedReference, String> {
     let refr = &case.reference;
     let cols = read_columns(
         &root.join(refr.file),
@@ -280,28 +290,44 @@ pub fn front_mre(
     )?;
     let l = scene.column.width_m;
     let g = scene.fluid.gravity_m_s2;
-    let ft = if refr.dimensionless_time {
+    let time_factor = if refr.dimensionless_time {
         (2.0 * g / l).sqrt()
     } else {
         1.0
     };
-    let fv = if refr.value_over_l { 1.0 / l } else { 1.0 };
-    let wall = scene.tank.length_m * fv;
-    // the reference's valid window: before the front reaches the right wall
-    let (rt, rv): (Vec<f64>, Vec<f64>) = cols[0]
+    let value_factor = if refr.value_over_l { 1.0 / l } else { 1.0 };
+    let wall = scene.tank.length_m * value_factor;
+    let (t, v) = cols[0]
         .iter()
         .zip(&cols[1])
         .filter(|(_, v)| **v < wall)
         .map(|(t, v)| (*t, *v))
         .unzip();
+    Ok(WindowedReference {
+        time_factor,
+        value_factor,
+        t,
+        v,
+    })
+}
+
+/// The front error (METHOD.md eq. 20) of one run against a case's
+/// reference, inside the reference's valid window.
+pub fn front_mre(
+    root: &Path,
+    case: &BenchCase,
+    scene: &isph_solver::Scene,
+    r: &ChildResult,
+) -> Result<(f64, usize), String> {
+    let w = windowed_reference(root, case, scene)?;
     let (mt, mv): (Vec<f64>, Vec<f64>) = r
         .t_s
         .iter()
         .zip(&r.front_x_m)
         .filter(|(t, v)| t.is_finite() && v.is_finite())
-        .map(|(t, v)| (t * ft, v * fv))
+        .map(|(t, v)| (t * w.time_factor, v * w.value_factor))
         .unzip();
-    Ok(stats::mre_pct(&mt, &mv, &rt, &rv))
+    Ok(stats::mre_pct(&mt, &mv, &w.t, &w.v))
 }
 
 /// The end of the last reference window, as `end_time_s = "auto"` of a
@@ -312,30 +338,15 @@ pub fn auto_end_time_s(
     case: &BenchCase,
     scene: &isph_solver::Scene,
 ) -> Result<f64, String> {
-    let refr = &case.reference;
-    let cols = read_columns(
-        &root.join(refr.file),
-        &[refr.time_column, refr.value_column],
-    )?;
-    let l = scene.column.width_m;
-    let g = scene.fluid.gravity_m_s2;
-    let ft = if refr.dimensionless_time {
-        (2.0 * g / l).sqrt()
-    } else {
-        1.0
-    };
-    let fv = if refr.value_over_l { 1.0 / l } else { 1.0 };
-    let wall = scene.tank.length_m * fv;
-    let last = cols[0]
-        .iter()
-        .zip(&cols[1])
-        .filter(|(_, v)| **v < wall)
-        .map(|(t, _)| *t / ft)
-        .fold(f64::NAN, f64::max);
+    let w = windowed_reference(root, case, scene)?;
+    let last =
+        w.t.iter()
+            .map(|t| t / w.time_factor)
+            .fold(f64::NAN, f64::max);
     if !last.is_finite() {
         return Err(format!(
             "{}: no reference point short of the right wall",
-            refr.file
+            case.reference.file
         ));
     }
     Ok((last - scene.numerics.time_shift_s + scene.probes.sample_interval_s).min(scene.end_time_s))
