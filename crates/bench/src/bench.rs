@@ -379,20 +379,54 @@ pub struct BenchReport {
     pub loadavg_end: String,
     pub profile: Option<Result<Profile, String>>,
     pub skips: Vec<SkipRow>,
+    /// Against the previous run (bench.csv as it was before this run).
+    pub previous_comparisons: Vec<(String, Option<Comparison>)>,
     pub wall_s: f64,
 }
 
 impl BenchReport {
-    /// Any case flagged slower or less accurate than the baseline.
+    /// Any case flagged slower or less accurate than the baseline or the
+    /// previous run.
     pub fn regressions(&self) -> Vec<String> {
-        self.comparisons
-            .iter()
-            .filter_map(|(k, c)| {
-                let c = c.as_ref()?;
-                (c.slower || c.less_accurate).then(|| k.clone())
-            })
-            .collect()
+        let mut v = flagged(&self.comparisons);
+        for k in flagged(&self.previous_comparisons) {
+            if !v.contains(&k) {
+                v.push(k);
+            }
+        }
+        v
     }
+}
+
+fn flagged(comparisons: &[(String, Option<Comparison>)]) -> Vec<String> {
+    comparisons
+        .iter()
+        .filter_map(|(k, c)| {
+            let c = c.as_ref()?;
+            (c.slower || c.less_accurate).then(|| k.clone())
+        })
+        .collect()
+}
+
+/// Each row against the same case in `reference`.
+fn compare_rows(
+    rows: &[CaseRow],
+    reference: Option<&[CaseRow]>,
+) -> Vec<(String, Option<Comparison>)> {
+    rows.iter()
+        .map(|r| {
+            let c = reference.and_then(|b| {
+                b.iter().find(|x| x.case == r.case).map(|x| {
+                    stats::compare(
+                        (r.wall_median_s, r.mre_pct),
+                        (x.wall_median_s, x.mre_pct),
+                        THRESHOLDS,
+                    )
+                })
+            });
+            (r.case.clone(), c)
+        })
+        .collect()
 }
 
 fn loadavg() -> String {
@@ -658,21 +692,13 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         Ok(t) => Some(parse_rows(&t).map_err(|e| format!("{}: {e}", baseline_path.display()))?),
         Err(_) => None,
     };
-    let comparisons: Vec<(String, Option<Comparison>)> = rows
-        .iter()
-        .map(|r| {
-            let c = baseline.as_ref().and_then(|b| {
-                b.iter().find(|x| x.case == r.case).map(|x| {
-                    stats::compare(
-                        (r.wall_median_s, r.mre_pct),
-                        (x.wall_median_s, x.mre_pct),
-                        THRESHOLDS,
-                    )
-                })
-            });
-            (r.case.clone(), c)
-        })
-        .collect();
+    let previous_path = out_dir.join("bench.csv");
+    let previous = match std::fs::read_to_string(&previous_path) {
+        Ok(t) => Some(parse_rows(&t).map_err(|e| format!("{}: {e}", previous_path.display()))?),
+        Err(_) => None,
+    };
+    let comparisons = compare_rows(&rows, baseline.as_deref());
+    let previous_comparisons = compare_rows(&rows, previous.as_deref());
     let csv = rows_csv(&rows);
     let wrote_baseline = baseline.is_none();
     let report = BenchReport {
@@ -684,9 +710,17 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         loadavg_end,
         profile: prof,
         skips,
+        previous_comparisons,
         wall_s: started.elapsed().as_secs_f64(),
     };
-    let readme = readme(root, opts, reps, &report, baseline.as_deref());
+    let readme = readme(
+        root,
+        opts,
+        reps,
+        &report,
+        baseline.as_deref(),
+        previous.as_deref(),
+    );
     let w = |p: &Path, b: &[u8]| isph_io::write_atomic(p, b).map_err(|e| e.to_string());
     w(&out_dir.join("bench.csv"), csv.as_bytes())?;
     if wrote_baseline {
@@ -717,6 +751,7 @@ fn readme(
     reps: usize,
     rep: &BenchReport,
     baseline: Option<&[CaseRow]>,
+    previous: Option<&[CaseRow]>,
 ) -> String {
     let mut s = String::new();
     let n = cpus();
@@ -863,55 +898,26 @@ fn readme(
         Some(base) => {
             let _ = writeln!(
                 s,
-                "Baseline: `baseline.csv` in this folder. Flagged: a median wall time more than \
-                 {:.0} % above the baseline's, or a front MRE more than {} points above it.\n",
-                THRESHOLDS.slowdown * 100.0,
-                THRESHOLDS.mre_points
+                "Baseline: `baseline.csv` in this folder, written by the first bench run here (for reports/bench: before any speed work)."
             );
-            s.push_str(
-                "| case | wall s (baseline) | wall ratio | µs/particle-step (baseline) | \
-                 MRE % (baseline) | MRE change, points | flag |\n|---|---|---|---|---|---|---|\n",
+            comparison_table(&mut s, "baseline", &rep.rows, base, &rep.comparisons);
+        }
+    }
+    s.push_str("\n## Against the previous run\n\n");
+    match previous {
+        None => s.push_str("No previous `bench.csv` in this folder.\n"),
+        Some(prev) => {
+            let _ = writeln!(
+                s,
+                "Previous run: `bench.csv` in this folder as it was before this run (the figures of the last committed bench)."
             );
-            for (r, (_, c)) in rep.rows.iter().zip(&rep.comparisons) {
-                match (c, base.iter().find(|b| b.case == r.case)) {
-                    (Some(c), Some(b)) => {
-                        let mut flag = Vec::new();
-                        if c.slower {
-                            flag.push("**⚠ SLOWER**");
-                        }
-                        if c.less_accurate {
-                            flag.push("**⚠ LESS ACCURATE**");
-                        }
-                        let _ = writeln!(
-                            s,
-                            "| {} | {} ({}) | {} | {} ({}) | {} ({}) | {:+.2} | {} |",
-                            r.case,
-                            fmt(r.wall_median_s, 2),
-                            fmt(b.wall_median_s, 2),
-                            fmt(c.wall_ratio, 3),
-                            fmt(r.us_per_particle_step, 3),
-                            fmt(b.us_per_particle_step, 3),
-                            fmt(r.mre_pct, 2),
-                            fmt(b.mre_pct, 2),
-                            c.mre_change_points,
-                            if flag.is_empty() {
-                                "ok".to_string()
-                            } else {
-                                flag.join(" ")
-                            }
-                        );
-                    }
-                    _ => {
-                        let _ = writeln!(s, "| {} | not in the baseline | | | | | |", r.case);
-                    }
-                }
-            }
-            let reg = rep.regressions();
-            if reg.is_empty() {
-                s.push_str("\nNo case is flagged.\n");
-            } else {
-                let _ = writeln!(s, "\n**⚠ REGRESSION** in: {}.", reg.join(", "));
-            }
+            comparison_table(
+                &mut s,
+                "previous",
+                &rep.rows,
+                prev,
+                &rep.previous_comparisons,
+            );
         }
     }
     s.push_str("\n## Profile\n\n");
@@ -922,6 +928,69 @@ fn readme(
         }
         Some(Ok(p)) => s.push_str(&profile::markdown(p)),
     }
-    s.push_str("\n## Files\n\n`bench.csv`: every figure above, one row per case. `baseline.csv`: the figures compared with; delete it to make the next run the baseline.\n");
+    s.push_str("\n## Files\n\n`bench.csv`: every figure above, one row per case. `baseline.csv`: the baseline compared with; delete it to make the next run the baseline. The previous run's `bench.csv` is read before this run overwrites it.\n");
     s
+}
+
+/// The rows against `reference` (the baseline or the previous run), with
+/// the flags.
+fn comparison_table(
+    s: &mut String,
+    name: &str,
+    rows: &[CaseRow],
+    reference: &[CaseRow],
+    comparisons: &[(String, Option<Comparison>)],
+) {
+    let _ = writeln!(
+        s,
+        "Flagged: a median wall time more than {:.0} % above the {name}'s, or a front MRE more \
+         than {} points above it.\n",
+        THRESHOLDS.slowdown * 100.0,
+        THRESHOLDS.mre_points
+    );
+    let _ = writeln!(
+        s,
+        "| case | wall s ({name}) | wall ratio | µs/particle-step ({name}) | MRE % ({name}) | \
+         MRE change, points | flag |\n|---|---|---|---|---|---|---|"
+    );
+    for (r, (_, c)) in rows.iter().zip(comparisons) {
+        match (c, reference.iter().find(|b| b.case == r.case)) {
+            (Some(c), Some(b)) => {
+                let mut flag = Vec::new();
+                if c.slower {
+                    flag.push("**⚠ SLOWER**");
+                }
+                if c.less_accurate {
+                    flag.push("**⚠ LESS ACCURATE**");
+                }
+                let _ = writeln!(
+                    s,
+                    "| {} | {} ({}) | {} | {} ({}) | {} ({}) | {:+.2} | {} |",
+                    r.case,
+                    fmt(r.wall_median_s, 2),
+                    fmt(b.wall_median_s, 2),
+                    fmt(c.wall_ratio, 3),
+                    fmt(r.us_per_particle_step, 3),
+                    fmt(b.us_per_particle_step, 3),
+                    fmt(r.mre_pct, 2),
+                    fmt(b.mre_pct, 2),
+                    c.mre_change_points,
+                    if flag.is_empty() {
+                        "ok".to_string()
+                    } else {
+                        flag.join(" ")
+                    }
+                );
+            }
+            _ => {
+                let _ = writeln!(s, "| {} | not in the {name} | | | | | |", r.case);
+            }
+        }
+    }
+    let reg = flagged(comparisons);
+    if reg.is_empty() {
+        s.push_str("\nNo case is flagged.\n");
+    } else {
+        let _ = writeln!(s, "\n**⚠ REGRESSION** in: {}.", reg.join(", "));
+    }
 }
