@@ -176,22 +176,7 @@ fn main() -> ExitCode {
                 profile: !no_profile,
                 progress: true,
             };
-            match isph_bench::run_bench(&root(), &opts) {
-                Ok(r) => {
-                    println!("report: {}", r.out_dir.join("README.md").display());
-                    let flagged = r.regressions();
-                    if flagged.is_empty() {
-                        ExitCode::SUCCESS
-                    } else {
-                        println!("flagged against baseline.csv: {}", flagged.join(", "));
-                        ExitCode::from(1)
-                    }
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    ExitCode::from(2)
-                }
-            }
+            isph_bench::bench_exit_code(isph_bench::run_bench(&root(), &opts))
         }
         Task::Efficiency { report_only, run } => efficiency(report_only, run),
         Task::Nightly { thresholds, run } => {

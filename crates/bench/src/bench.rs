@@ -398,6 +398,32 @@ impl BenchReport {
     }
 }
 
+/// What `cargo xtask bench` prints and exits with: 0 if nothing is flagged,
+/// 1 if a case is flagged against the baseline or the previous run, 2 if
+/// the bench could not run.
+pub fn bench_exit_code(result: Result<BenchReport, String>) -> std::process::ExitCode {
+    use std::process::ExitCode;
+    match result {
+        Ok(r) => {
+            println!("report: {}", r.out_dir.join("README.md").display());
+            let flagged = r.regressions();
+            if flagged.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                println!(
+                    "flagged against the baseline or the previous run: {}",
+                    flagged.join(", ")
+                );
+                ExitCode::from(1)
+            }
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
 fn flagged(comparisons: &[(String, Option<Comparison>)]) -> Vec<String> {
     comparisons
         .iter()

@@ -22,6 +22,6 @@ mod source_hash {
 }
 pub use source_hash::solver_source_hash;
 
-pub use bench::{fixed_cases, run_bench, BenchOptions, BenchReport, CaseRow};
+pub use bench::{bench_exit_code, fixed_cases, run_bench, BenchOptions, BenchReport, CaseRow};
 pub use child::{child_main_from_args, CHILD_ARG};
 pub use efficiency::efficiency_report;

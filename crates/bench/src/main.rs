@@ -40,22 +40,7 @@ fn main() -> ExitCode {
                     }
                 }
             }
-            match isph_bench::run_bench(&root(), &opts) {
-                Ok(r) => {
-                    println!("report: {}", r.out_dir.join("README.md").display());
-                    let reg = r.regressions();
-                    if reg.is_empty() {
-                        ExitCode::SUCCESS
-                    } else {
-                        println!("flagged against the baseline: {}", reg.join(", "));
-                        ExitCode::from(1)
-                    }
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    ExitCode::from(2)
-                }
-            }
+            isph_bench::bench_exit_code(isph_bench::run_bench(&root(), &opts))
         }
         Some("profile") => {
             let quick = args[1..].iter().any(|a| a == "--quick");
