@@ -530,29 +530,10 @@ impl SsorBiCgStab {
                 self.s[i] = self.r[i] - alpha * self.v[i];
             }
             let s_norm = dot(&self.s, &self.s, &mut self.partial).sqrt();
-            // A candidate for convergence after the half step (s) or the
-            // full step (r); both go to the one true-residual check below.
-            let candidate = if s_norm <= target {
+            if s_norm <= target {
                 for i in 0..n {
                     self.y[i] += alpha * self.p[i];
                 }
-                true
-            } else {
-                sw.apply(team, &self.s, k_scale, &mut self.work, &mut self.t);
-                let tt = dot(&self.t, &self.t, &mut self.partial);
-                omega_k = if tt > 0.0 {
-                    dot(&self.t, &self.s, &mut self.partial) / tt
-                } else {
-                    0.0
-                };
-                for i in 0..n {
-                    self.y[i] += alpha * self.p[i] + omega_k * self.s[i];
-                    self.r[i] = self.s[i] - omega_k * self.t[i];
-                }
-                let r_norm = dot(&self.r, &self.r, &mut self.partial).sqrt();
-                r_norm <= target || omega_k == 0.0
-            };
-            if candidate {
                 let r = true_residual(
                     team,
                     a,
@@ -572,7 +553,51 @@ impl SsorBiCgStab {
                         converged: true,
                     };
                 }
-                // Only the full step can set omega to 0 (a breakdown).
+                target *= 0.5 * tol / r;
+                restart(
+                    team,
+                    &sw,
+                    &self.work,
+                    &mut self.r,
+                    &mut self.r_hat,
+                    &mut self.p,
+                    &mut self.v,
+                );
+                (rho_old, alpha, omega_k) = (1.0, 1.0, 1.0);
+                continue;
+            }
+            sw.apply(team, &self.s, k_scale, &mut self.work, &mut self.t);
+            let tt = dot(&self.t, &self.t, &mut self.partial);
+            omega_k = if tt > 0.0 {
+                dot(&self.t, &self.s, &mut self.partial) / tt
+            } else {
+                0.0
+            };
+            for i in 0..n {
+                self.y[i] += alpha * self.p[i] + omega_k * self.s[i];
+                self.r[i] = self.s[i] - omega_k * self.t[i];
+            }
+            let r_norm = dot(&self.r, &self.r, &mut self.partial).sqrt();
+            if r_norm <= target || omega_k == 0.0 {
+                let r = true_residual(
+                    team,
+                    a,
+                    &sw,
+                    b,
+                    b_norm,
+                    &self.y,
+                    x,
+                    &mut self.work,
+                    &mut self.partial,
+                );
+                res = r;
+                if r <= tol {
+                    return SolveReport {
+                        iterations: it,
+                        relative_residual: r,
+                        converged: true,
+                    };
+                }
                 if omega_k == 0.0 {
                     break;
                 }
