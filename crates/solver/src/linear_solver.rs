@@ -265,6 +265,7 @@ pub struct SsorBiCgStab {
     diag_pos: Vec<usize>,
     hi: Vec<usize>,
     diag: Vec<f64>,
+    inv_diag: Vec<f64>,
     y: Vec<f64>,
     r: Vec<f64>,
     r_hat: Vec<f64>,
@@ -274,6 +275,8 @@ pub struct SsorBiCgStab {
     t: Vec<f64>,
     work: Vec<f64>,
     partial: Vec<f64>,
+    /// Per-block partial sums of the fused iteration's dot products.
+    block_sums: Vec<[f64; 2]>,
 }
 
 /// Rows per SSOR block: one block below 3,000 unknowns, else an even number
@@ -300,6 +303,8 @@ struct Sweeps<'a> {
     hi: &'a [usize],
     /// D / omega.
     diag: &'a [f64],
+    /// omega / D: a product, not a division, on the sweeps' critical path.
+    inv_diag: &'a [f64],
     block_len: usize,
 }
 
@@ -315,12 +320,14 @@ impl Sweeps<'_> {
         for li in 0..y.len() {
             let i = start + li;
             unsafe {
+                // Increasing columns: the last term needs the row just
+                // solved, so the rest of the sum overlaps its latency.
                 let mut acc = *y.get_unchecked(li);
                 for k in *self.lo.get_unchecked(i)..*self.diag_pos.get_unchecked(i) {
                     acc -= *self.data.get_unchecked(k)
                         * *y.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
-                *y.get_unchecked_mut(li) = acc / *self.diag.get_unchecked(i);
+                *y.get_unchecked_mut(li) = acc * *self.inv_diag.get_unchecked(i);
             }
         }
     }
@@ -330,12 +337,13 @@ impl Sweeps<'_> {
         for li in (0..t.len()).rev() {
             let i = start + li;
             unsafe {
+                // Decreasing columns, for the same reason as the forward sweep.
                 let mut acc = *t.get_unchecked(li);
-                for k in *self.diag_pos.get_unchecked(i) + 1..*self.hi.get_unchecked(i) {
+                for k in (*self.diag_pos.get_unchecked(i) + 1..*self.hi.get_unchecked(i)).rev() {
                     acc -= *self.data.get_unchecked(k)
                         * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
-                *t.get_unchecked_mut(li) = acc / *self.diag.get_unchecked(i);
+                *t.get_unchecked_mut(li) = acc * *self.inv_diag.get_unchecked(i);
             }
         }
     }
@@ -364,35 +372,43 @@ impl Sweeps<'_> {
         }
     }
 
-    /// out = A^ v = t + M1^-1 (v - (2 - omega) (D/omega) t + O t), t = M2^-1 v.
-    fn apply(&self, team: &Team, v: &[f64], k_scale: f64, t: &mut [f64], out: &mut [f64]) {
-        assert!(v.len() == t.len() && v.len() == out.len() && v.len() == self.diag.len());
-        t.copy_from_slice(v);
-        self.backward(team, t);
-        let t: &[f64] = t;
-        team.chunks_mut(out, self.block_len, |start, ob| {
-            for (li, o) in ob.iter_mut().enumerate() {
-                let i = start + li;
-                // SAFETY: as for the sweeps; t has n elements.
-                unsafe {
-                    let mut acc = v[i] - k_scale * self.diag.get_unchecked(i) * t[i];
-                    for k in *self.indptr.get_unchecked(i)..*self.lo.get_unchecked(i) {
-                        acc += *self.data.get_unchecked(k)
-                            * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
-                    }
-                    for k in *self.hi.get_unchecked(i)..*self.indptr.get_unchecked(i + 1) {
-                        acc += *self.data.get_unchecked(k)
-                            * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
-                    }
-                    *o = acc;
+    /// Block `start` of out = A^ v = t + M1^-1 (v - (2 - omega) (D/omega) t
+    /// + O t), given t = M2^-1 v in full (O: the entries outside the blocks).
+    fn product_block(&self, start: usize, v: &[f64], k_scale: f64, t: &[f64], ob: &mut [f64]) {
+        assert!(v.len() == t.len() && v.len() == self.diag.len() && start + ob.len() <= v.len());
+        for (li, o) in ob.iter_mut().enumerate() {
+            let i = start + li;
+            // SAFETY: as for the sweeps; t has n elements.
+            unsafe {
+                let mut acc = v[i] - k_scale * self.diag.get_unchecked(i) * t[i];
+                for k in *self.indptr.get_unchecked(i)..*self.lo.get_unchecked(i) {
+                    acc += *self.data.get_unchecked(k)
+                        * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
+                for k in *self.hi.get_unchecked(i)..*self.indptr.get_unchecked(i + 1) {
+                    acc += *self.data.get_unchecked(k)
+                        * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
+                }
+                *o = acc;
             }
-            self.forward_block(start, ob);
-            for (li, o) in ob.iter_mut().enumerate() {
-                *o += t[start + li];
-            }
-        });
+        }
+        self.forward_block(start, ob);
+        for (o, ti) in ob.iter_mut().zip(&t[start..]) {
+            *o += ti;
+        }
     }
+}
+
+/// Sum of x_i y_i over one block, in index order.
+#[inline]
+fn block_dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+/// Sum of per-block partial sums, in block order.
+#[inline]
+fn total<const K: usize>(partial: &[[f64; K]], k: usize) -> f64 {
+    partial.iter().map(|p| p[k]).sum()
 }
 
 impl SsorBiCgStab {
@@ -415,6 +431,7 @@ impl SsorBiCgStab {
         let n = b.len();
         for v in [
             &mut self.diag,
+            &mut self.inv_diag,
             &mut self.y,
             &mut self.r,
             &mut self.r_hat,
@@ -469,6 +486,7 @@ impl SsorBiCgStab {
             assert!(d > 0.0, "SSOR needs a positive diagonal (row {i}: {d})");
             self.diag_pos.push(k);
             self.diag[i] = d / omega;
+            self.inv_diag[i] = omega / d;
         }
         let k_scale = 2.0 - omega; // (2/omega - 1) D = (2 - omega) D/omega
         let sw = Sweeps {
@@ -479,6 +497,7 @@ impl SsorBiCgStab {
             diag_pos: &self.diag_pos,
             hi: &self.hi,
             diag: &self.diag,
+            inv_diag: &self.inv_diag,
             block_len,
         };
 
@@ -512,124 +531,149 @@ impl SsorBiCgStab {
         let r_hat_norm0 = dot(&self.r, &self.r, &mut self.partial).sqrt();
         let mut target = tol / res * r_hat_norm0;
         self.r_hat.copy_from_slice(&self.r);
+        let Self {
+            y,
+            r,
+            r_hat,
+            p,
+            v,
+            s,
+            t,
+            work,
+            partial,
+            block_sums,
+            ..
+        } = self;
+        let parts = n.div_ceil(block_len);
+        block_sums.clear();
+        block_sums.resize(parts, [0.0; 2]);
+        // Every vector operation runs inside the team's block jobs (five a
+        // iteration), each dot product as per-block partial sums added in
+        // block order: the results do not depend on the thread count.
         let (mut rho_old, mut alpha, mut omega_k) = (1.0, 1.0, 1.0);
+        let mut rho = dot(r_hat, r, partial);
         let mut it = 0;
         while it < max_iter {
             it += 1;
-            let rho = dot(&self.r_hat, &self.r, &mut self.partial);
             if rho == 0.0 || !rho.is_finite() {
                 break;
             }
             let beta = (rho / rho_old) * (alpha / omega_k);
-            for i in 0..n {
-                self.p[i] = self.r[i] + beta * (self.p[i] - omega_k * self.v[i]);
-            }
-            sw.apply(team, &self.p, k_scale, &mut self.work, &mut self.v);
-            alpha = rho / dot(&self.r_hat, &self.v, &mut self.partial);
-            for i in 0..n {
-                self.s[i] = self.r[i] - alpha * self.v[i];
-            }
-            let s_norm = dot(&self.s, &self.s, &mut self.partial).sqrt();
+            // p = r + beta (p - omega v); work = M2^-1 p, block-local.
+            let (rr, vv) = (&*r, &*v);
+            team.chunks_mut_many(
+                [&mut p[..], &mut work[..]],
+                block_len,
+                block_sums,
+                |start, [pb, wb]| {
+                    for (li, e) in pb.iter_mut().enumerate() {
+                        *e = rr[start + li] + beta * (*e - omega_k * vv[start + li]);
+                    }
+                    wb.copy_from_slice(pb);
+                    sw.backward_block(start, wb);
+                    [0.0; 2]
+                },
+            );
+            // v = A^ p; r_hat . v.
+            let (pp, ww, rh) = (&*p, &*work, &*r_hat);
+            team.chunks_mut_many([&mut v[..]], block_len, block_sums, |start, [vb]| {
+                sw.product_block(start, pp, k_scale, ww, vb);
+                [block_dot(&rh[start..start + vb.len()], vb), 0.0]
+            });
+            alpha = rho / total(block_sums, 0);
+            // s = r - alpha v; s . s; work = M2^-1 s (spent if s is enough).
+            let (rr, vv) = (&*r, &*v);
+            team.chunks_mut_many(
+                [&mut s[..], &mut work[..]],
+                block_len,
+                block_sums,
+                |start, [sb, wb]| {
+                    for (li, e) in sb.iter_mut().enumerate() {
+                        *e = rr[start + li] - alpha * vv[start + li];
+                    }
+                    wb.copy_from_slice(sb);
+                    sw.backward_block(start, wb);
+                    [block_dot(sb, sb), 0.0]
+                },
+            );
+            let s_norm = total(block_sums, 0).sqrt();
             if s_norm <= target {
                 for i in 0..n {
-                    self.y[i] += alpha * self.p[i];
+                    y[i] += alpha * p[i];
                 }
-                let r = true_residual(
-                    team,
-                    a,
-                    &sw,
-                    b,
-                    b_norm,
-                    &self.y,
-                    x,
-                    &mut self.work,
-                    &mut self.partial,
-                );
-                res = r;
-                if r <= tol {
+                let res_now = true_residual(team, a, &sw, b, b_norm, y, x, work, partial);
+                res = res_now;
+                if res_now <= tol {
                     return SolveReport {
                         iterations: it,
-                        relative_residual: r,
+                        relative_residual: res_now,
                         converged: true,
                     };
                 }
-                target *= 0.5 * tol / r;
-                restart(
-                    team,
-                    &sw,
-                    &self.work,
-                    &mut self.r,
-                    &mut self.r_hat,
-                    &mut self.p,
-                    &mut self.v,
-                );
+                target *= 0.5 * tol / res_now;
+                restart(team, &sw, work, r, r_hat, p, v);
                 (rho_old, alpha, omega_k) = (1.0, 1.0, 1.0);
+                rho = dot(r_hat, r, partial);
                 continue;
             }
-            sw.apply(team, &self.s, k_scale, &mut self.work, &mut self.t);
-            let tt = dot(&self.t, &self.t, &mut self.partial);
+            // t = A^ s; t . t and t . s.
+            let (ss, ww) = (&*s, &*work);
+            team.chunks_mut_many([&mut t[..]], block_len, block_sums, |start, [tb]| {
+                sw.product_block(start, ss, k_scale, ww, tb);
+                let sb = &ss[start..start + tb.len()];
+                [block_dot(tb, tb), block_dot(tb, sb)]
+            });
+            let tt = total(block_sums, 0);
             omega_k = if tt > 0.0 {
-                dot(&self.t, &self.s, &mut self.partial) / tt
+                total(block_sums, 1) / tt
             } else {
                 0.0
             };
-            for i in 0..n {
-                self.y[i] += alpha * self.p[i] + omega_k * self.s[i];
-                self.r[i] = self.s[i] - omega_k * self.t[i];
-            }
-            let r_norm = dot(&self.r, &self.r, &mut self.partial).sqrt();
+            // y += alpha p + omega s; r = s - omega t; r . r and r_hat . r.
+            let (pp, ss, tv, rh) = (&*p, &*s, &*t, &*r_hat);
+            team.chunks_mut_many(
+                [&mut y[..], &mut r[..]],
+                block_len,
+                block_sums,
+                |start, [yb, rb]| {
+                    for li in 0..yb.len() {
+                        let i = start + li;
+                        yb[li] += alpha * pp[i] + omega_k * ss[i];
+                        rb[li] = ss[i] - omega_k * tv[i];
+                    }
+                    [
+                        block_dot(rb, rb),
+                        block_dot(&rh[start..start + rb.len()], rb),
+                    ]
+                },
+            );
+            let r_norm = total(block_sums, 0).sqrt();
+            rho_old = rho;
+            rho = total(block_sums, 1);
             if r_norm <= target || omega_k == 0.0 {
-                let r = true_residual(
-                    team,
-                    a,
-                    &sw,
-                    b,
-                    b_norm,
-                    &self.y,
-                    x,
-                    &mut self.work,
-                    &mut self.partial,
-                );
-                res = r;
-                if r <= tol {
+                let res_now = true_residual(team, a, &sw, b, b_norm, y, x, work, partial);
+                res = res_now;
+                if res_now <= tol {
                     return SolveReport {
                         iterations: it,
-                        relative_residual: r,
+                        relative_residual: res_now,
                         converged: true,
                     };
                 }
                 if omega_k == 0.0 {
                     break;
                 }
-                target *= 0.5 * tol / r;
-                restart(
-                    team,
-                    &sw,
-                    &self.work,
-                    &mut self.r,
-                    &mut self.r_hat,
-                    &mut self.p,
-                    &mut self.v,
-                );
+                target *= 0.5 * tol / res_now;
+                restart(team, &sw, work, r, r_hat, p, v);
                 (rho_old, alpha, omega_k) = (1.0, 1.0, 1.0);
+                rho = dot(r_hat, r, partial);
                 continue;
             }
-            rho_old = rho;
         }
-        let r = true_residual(
-            team,
-            a,
-            &sw,
-            b,
-            b_norm,
-            &self.y,
-            x,
-            &mut self.work,
-            &mut self.partial,
-        );
+        let res_now = true_residual(team, a, &sw, b, b_norm, y, x, work, partial);
         SolveReport {
             iterations: it,
-            relative_residual: if r.is_finite() { r } else { res },
+            relative_residual: if res_now.is_finite() { res_now } else { res },
             converged: false,
         }
     }

@@ -170,6 +170,37 @@ impl Team {
         });
     }
 
+    /// f(start, [chunks of each slice]) for consecutive chunks of `chunk`
+    /// elements of K equal-length slices; part p's return value goes to
+    /// results[p] (one per part), so that reductions can be summed in part
+    /// order, whatever thread ran the part.
+    pub fn chunks_mut_many<T: Send, R: Send, const K: usize>(
+        &self,
+        data: [&mut [T]; K],
+        chunk: usize,
+        results: &mut [R],
+        f: impl Fn(usize, [&mut [T]; K]) -> R + Sync,
+    ) {
+        let n = data.first().map_or(0, |d| d.len());
+        assert!(data.iter().all(|d| d.len() == n), "slices of one length");
+        let chunk = chunk.max(1);
+        let parts = n.div_ceil(chunk);
+        assert_eq!(results.len(), parts, "one result per part");
+        let bases = data.map(|d| SendPtr(d.as_mut_ptr()));
+        let out = SendPtr(results.as_mut_ptr());
+        self.for_parts(parts, &|p| {
+            let start = p * chunk;
+            let len = chunk.min(n - start);
+            // SAFETY: parts cover disjoint ranges of every slice, each
+            // borrowed mutably for the whole call; result p is part p's.
+            let chunks = std::array::from_fn(|k| unsafe {
+                std::slice::from_raw_parts_mut(bases[k].get().add(start), len)
+            });
+            let r = f(start, chunks);
+            unsafe { *out.get().add(p) = r };
+        });
+    }
+
     /// f(i, &mut data[i]) for every i, in chunks of `chunk`.
     pub fn for_each_mut<T: Send>(
         &self,

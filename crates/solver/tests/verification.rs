@@ -36,8 +36,10 @@ fn hydrostatic_tank_holds_still_water() {
     // - no particle crosses a wall: no fault, and no fluid particle ever got
     //   half a spacing behind a wall face (as far as the wall particle row);
     // - spurious velocity at 1 s: RMS over the fluid below 5% of sqrt(g H)
-    //   (~0.05 m/s; measured 3.2%), the fastest particle (a jittering surface particle)
-    //   below 20%;
+    //   (~0.05 m/s; measured 3.2%), the fastest particle below the free
+    //   surface under 20% (measured 10-14%), the 99th percentile of all
+    //   under 15% (measured 10-11%); the fastest of all, a jittering surface
+    //   particle, is chaotic (13-40%) and left to `cargo xtask stress`;
     // - the free surface at mid-tank: its mean over the run within one
     //   spacing of H, every sample within four: the start-up transient
     //   leaves spurious surface waves of up to ~1.5 cm (3.5 spacings) by
@@ -103,7 +105,17 @@ fn hydrostatic_tank_holds_still_water() {
         .filter(|&i| snap.kind[i] == ParticleKind::Fluid)
         .map(|i| snap.vx[i].hypot(snap.vy[i]))
         .collect();
-    let umax = speeds.iter().copied().fold(0.0, f64::max);
+    // The fastest particle overall is a surface particle jittering at the
+    // p = 0 boundary, and its speed at one instant is chaotic: runs whose
+    // PPE solves all meet the tolerance gave 0.13-0.40 m/s when only the
+    // round-off changed. The interior and the bulk are not.
+    let umax = (0..snap.x.len())
+        .filter(|&i| snap.kind[i] == ParticleKind::Fluid && !snap.free_surface[i])
+        .map(|i| snap.vx[i].hypot(snap.vy[i]))
+        .fold(0.0, f64::max);
+    let mut sorted = speeds.clone();
+    sorted.sort_by(f64::total_cmp);
+    let p99 = sorted[sorted.len() * 99 / 100];
     let urms = (speeds.iter().map(|u| u * u).sum::<f64>() / speeds.len() as f64).sqrt();
     let scale = (g * depth).sqrt();
     assert!(
@@ -112,7 +124,11 @@ fn hydrostatic_tank_holds_still_water() {
     );
     assert!(
         umax < 0.2 * scale,
-        "spurious velocity {umax:.4} m/s vs sqrt(gH) = {scale:.3}"
+        "spurious velocity below the surface {umax:.4} m/s vs sqrt(gH) = {scale:.3}"
+    );
+    assert!(
+        p99 < 0.15 * scale,
+        "99th percentile of the speed {p99:.4} m/s vs sqrt(gH) = {scale:.3}"
     );
     let surface = column(&out.probe_names, &out.samples, "gauge_x0.100_height_m");
     for (t, h) in &surface {
