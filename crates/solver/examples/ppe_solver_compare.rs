@@ -60,7 +60,7 @@ fn main() {
                 "Jacobi".into(),
                 Box::new(|x: &mut [f64]| BiCgStab::default().solve(&a, &b, x, tol, 10_000)),
             )];
-            for omega in [1.0, 1.2, 1.4, 1.6] {
+            for omega in [1.0, 1.2, 1.4, 1.6, 1.8] {
                 let (a, b) = (&a, &b);
                 solvers.push((
                     format!("SSOR omega {omega}"),

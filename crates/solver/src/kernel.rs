@@ -34,6 +34,16 @@ pub trait Kernel: Copy + Send + Sync + 'static {
     fn dw_dr(r: f64, h: f64) -> f64 {
         Self::alpha(h) * Self::shape_derivative(r / h) / h
     }
+    /// W(r, h) and (dW/dr) / r for r > 0, given 1/h and alpha_d = alpha(h):
+    /// the pair loop's form, with one division where `w` and `dw_dr` take four.
+    #[inline(always)]
+    fn w_and_gradient_factor(r: f64, inv_h: f64, alpha: f64) -> (f64, f64) {
+        let q = r * inv_h;
+        (
+            alpha * Self::shape(q),
+            alpha * inv_h * Self::shape_derivative(q) / r,
+        )
+    }
 }
 
 /// Cubic B-spline M4 (paper eq. 3, Monaghan & Lattanzio 1985), support 2h.
@@ -309,6 +319,35 @@ mod tests {
                 r += 0.0137 * h;
             }
         }
+    }
+
+    fn pair_form_matches<K: Kernel>(name: &str) {
+        let h = 0.0036;
+        let mut r = 1e-3 * h;
+        while r < K::SUPPORT * h * 1.01 {
+            let (w, f) = K::w_and_gradient_factor(r, 1.0 / h, K::alpha(h));
+            let (w_ref, f_ref) = (K::w(r, h), K::dw_dr(r, h) / r);
+            let scale = K::w(0.0, h);
+            assert!(
+                (w - w_ref).abs() <= 1e-13 * scale,
+                "{name}: W at r/h = {}",
+                r / h
+            );
+            assert!(
+                (f - f_ref).abs() <= 1e-12 * (scale / (h * h)),
+                "{name}: (dW/dr)/r at r/h = {}: {f} vs {f_ref}",
+                r / h
+            );
+            r += 0.0173 * h;
+        }
+    }
+
+    #[test]
+    fn pair_form_equals_w_and_dw_dr() {
+        pair_form_matches::<CubicSpline>("cubic");
+        pair_form_matches::<QuarticSpline>("beta");
+        pair_form_matches::<QuinticSpline>("quintic");
+        pair_form_matches::<WendlandC2>("wendland");
     }
 
     #[test]

@@ -266,6 +266,9 @@ pub struct SsorBiCgStab {
     hi: Vec<usize>,
     diag: Vec<f64>,
     inv_diag: Vec<f64>,
+    /// The matrix scaled to a unit diagonal, D^-1/2 A D^-1/2, and D^-1/2.
+    scaled: Vec<f64>,
+    unscale: Vec<f64>,
     y: Vec<f64>,
     r: Vec<f64>,
     r_hat: Vec<f64>,
@@ -305,6 +308,8 @@ struct Sweeps<'a> {
     diag: &'a [f64],
     /// omega / D: a product, not a division, on the sweeps' critical path.
     inv_diag: &'a [f64],
+    /// D^-1/2 of the unscaled matrix: the sweeps work on D^-1/2 A D^-1/2.
+    unscale: &'a [f64],
     block_len: usize,
 }
 
@@ -432,6 +437,7 @@ impl SsorBiCgStab {
         for v in [
             &mut self.diag,
             &mut self.inv_diag,
+            &mut self.unscale,
             &mut self.y,
             &mut self.r,
             &mut self.r_hat,
@@ -485,19 +491,29 @@ impl SsorBiCgStab {
             // matrix is wrong, so say so rather than divide by zero.
             assert!(d > 0.0, "SSOR needs a positive diagonal (row {i}: {d})");
             self.diag_pos.push(k);
-            self.diag[i] = d / omega;
-            self.inv_diag[i] = omega / d;
+            // SSOR of the unit-diagonal matrix: D^-1/2 A D^-1/2 = I + L + U.
+            self.diag[i] = 1.0 / omega;
+            self.inv_diag[i] = omega;
+            self.unscale[i] = 1.0 / d.sqrt();
+        }
+        self.scaled.clear();
+        self.scaled.resize(data.len(), 0.0);
+        for i in 0..n {
+            for k in indptr[i]..indptr[i + 1] {
+                self.scaled[k] = data[k] * self.unscale[i] * self.unscale[indices[k]];
+            }
         }
         let k_scale = 2.0 - omega; // (2/omega - 1) D = (2 - omega) D/omega
         let sw = Sweeps {
             indptr,
             local: &self.local,
-            data,
+            data: &self.scaled,
             lo: &self.lo,
             diag_pos: &self.diag_pos,
             hi: &self.hi,
             diag: &self.diag,
             inv_diag: &self.inv_diag,
+            unscale: &self.unscale,
             block_len,
         };
 
@@ -511,11 +527,7 @@ impl SsorBiCgStab {
             };
         }
         // r^ = M1^-1 (b - A x0), y = M2 x0.
-        mat_vec(a, x, &mut self.work);
-        for i in 0..n {
-            self.r[i] = b[i] - self.work[i];
-        }
-        let mut res = dot(&self.r, &self.r, &mut self.partial).sqrt() / b_norm;
+        let mut res = residual(team, a, b, x, &mut self.r, &mut self.partial).sqrt() / b_norm;
         if res <= tol {
             return SolveReport {
                 iterations: 0,
@@ -523,8 +535,13 @@ impl SsorBiCgStab {
                 converged: true,
             };
         }
+        // The scaled system: r~ = D^-1/2 r, x~ = D^1/2 x.
+        for i in 0..n {
+            self.r[i] *= self.unscale[i];
+            self.work[i] = x[i] / self.unscale[i];
+        }
         sw.forward(team, &mut self.r);
-        sw.upper_product(x, &mut self.y);
+        sw.upper_product(&self.work, &mut self.y);
         // The split system's residual is a proxy for the true one: iterate
         // until the proxy is below `target`, then check the true residual
         // and tighten the target if it is not yet met.
@@ -696,7 +713,40 @@ fn restart(
     v.iter_mut().for_each(|e| *e = 0.0);
 }
 
-/// x = M2^-1 y and ||b - A x|| / ||b||; `work` is left holding b - A x.
+/// r = b - A x on the team, in fixed chunks of rows; returns ||r||^2 summed
+/// chunk by chunk in order (the same whatever the thread count).
+fn residual(
+    team: &Team,
+    a: &CsMat<f64>,
+    b: &[f64],
+    x: &[f64],
+    r: &mut [f64],
+    partial: &mut Vec<f64>,
+) -> f64 {
+    assert!(x.len() == a.cols() && r.len() == a.rows() && b.len() == a.rows());
+    let indptr = a.indptr();
+    let indptr = indptr.raw_storage();
+    let (indices, data) = (a.indices(), a.data());
+    partial.clear();
+    partial.resize(r.len().div_ceil(CHUNK), 0.0);
+    team.chunks_mut_many([r], CHUNK, partial, |start, [rc]| {
+        let mut sum = 0.0;
+        for (li, ri) in rc.iter_mut().enumerate() {
+            let i = start + li;
+            let mut acc = b[i];
+            for k in indptr[i]..indptr[i + 1] {
+                acc -= data[k] * x[indices[k]];
+            }
+            *ri = acc;
+            sum += acc * acc;
+        }
+        sum
+    });
+    partial.iter().sum()
+}
+
+/// x = D^-1/2 M2^-1 y and ||b - A x|| / ||b||; `work` is left holding the
+/// scaled system's residual D^-1/2 (b - A x).
 #[allow(clippy::too_many_arguments)]
 fn true_residual(
     team: &Team,
@@ -711,11 +761,14 @@ fn true_residual(
 ) -> f64 {
     x.copy_from_slice(y);
     sw.backward(team, x);
-    mat_vec(a, x, work);
-    for (w, bi) in work.iter_mut().zip(b) {
-        *w = bi - *w;
+    for (xi, u) in x.iter_mut().zip(sw.unscale) {
+        *xi *= u;
     }
-    dot(work, work, partial).sqrt() / b_norm
+    let res = residual(team, a, b, x, work, partial).sqrt() / b_norm;
+    for (w, u) in work.iter_mut().zip(sw.unscale) {
+        *w *= u;
+    }
+    res
 }
 
 fn precondition(inv_diag: &[f64], v: &[f64], out: &mut [f64]) {

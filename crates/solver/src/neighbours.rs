@@ -5,17 +5,18 @@
 
 use crate::team::Team;
 
-/// A neighbour pair as seen from particle i, at the current positions.
+/// A neighbour pair as seen from particle i, at the current positions: what
+/// the step's sums need, precomputed once (32 bytes; the pair lists are the
+/// step's largest arrays, read by four loops).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Pair {
     pub j: u32,
-    /// x_i - x_j, y_i - y_j.
-    pub dx: f64,
-    pub dy: f64,
-    pub r: f64,
-    pub w: f64,
-    /// (dW/dr) / r, so that grad_i W_ij = f (dx, dy).
-    pub f: f64,
+    /// grad_i W_ij.
+    pub gx: f64,
+    pub gy: f64,
+    /// F_ij = (r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2), the kernel factor of
+    /// the Laplacians (paper eq. 7 and 8).
+    pub lap: f64,
 }
 
 /// The cell grid of one step.
@@ -144,39 +145,51 @@ impl CellGrid {
     }
 }
 
-/// Recompute pair geometry and kernel values of every candidate at the
-/// current positions, keeping the pairs inside the support.
-pub fn pairs_at<K: crate::kernel::Kernel>(
+/// Recompute the pairs of every candidate at the current positions, keeping
+/// those inside the support, and the summation density (paper eq. 10) of
+/// every particle in the same pass: rho_i = m_i W(0) + sum_j m_j W_ij.
+#[allow(clippy::too_many_arguments)]
+pub fn pairs_and_density<K: crate::kernel::Kernel>(
     team: &Team,
     x: &[f64],
     y: &[f64],
     h: f64,
+    eta2: f64,
+    mass: &[f64],
     candidates: &[Vec<u32>],
     pairs: &mut Vec<Vec<Pair>>,
+    rho: &mut [f64],
 ) {
     let n = x.len();
     pairs.resize_with(n, Vec::new);
     let support = K::SUPPORT * h;
     let s2 = support * support;
-    team.for_each_mut(pairs, 256, |i, out| {
+    let w0 = K::w(0.0, h);
+    let (inv_h, alpha) = (1.0 / h, K::alpha(h));
+    team.for_each_mut2(pairs, rho, 256, |i, out, rho_i| {
         out.clear();
+        let mut density = mass[i] * w0;
         for &j in &candidates[i] {
             let dx = x[i] - x[j as usize];
             let dy = y[i] - y[j as usize];
             let r2 = dx * dx + dy * dy;
             if r2 < s2 {
                 let r = r2.sqrt();
-                let f = if r > 0.0 { K::dw_dr(r, h) / r } else { 0.0 };
+                let (w, f) = if r > 0.0 {
+                    K::w_and_gradient_factor(r, inv_h, alpha)
+                } else {
+                    (w0, 0.0)
+                };
+                density += mass[j as usize] * w;
                 out.push(Pair {
                     j,
-                    dx,
-                    dy,
-                    r,
-                    w: K::w(r, h),
-                    f,
+                    gx: f * dx,
+                    gy: f * dy,
+                    lap: r2 * f / (r2 + eta2),
                 });
             }
         }
+        *rho_i = density;
     });
 }
 

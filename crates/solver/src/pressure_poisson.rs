@@ -47,7 +47,6 @@ pub struct PpeInput<'a> {
     pub pairs: &'a [Vec<Pair>],
     pub rho0: f64,
     pub dt: f64,
-    pub eta2: f64,
 }
 
 impl PressurePoisson {
@@ -91,9 +90,8 @@ impl PressurePoisson {
             let coefficient = |pr: &Pair| {
                 let j = pr.j as usize;
                 let rho_sum = inp.rho[i] + inp.rho[j];
-                let f = (pr.dx * pr.dx + pr.dy * pr.dy) * pr.f / (pr.r * pr.r + inp.eta2);
                 // -c_ij >= 0 since r . grad W <= 0.
-                -8.0 * inp.mass[j] * f / (rho_sum * rho_sum)
+                -8.0 * inp.mass[j] * pr.lap / (rho_sum * rho_sum)
             };
             entries.clear();
             let mut diag = 0.0;

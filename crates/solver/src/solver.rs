@@ -11,7 +11,7 @@
 use crate::geometry;
 use crate::kernel::{CubicSpline, Kernel, KernelKind, QuarticSpline, QuinticSpline, WendlandC2};
 use crate::linear_solver::{BiCgStab, SsorBiCgStab};
-use crate::neighbours::{pairs_at, CellGrid, Pair};
+use crate::neighbours::{pairs_and_density, CellGrid, Pair};
 use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
@@ -78,7 +78,7 @@ pub struct Simulation<K: Kernel> {
     /// The threads of this run's parallel loops (rayon's current count).
     team: Team,
     max_accel: f64,
-    times: PhaseTimes,
+    pub times: PhaseTimes,
     left_tank: usize,
     mass_left: f64,
     gate_dropped_at: Option<f64>,
@@ -169,18 +169,21 @@ impl<K: Kernel> Simulation<K> {
         );
     }
 
-    /// Summation density, eq. 10; a dummy takes its wall particle's density.
-    fn density(&mut self) {
+    /// Pairs at the current positions and summation density, eq. 10; a
+    /// dummy takes its wall particle's density.
+    fn pairs_and_density(&mut self) {
         let ps = &mut self.particles;
-        let (mass, pairs) = (&ps.mass, &self.pairs);
-        let w0 = K::w(0.0, self.h);
-        self.team.for_each_mut(&mut ps.rho, 512, |i, rho| {
-            let mut s = mass[i] * w0;
-            for pr in &pairs[i] {
-                s += mass[pr.j as usize] * pr.w;
-            }
-            *rho = s;
-        });
+        pairs_and_density::<K>(
+            &self.team,
+            &ps.x,
+            &ps.y,
+            self.h,
+            self.eta2,
+            &ps.mass,
+            &self.candidates,
+            &mut self.pairs,
+            &mut ps.rho,
+        );
         for i in 0..ps.len() {
             if ps.kind[i] == ParticleKind::Dummy {
                 ps.rho[i] = ps.rho[ps.mirror[i] as usize];
@@ -216,16 +219,8 @@ impl<K: Kernel> Simulation<K> {
     pub fn step(&mut self, dt: f64) -> Result<StepRecord, RunFault> {
         let t_start = Instant::now();
         self.sort_and_search();
-        pairs_at::<K>(
-            &self.team,
-            &self.particles.x,
-            &self.particles.y,
-            self.h,
-            &self.candidates,
-            &mut self.pairs,
-        );
         let t_nb = Instant::now();
-        self.density();
+        self.pairs_and_density();
         let t_dens = Instant::now();
         self.predictor(dt);
         let t_pred = Instant::now();
@@ -237,15 +232,7 @@ impl<K: Kernel> Simulation<K> {
             resorted = t_pred.elapsed().as_secs_f64();
         }
         let t_nb2 = Instant::now();
-        pairs_at::<K>(
-            &self.team,
-            &self.particles.x,
-            &self.particles.y,
-            self.h,
-            &self.candidates,
-            &mut self.pairs,
-        );
-        self.density();
+        self.pairs_and_density();
         self.mark_free_surface();
         let t_dens2 = Instant::now();
 
@@ -261,7 +248,6 @@ impl<K: Kernel> Simulation<K> {
                 pairs: &self.pairs,
                 rho0: self.rho0,
                 dt,
-                eta2: self.eta2,
             },
         );
         let t_asm = Instant::now();
@@ -359,7 +345,7 @@ impl<K: Kernel> Simulation<K> {
             &ps.vy_prev,
             &self.pairs,
         );
-        let (nu, g, eta2) = (self.nu, self.g, self.eta2);
+        let (nu, g) = (self.nu, self.g);
         self.team
             .for_each_mut2(&mut ps.vx, &mut ps.vy, 512, |i, vx, vy| {
                 if kind[i] != ParticleKind::Fluid {
@@ -370,8 +356,7 @@ impl<K: Kernel> Simulation<K> {
                 if nu > 0.0 {
                     for pr in &pairs[i] {
                         let j = pr.j as usize;
-                        let c = mass[j] * 4.0 * nu * (pr.f * pr.r * pr.r)
-                            / ((rho[i] + rho[j]) * (pr.r * pr.r + eta2));
+                        let c = mass[j] * 4.0 * nu * pr.lap / (rho[i] + rho[j]);
                         ax += c * (vx0[i] - vx0[j]);
                         ay += c * (vy0[i] - vy0[j]);
                     }
@@ -475,9 +460,9 @@ impl<K: Kernel> Simulation<K> {
                 let (mut gx, mut gy) = (0.0, 0.0);
                 for pr in &pairs[i] {
                     let j = pr.j as usize;
-                    let c = mass[j] * (pi + p[j] / (rho[j] * rho[j])) * pr.f;
-                    gx += c * pr.dx;
-                    gy += c * pr.dy;
+                    let c = mass[j] * (pi + p[j] / (rho[j] * rho[j]));
+                    gx += c * pr.gx;
+                    gy += c * pr.gy;
                 }
                 *vx -= dt * gx;
                 *vy -= dt * gy;
