@@ -261,9 +261,8 @@ pub struct SsorBiCgStab {
     /// The matrix's column indices as u32, in-block ones relative to the
     /// block's first row (half the index traffic of the sweeps, no offset).
     local: Vec<u32>,
-    lo: Vec<usize>,
-    diag_pos: Vec<usize>,
-    hi: Vec<usize>,
+    split: Vec<RowSplit>,
+    bounds: Vec<usize>,
     diag: Vec<f64>,
     inv_diag: Vec<f64>,
     /// The matrix scaled to a unit diagonal, D^-1/2 A D^-1/2, and D^-1/2.
@@ -291,6 +290,17 @@ pub fn ssor_block_len(n: usize) -> usize {
     n.div_ceil(blocks).max(1)
 }
 
+/// Row i's entries split at the SSOR blocks (see `Sweeps`).
+#[derive(Clone, Copy, Default)]
+struct RowSplit {
+    lo: usize,
+    diag_pos: usize,
+    hi: usize,
+}
+
+/// Rows per part of the parallel set-up.
+const SETUP_ROWS: usize = 512;
+
 /// The parts of a CSR matrix the sweeps read. Row i's entries are
 /// indptr[i] .. lo[i] (columns of earlier blocks), lo[i] .. diag_pos[i]
 /// (lower, in block), diag_pos[i] (diagonal), .. hi[i] (upper, in block),
@@ -301,9 +311,7 @@ struct Sweeps<'a> {
     /// lo[i] <= k < hi[i], else global.
     local: &'a [u32],
     data: &'a [f64],
-    lo: &'a [usize],
-    diag_pos: &'a [usize],
-    hi: &'a [usize],
+    split: &'a [RowSplit],
     /// D / omega.
     diag: &'a [f64],
     /// omega / D: a product, not a division, on the sweeps' critical path.
@@ -328,7 +336,7 @@ impl Sweeps<'_> {
                 // Increasing columns: the last term needs the row just
                 // solved, so the rest of the sum overlaps its latency.
                 let mut acc = *y.get_unchecked(li);
-                for k in *self.lo.get_unchecked(i)..*self.diag_pos.get_unchecked(i) {
+                for k in self.split.get_unchecked(i).lo..self.split.get_unchecked(i).diag_pos {
                     acc -= *self.data.get_unchecked(k)
                         * *y.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
@@ -344,7 +352,9 @@ impl Sweeps<'_> {
             unsafe {
                 // Decreasing columns, for the same reason as the forward sweep.
                 let mut acc = *t.get_unchecked(li);
-                for k in (*self.diag_pos.get_unchecked(i) + 1..*self.hi.get_unchecked(i)).rev() {
+                for k in
+                    (self.split.get_unchecked(i).diag_pos + 1..self.split.get_unchecked(i).hi).rev()
+                {
                     acc -= *self.data.get_unchecked(k)
                         * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
@@ -370,7 +380,7 @@ impl Sweeps<'_> {
         for i in 0..v.len() {
             let mut acc = self.diag[i] * v[i];
             let start = i / self.block_len * self.block_len;
-            for k in self.diag_pos[i] + 1..self.hi[i] {
+            for k in self.split[i].diag_pos + 1..self.split[i].hi {
                 acc += self.data[k] * v[start + self.local[k] as usize];
             }
             out[i] = acc;
@@ -386,11 +396,11 @@ impl Sweeps<'_> {
             // SAFETY: as for the sweeps; t has n elements.
             unsafe {
                 let mut acc = v[i] - k_scale * self.diag.get_unchecked(i) * t[i];
-                for k in *self.indptr.get_unchecked(i)..*self.lo.get_unchecked(i) {
+                for k in *self.indptr.get_unchecked(i)..self.split.get_unchecked(i).lo {
                     acc += *self.data.get_unchecked(k)
                         * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
-                for k in *self.hi.get_unchecked(i)..*self.indptr.get_unchecked(i + 1) {
+                for k in self.split.get_unchecked(i).hi..*self.indptr.get_unchecked(i + 1) {
                     acc += *self.data.get_unchecked(k)
                         * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
@@ -451,66 +461,81 @@ impl SsorBiCgStab {
             v.resize(n, 0.0);
         }
         assert!(n < u32::MAX as usize, "SSOR indexes columns with u32");
-        self.local.clear();
-        self.lo.clear();
-        self.diag_pos.clear();
-        self.hi.clear();
         let block_len = ssor_block_len(n);
         let indptr = a.indptr();
         let indptr = indptr.raw_storage();
         let (indices, data) = (a.indices(), a.data());
-        for i in 0..n {
-            let row = &indices[indptr[i]..indptr[i + 1]];
-            assert!(
-                row.windows(2).all(|w| w[0] < w[1]),
-                "SSOR needs sorted rows"
-            );
-            let block_start = i / block_len * block_len;
-            let block_end = (block_start + block_len).min(n);
-            let (lo, hi) = (
-                indptr[i] + row.partition_point(|&c| c < block_start),
-                indptr[i] + row.partition_point(|&c| c < block_end),
-            );
-            self.lo.push(lo);
-            self.hi.push(hi);
-            self.local.extend((indptr[i]..indptr[i + 1]).map(|k| {
-                let c = indices[k];
-                (if (lo..hi).contains(&k) {
-                    c - block_start
+        self.split.resize(n, RowSplit::default());
+        // Each row's split into earlier blocks | lower | diagonal | upper |
+        // later blocks, and D^-1/2; rows in parallel.
+        team.for_each_mut2(
+            &mut self.split,
+            &mut self.unscale,
+            512,
+            |i, split, unscale| {
+                let row = &indices[indptr[i]..indptr[i + 1]];
+                assert!(
+                    row.windows(2).all(|w| w[0] < w[1]),
+                    "SSOR needs sorted rows"
+                );
+                let block_start = i / block_len * block_len;
+                let block_end = (block_start + block_len).min(n);
+                let k = indptr[i] + row.partition_point(|&c| c < i);
+                let d = if k < indptr[i + 1] && indices[k] == i {
+                    data[k]
                 } else {
-                    c
-                }) as u32
-            }));
-            let k = indptr[i] + row.partition_point(|&c| c < i);
-            let d = if k < indptr[i + 1] && indices[k] == i {
-                data[k]
-            } else {
-                0.0
-            };
-            // A row without a positive diagonal cannot be swept: the caller's
-            // matrix is wrong, so say so rather than divide by zero.
-            assert!(d > 0.0, "SSOR needs a positive diagonal (row {i}: {d})");
-            self.diag_pos.push(k);
-            // SSOR of the unit-diagonal matrix: D^-1/2 A D^-1/2 = I + L + U.
-            self.diag[i] = 1.0 / omega;
-            self.inv_diag[i] = omega;
-            self.unscale[i] = 1.0 / d.sqrt();
-        }
-        self.scaled.clear();
+                    0.0
+                };
+                // A row without a positive diagonal cannot be swept: the caller's
+                // matrix is wrong, so say so rather than divide by zero.
+                assert!(d > 0.0, "SSOR needs a positive diagonal (row {i}: {d})");
+                *split = RowSplit {
+                    lo: indptr[i] + row.partition_point(|&c| c < block_start),
+                    diag_pos: k,
+                    hi: indptr[i] + row.partition_point(|&c| c < block_end),
+                };
+                *unscale = 1.0 / d.sqrt();
+            },
+        );
+        // SSOR of the unit-diagonal matrix: D^-1/2 A D^-1/2 = I + L + U.
+        self.diag.fill(1.0 / omega);
+        self.inv_diag.fill(omega);
+        // Block-local columns and the scaled entries, chunks of rows in
+        // parallel.
+        self.local.resize(data.len(), 0);
         self.scaled.resize(data.len(), 0.0);
-        for i in 0..n {
-            for k in indptr[i]..indptr[i + 1] {
-                self.scaled[k] = data[k] * self.unscale[i] * self.unscale[indices[k]];
-            }
-        }
+        self.bounds.clear();
+        self.bounds
+            .extend((0..=n.div_ceil(SETUP_ROWS)).map(|c| indptr[(c * SETUP_ROWS).min(n)]));
+        let (split, unscale) = (&self.split, &self.unscale);
+        team.ranges_mut2(
+            &mut self.local,
+            &mut self.scaled,
+            &self.bounds,
+            |c, local, scaled| {
+                let first = c * SETUP_ROWS;
+                for i in first..(first + SETUP_ROWS).min(n) {
+                    let block_start = i / block_len * block_len;
+                    let RowSplit { lo, hi, .. } = split[i];
+                    for k in indptr[i]..indptr[i + 1] {
+                        let col = indices[k];
+                        let lk = k - indptr[first];
+                        local[lk] = (if (lo..hi).contains(&k) {
+                            col - block_start
+                        } else {
+                            col
+                        }) as u32;
+                        scaled[lk] = data[k] * unscale[i] * unscale[col];
+                    }
+                }
+            },
+        );
         let k_scale = 2.0 - omega; // (2/omega - 1) D = (2 - omega) D/omega
         let sw = Sweeps {
             indptr,
             local: &self.local,
             data: &self.scaled,
-            lo: &self.lo,
-            diag_pos: &self.diag_pos,
-            hi: &self.hi,
+            split: &self.split,
             diag: &self.diag,
             inv_diag: &self.inv_diag,
             unscale: &self.unscale,

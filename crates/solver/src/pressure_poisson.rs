@@ -33,7 +33,12 @@ pub struct PressurePoisson {
     indptr: Vec<usize>,
     indices: Vec<usize>,
     data: Vec<f64>,
+    /// Entry offsets of the row chunks packed in parallel.
+    bounds: Vec<usize>,
 }
+
+/// Rows per part of the parallel CSR packing.
+const PACK_ROWS: usize = 512;
 
 /// What the assembly reads of the particles.
 pub struct PpeInput<'a> {
@@ -130,23 +135,56 @@ impl PressurePoisson {
                 }
             }
         });
+        // Pack the rows into CSR arrays, chunks of rows in parallel.
         self.indptr.clear();
-        self.indices.clear();
-        self.data.clear();
         self.indptr.push(0);
+        let mut nnz = 0;
         for r in &self.rows {
-            for &(c, v) in r {
-                self.indices.push(c as usize);
-                self.data.push(v);
-            }
-            self.indptr.push(self.indices.len());
+            nnz += r.len();
+            self.indptr.push(nnz);
         }
-        CsMat::new(
-            (nu, nu),
+        self.indices.resize(nnz, 0);
+        self.data.resize(nnz, 0.0);
+        self.bounds.clear();
+        self.bounds
+            .extend((0..=nu.div_ceil(PACK_ROWS)).map(|c| self.indptr[(c * PACK_ROWS).min(nu)]));
+        let rows = &self.rows;
+        team.ranges_mut2(
+            &mut self.indices,
+            &mut self.data,
+            &self.bounds,
+            |c, cols, vals| {
+                let mut k = 0;
+                for r in &rows[c * PACK_ROWS..((c + 1) * PACK_ROWS).min(nu)] {
+                    for &(col, v) in r {
+                        cols[k] = col as usize;
+                        vals[k] = v;
+                        k += 1;
+                    }
+                }
+            },
+        );
+        let (indptr, indices, data) = (
             std::mem::take(&mut self.indptr),
             std::mem::take(&mut self.indices),
             std::mem::take(&mut self.data),
-        )
+        );
+        debug_assert!((0..nu).all(|i| indices[indptr[i]..indptr[i + 1]]
+            .windows(2)
+            .all(|w| w[0] < w[1])));
+        // SAFETY: indptr is non-decreasing from 0 to nnz (built above), every
+        // column is an unknown's number (< nu), and rows are sorted with no
+        // duplicate (merged above): the structure sprs' checked constructor
+        // would verify in another pass over the matrix.
+        unsafe {
+            CsMat::new_unchecked(
+                sprs::CompressedStorage::CSR,
+                (nu, nu),
+                indptr,
+                indices,
+                data,
+            )
+        }
     }
 
     /// Take the matrix's buffers back for the next step's assembly.

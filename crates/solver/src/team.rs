@@ -201,6 +201,33 @@ impl Team {
         });
     }
 
+    /// f(p, &mut a[bounds[p]..bounds[p + 1]], &mut b[same range]) for every
+    /// part p (bounds non-decreasing, within both slices): variable-length
+    /// ranges, such as the entries of consecutive rows of a CSR matrix.
+    pub fn ranges_mut2<A: Send, B: Send>(
+        &self,
+        a: &mut [A],
+        b: &mut [B],
+        bounds: &[usize],
+        f: impl Fn(usize, &mut [A], &mut [B]) + Sync,
+    ) {
+        assert!(bounds.windows(2).all(|w| w[0] <= w[1]), "bounds in order");
+        assert!(bounds.last().is_none_or(|&e| e <= a.len() && e <= b.len()));
+        let (pa, pb) = (SendPtr(a.as_mut_ptr()), SendPtr(b.as_mut_ptr()));
+        self.for_parts(bounds.len().saturating_sub(1), &|p| {
+            let (s, e) = (bounds[p], bounds[p + 1]);
+            // SAFETY: the ranges are disjoint (bounds in order) and inside
+            // both slices, which are borrowed mutably for the whole call.
+            let (ra, rb) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(pa.get().add(s), e - s),
+                    std::slice::from_raw_parts_mut(pb.get().add(s), e - s),
+                )
+            };
+            f(p, ra, rb);
+        });
+    }
+
     /// f(i, &mut data[i]) for every i, in chunks of `chunk`.
     pub fn for_each_mut<T: Send>(
         &self,
