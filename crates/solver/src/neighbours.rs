@@ -1,6 +1,8 @@
 //! Cell linked list (paper Fig. 1): square cells, particles counting-sorted
 //! by cell so that each cell's particles are contiguous, and a search of the
-//! 3 x 3 cells around each particle. Lists are built with a skin around the
+//! cells around each particle. Cells are half the search radius, so the
+//! search covers 5 x 5 cells, (5/2)^2 = 6.25 r^2 of candidates against
+//! 9 r^2 for 3 x 3 cells of side r. Lists are built with a skin around the
 //! kernel support so that one search serves both positions of a step.
 
 use crate::team::Team;
@@ -19,6 +21,9 @@ pub struct Pair {
     pub lap: f64,
 }
 
+/// Guard cells on each side of the grid: the search reaches two cells out.
+const GUARD: isize = 2;
+
 /// The cell grid of one step.
 #[derive(Default)]
 pub struct CellGrid {
@@ -30,30 +35,25 @@ pub struct CellGrid {
     /// Particles of cell c are sorted indices cell_start[c] .. cell_start[c+1].
     pub cell_start: Vec<u32>,
     cell_of: Vec<u32>,
+    fill: Vec<u32>,
 }
 
 impl CellGrid {
     #[inline(always)]
     fn cell_coords(&self, x: f64, y: f64) -> (usize, usize) {
-        // One guard cell on each side keeps the 3 x 3 search inside the grid.
+        // Two guard cells on each side keep the 5 x 5 search inside the grid.
         let cx = ((x - self.x0) / self.cell_size).floor() as isize;
         let cy = ((y - self.y0) / self.cell_size).floor() as isize;
         (
-            cx.clamp(1, self.nx as isize - 2) as usize,
-            cy.clamp(1, self.ny as isize - 2) as usize,
+            cx.clamp(GUARD, self.nx as isize - 1 - GUARD) as usize,
+            cy.clamp(GUARD, self.ny as isize - 1 - GUARD) as usize,
         )
     }
 
-    /// Lay the grid over the points and compute the cell-sort order
-    /// (`order[new] = old`), stable so that equal cells keep index order.
-    pub fn sort(
-        &mut self,
-        team: &Team,
-        x: &[f64],
-        y: &[f64],
-        cell_size: f64,
-        order: &mut Vec<u32>,
-    ) {
+    /// Lay the grid for searches within `radius` over the points and compute
+    /// the cell-sort order (`order[new] = old`), stable so that equal cells
+    /// keep index order.
+    pub fn sort(&mut self, team: &Team, x: &[f64], y: &[f64], radius: f64, order: &mut Vec<u32>) {
         let n = x.len();
         let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for i in 0..n {
@@ -65,14 +65,15 @@ impl CellGrid {
         if n == 0 {
             (xmin, xmax, ymin, ymax) = (0.0, 0.0, 0.0, 0.0);
         }
-        // A hair wider than the search radius, so that rounding in the cell
-        // index can never put a neighbour two cells away.
-        let cell_size = cell_size * (1.0 + 1e-9);
+        // A hair wider than half the search radius, so that rounding in the
+        // cell index can never put a neighbour three cells away.
+        let cell_size = 0.5 * radius * (1.0 + 1e-9);
         self.cell_size = cell_size;
-        self.x0 = xmin - cell_size;
-        self.y0 = ymin - cell_size;
-        self.nx = ((xmax - xmin) / cell_size).floor() as usize + 3;
-        self.ny = ((ymax - ymin) / cell_size).floor() as usize + 3;
+        let guard = GUARD as f64;
+        self.x0 = xmin - guard * cell_size;
+        self.y0 = ymin - guard * cell_size;
+        self.nx = ((xmax - xmin) / cell_size).floor() as usize + 1 + 2 * GUARD as usize;
+        self.ny = ((ymax - ymin) / cell_size).floor() as usize + 1 + 2 * GUARD as usize;
         let ncells = self.nx * self.ny;
         self.cell_of.resize(n, 0);
         let cells: &mut Vec<u32> = &mut self.cell_of;
@@ -98,16 +99,18 @@ impl CellGrid {
             self.cell_start[c + 1] += self.cell_start[c];
         }
         order.resize(n, 0);
-        let mut fill = self.cell_start.clone();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.cell_start);
         for (i, &c) in self.cell_of.iter().enumerate() {
-            order[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
+            order[self.fill[c as usize] as usize] = i as u32;
+            self.fill[c as usize] += 1;
         }
     }
 
     /// Candidate neighbours within `radius` (excluding the point itself), in
     /// increasing index order, of every point i with `wanted(i)` (the others
-    /// get an empty list). Points must already be sorted by `sort`'s order.
+    /// get an empty list). Points must already be sorted by `sort`'s order,
+    /// made for a radius at least this one.
     pub fn search(
         &self,
         team: &Team,
@@ -119,6 +122,10 @@ impl CellGrid {
     ) {
         let n = x.len();
         lists.resize_with(n, Vec::new);
+        assert!(
+            radius <= 2.0 * self.cell_size,
+            "the grid was laid for a smaller radius"
+        );
         let r2 = radius * radius;
         team.for_each_mut(lists, 256, |i, list| {
             list.clear();
@@ -126,10 +133,10 @@ impl CellGrid {
                 return;
             }
             let (cx, cy) = self.cell_coords(x[i], y[i]);
-            for ry in cy - 1..=cy + 1 {
+            for ry in cy - 2..=cy + 2 {
                 let row = ry * self.nx;
-                let start = self.cell_start[row + cx - 1] as usize;
-                let end = self.cell_start[row + cx + 2] as usize;
+                let start = self.cell_start[row + cx - 2] as usize;
+                let end = self.cell_start[row + cx + 3] as usize;
                 for j in start..end {
                     if j == i {
                         continue;
