@@ -858,6 +858,10 @@ fn readme(
     }
     s.push_str(
         "\n### Share of the wall time per phase (median over repetitions)\n\n\
+         Neighbours: cell sort, permutation of the arrays, candidate search. Density: pair \
+         kernels (grad W, F_ij) with the summation density, at r^n and at r*, and the \
+         free-surface marks. Assembly: PPE matrix and source. Solve: the PPE solve with its \
+         preconditioner's set-up. Rest: predictor, corrector, pressure scatter, checks, gate.\n\n\
          | case | neighbours % | density % | assembly % | solve % | rest % |\n\
          |---|---|---|---|---|---|\n",
     );

@@ -64,10 +64,16 @@ pub struct ParticleCounts {
 /// Wall time spent in each phase of the step loop (s).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhaseTimes {
+    /// Cell sort, permutation of the arrays and candidate search.
     pub neighbours_s: f64,
+    /// Pair kernels (grad W, F_ij) with the summation density, at r^n and
+    /// at r*, and the free-surface marks.
     pub density_s: f64,
+    /// PPE matrix and source.
     pub assembly_s: f64,
+    /// The PPE solve, with its preconditioner's set-up.
     pub solve_s: f64,
+    /// Predictor, corrector, pressure scatter, checks and the gate.
     pub rest_s: f64,
     pub total_s: f64,
 }
