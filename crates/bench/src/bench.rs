@@ -506,9 +506,9 @@ fn solver_provenance(root: &Path) -> String {
         .unwrap_or(false);
     let on_disk = format!(
         "{:016x}",
-        crate::solver_source_hash(&root.join("crates/solver"))
+        crate::source_hash_on_disk(&root.join("crates/solver"))
     );
-    let built = crate::BUILT_SOLVER_HASH;
+    let built = crate::built_solver_hash();
     format!(
         "solver source hash `{built}`{}; git HEAD `{head}`, last solver commit `{last}`{}",
         if on_disk == built {

@@ -14,13 +14,7 @@ pub mod profile;
 pub mod reference;
 pub mod stats;
 
-/// Hash of the solver source the binary was built from.
-pub const BUILT_SOLVER_HASH: &str = env!("ISPH_BENCH_SOLVER_HASH");
-
-mod source_hash {
-    include!("../../solver/source_hash.rs");
-}
-pub use source_hash::solver_source_hash;
+pub use isph_solver::source::{source_hash_hex as built_solver_hash, source_hash_on_disk};
 
 pub use bench::{bench_exit_code, fixed_cases, run_bench, BenchOptions, BenchReport, CaseRow};
 pub use child::{child_main_from_args, CHILD_ARG};

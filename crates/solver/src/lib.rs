@@ -16,6 +16,7 @@ pub mod pressure_poisson;
 pub mod probes;
 pub mod scene;
 pub mod solver;
+pub mod source;
 pub mod team;
 
 pub use kernel::KernelKind;

@@ -23,8 +23,11 @@ pub struct Case {
     pub config_json: String,
 }
 
-/// Hash of the solver's source files at build time (see build.rs).
-pub const SOLVER_SOURCE_HASH: &str = env!("ISPH_SOLVER_SOURCE_HASH");
+/// Hash of the source the linked solver was compiled from
+/// (`isph_solver::source`).
+pub fn solver_source_hash() -> &'static str {
+    isph_solver::source::source_hash_hex()
+}
 
 #[derive(Serialize)]
 struct CaseKey<'a> {
@@ -59,7 +62,7 @@ impl Case {
         scene.end_time_s = end_time_s;
         let key = CaseKey {
             solver_version: SOLVER_VERSION,
-            solver_source: SOLVER_SOURCE_HASH,
+            solver_source: solver_source_hash(),
             scene: &scene,
             spacing_m,
             kernel,

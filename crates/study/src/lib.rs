@@ -118,27 +118,23 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyOutcome, Box<dyn std::error
     run_study_with(opts, &isph_solver::run)
 }
 
-mod source_hash {
-    include!("../../solver/source_hash.rs");
-}
-
 /// Refuse to run when the solver source on disk is not the one this binary
-/// was built from: case ids carry the built hash, so finished cases of
-/// another solver would be reused as if current. (Seen: cargo kept the
-/// study's build script fresh after an edit of a solver file it watches.)
+/// was built from (a binary run without rebuilding after an edit): case ids
+/// carry the built hash, so the cases would name a solver the checkout no
+/// longer has.
 fn check_solver_hash(root: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
     let solver = root.join("crates/solver");
     if !solver.join("src").is_dir() {
         return Ok(()); // not run from a source checkout: nothing to compare
     }
-    let on_disk = format!("{:016x}", source_hash::solver_source_hash(&solver));
-    if on_disk != case::SOLVER_SOURCE_HASH {
+    let on_disk = format!("{:016x}", isph_solver::source::source_hash_on_disk(&solver));
+    if on_disk != case::solver_source_hash() {
         return Err(format!(
             "{}: the solver source hash is {on_disk}, but this binary was built from {}; \
-             case ids would name the wrong solver. Rebuild the study: touch crates/study/build.rs \
-             (and crates/bench/build.rs), then run again",
+             case ids would name the wrong solver. Rebuild (`cargo xtask ...` rebuilds), then \
+             run again",
             solver.display(),
-            case::SOLVER_SOURCE_HASH
+            case::solver_source_hash()
         )
         .into());
     }

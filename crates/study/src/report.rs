@@ -116,7 +116,7 @@ pub fn machine_facts(root: &Path) -> Vec<(String, String)> {
             format!(
                 "{} (source hash {}, part of every case id)",
                 isph_solver::SOLVER_VERSION,
-                crate::case::SOLVER_SOURCE_HASH
+                crate::case::solver_source_hash()
             ),
         ),
     ]

@@ -1,0 +1,123 @@
+//! The solver's own source, hashed, so that case ids and reports name the
+//! code that ran: FNV-1a 64 over Cargo.toml and src/**/*.rs (path relative
+//! to the crate, NUL, the bytes; in path order).
+//!
+//! The bytes are compiled in with `include_bytes!`, which rustc tracks like
+//! any source file: the hash is rebuilt with the solver, always. (It used to
+//! come from dependants' build scripts watching these files, and cargo was
+//! seen to keep such a script fresh after an edit, so case ids named the old
+//! solver and stale cached cases were reused.) A test checks that the list
+//! holds every file on disk.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+/// Every file hashed, in the order `source_hash_on_disk` sorts them.
+const FILES: &[(&str, &[u8])] = &[
+    ("Cargo.toml", include_bytes!("../Cargo.toml")),
+    ("src/geometry.rs", include_bytes!("geometry.rs")),
+    ("src/kernel.rs", include_bytes!("kernel.rs")),
+    ("src/lib.rs", include_bytes!("lib.rs")),
+    ("src/linear_solver.rs", include_bytes!("linear_solver.rs")),
+    ("src/neighbours.rs", include_bytes!("neighbours.rs")),
+    ("src/output.rs", include_bytes!("output.rs")),
+    ("src/particles.rs", include_bytes!("particles.rs")),
+    (
+        "src/pressure_poisson.rs",
+        include_bytes!("pressure_poisson.rs"),
+    ),
+    ("src/probes.rs", include_bytes!("probes.rs")),
+    ("src/scene.rs", include_bytes!("scene.rs")),
+    ("src/solver.rs", include_bytes!("solver.rs")),
+    ("src/source.rs", include_bytes!("source.rs")),
+    ("src/team.rs", include_bytes!("team.rs")),
+];
+
+fn fnv1a64<'a>(files: impl Iterator<Item = (String, std::borrow::Cow<'a, [u8]>)>) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for (name, bytes) in files {
+        for b in name
+            .as_bytes()
+            .iter()
+            .chain([0u8].iter())
+            .chain(bytes.iter())
+        {
+            h ^= *b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// The hash of the source this solver was compiled from.
+pub fn source_hash() -> u64 {
+    static HASH: OnceLock<u64> = OnceLock::new();
+    *HASH.get_or_init(|| fnv1a64(FILES.iter().map(|(n, b)| (n.to_string(), (*b).into()))))
+}
+
+/// `source_hash` as 16 hex digits, as case ids and reports print it.
+pub fn source_hash_hex() -> &'static str {
+    static HEX: OnceLock<String> = OnceLock::new();
+    HEX.get_or_init(|| format!("{:016x}", source_hash()))
+}
+
+/// The same hash of the solver's files as they are on disk now, given the
+/// crate's folder (`crates/solver`): a report can say whether the binary's
+/// solver is the one in the checkout.
+pub fn source_hash_on_disk(solver: &Path) -> u64 {
+    fn rs_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                rs_files(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    let mut list = Vec::new();
+    rs_files(&solver.join("src"), &mut list);
+    list.push(solver.join("Cargo.toml"));
+    list.sort();
+    fnv1a64(list.iter().map(|p| {
+        let rel = p.strip_prefix(solver).unwrap_or(p);
+        let name = rel.to_string_lossy().replace('\\', "/");
+        (name, std::fs::read(p).unwrap_or_default().into())
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_compiled_in_list_is_every_source_file_on_disk() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut on_disk: Vec<String> = std::fs::read_dir(dir.join("src"))
+            .unwrap()
+            .flatten()
+            .map(|e| format!("src/{}", e.file_name().to_string_lossy()))
+            .filter(|n| n.ends_with(".rs"))
+            .collect();
+        on_disk.push("Cargo.toml".into());
+        on_disk.sort();
+        let listed: Vec<String> = FILES.iter().map(|(n, _)| n.to_string()).collect();
+        assert_eq!(
+            listed, on_disk,
+            "source.rs FILES must list every file, in order"
+        );
+        assert_eq!(source_hash(), source_hash_on_disk(dir));
+        assert_eq!(source_hash_hex().len(), 16);
+    }
+
+    #[test]
+    fn any_byte_changes_the_hash() {
+        let base = fnv1a64([("a".to_string(), b"xy".as_slice().into())].into_iter());
+        let edited = fnv1a64([("a".to_string(), b"xz".as_slice().into())].into_iter());
+        let renamed = fnv1a64([("b".to_string(), b"xy".as_slice().into())].into_iter());
+        assert!(base != edited && base != renamed && edited != renamed);
+    }
+}
