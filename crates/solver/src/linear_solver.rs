@@ -639,60 +639,53 @@ impl SsorBiCgStab {
                 },
             );
             let s_norm = total(block_sums, 0).sqrt();
-            if s_norm <= target {
+            // Half a step is enough when s is small: y += alpha p; else the
+            // full step. Either way the true residual is checked when the
+            // split system's residual is below the target.
+            let half_step = s_norm <= target;
+            let checkpoint = if half_step {
                 for i in 0..n {
                     y[i] += alpha * p[i];
                 }
-                let res_now = true_residual(team, a, &sw, b, b_norm, y, x, work, partial);
-                res = res_now;
-                if res_now <= tol {
-                    return SolveReport {
-                        iterations: it,
-                        relative_residual: res_now,
-                        converged: true,
-                    };
-                }
-                target *= 0.5 * tol / res_now;
-                restart(team, &sw, work, r, r_hat, p, v);
-                (rho_old, alpha, omega_k) = (1.0, 1.0, 1.0);
-                rho = dot(r_hat, r, partial);
-                continue;
-            }
-            // t = A^ s; t . t and t . s.
-            let (ss, ww) = (&*s, &*work);
-            team.chunks_mut_many([&mut t[..]], block_len, block_sums, |start, [tb]| {
-                sw.product_block(start, ss, k_scale, ww, tb);
-                let sb = &ss[start..start + tb.len()];
-                [block_dot(tb, tb), block_dot(tb, sb)]
-            });
-            let tt = total(block_sums, 0);
-            omega_k = if tt > 0.0 {
-                total(block_sums, 1) / tt
+                true
             } else {
-                0.0
+                // t = A^ s; t . t and t . s.
+                let (ss, ww) = (&*s, &*work);
+                team.chunks_mut_many([&mut t[..]], block_len, block_sums, |start, [tb]| {
+                    sw.product_block(start, ss, k_scale, ww, tb);
+                    let sb = &ss[start..start + tb.len()];
+                    [block_dot(tb, tb), block_dot(tb, sb)]
+                });
+                let tt = total(block_sums, 0);
+                omega_k = if tt > 0.0 {
+                    total(block_sums, 1) / tt
+                } else {
+                    0.0
+                };
+                // y += alpha p + omega s; r = s - omega t; r . r and r_hat . r.
+                let (pp, ss, tv, rh) = (&*p, &*s, &*t, &*r_hat);
+                team.chunks_mut_many(
+                    [&mut y[..], &mut r[..]],
+                    block_len,
+                    block_sums,
+                    |start, [yb, rb]| {
+                        for li in 0..yb.len() {
+                            let i = start + li;
+                            yb[li] += alpha * pp[i] + omega_k * ss[i];
+                            rb[li] = ss[i] - omega_k * tv[i];
+                        }
+                        [
+                            block_dot(rb, rb),
+                            block_dot(&rh[start..start + rb.len()], rb),
+                        ]
+                    },
+                );
+                let r_norm = total(block_sums, 0).sqrt();
+                rho_old = rho;
+                rho = total(block_sums, 1);
+                r_norm <= target || omega_k == 0.0
             };
-            // y += alpha p + omega s; r = s - omega t; r . r and r_hat . r.
-            let (pp, ss, tv, rh) = (&*p, &*s, &*t, &*r_hat);
-            team.chunks_mut_many(
-                [&mut y[..], &mut r[..]],
-                block_len,
-                block_sums,
-                |start, [yb, rb]| {
-                    for li in 0..yb.len() {
-                        let i = start + li;
-                        yb[li] += alpha * pp[i] + omega_k * ss[i];
-                        rb[li] = ss[i] - omega_k * tv[i];
-                    }
-                    [
-                        block_dot(rb, rb),
-                        block_dot(&rh[start..start + rb.len()], rb),
-                    ]
-                },
-            );
-            let r_norm = total(block_sums, 0).sqrt();
-            rho_old = rho;
-            rho = total(block_sums, 1);
-            if r_norm <= target || omega_k == 0.0 {
+            if checkpoint {
                 let res_now = true_residual(team, a, &sw, b, b_norm, y, x, work, partial);
                 res = res_now;
                 if res_now <= tol {
@@ -702,14 +695,13 @@ impl SsorBiCgStab {
                         converged: true,
                     };
                 }
-                if omega_k == 0.0 {
-                    break;
+                if !half_step && omega_k == 0.0 {
+                    break; // breakdown: t is orthogonal to s
                 }
                 target *= 0.5 * tol / res_now;
                 restart(team, &sw, work, r, r_hat, p, v);
                 (rho_old, alpha, omega_k) = (1.0, 1.0, 1.0);
                 rho = dot(r_hat, r, partial);
-                continue;
             }
         }
         let res_now = true_residual(team, a, &sw, b, b_norm, y, x, work, partial);
