@@ -155,7 +155,12 @@ pub fn run_study_with(
     };
     let out_dir = output_dir(&opts.root, &study.name, opts.quick);
     let cases_root = out_dir.join("cases");
-    std::fs::create_dir_all(&cases_root)?;
+    std::fs::create_dir_all(&cases_root).map_err(|e| {
+        format!(
+            "{}: cannot create the study's output folder: {e}",
+            cases_root.display()
+        )
+    })?;
     let results = runner::run_cases(
         &selected,
         &cases_root,

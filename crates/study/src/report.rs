@@ -319,7 +319,12 @@ fn figures(ctx: &Ctx, variant: &str, md: &mut String) -> Result<(), Box<dyn std:
         format!("_v{:08x}", crate::case::fnv1a64(variant.as_bytes()) as u32)
     };
     let fig_dir = ctx.out_dir.join("figures");
-    std::fs::create_dir_all(&fig_dir)?;
+    std::fs::create_dir_all(&fig_dir).map_err(|e| {
+        format!(
+            "{}: cannot create the figures folder: {e}",
+            fig_dir.display()
+        )
+    })?;
     let mut scatter: Vec<Points> = Vec::new();
     for (ei, exp) in study.experiments.iter().enumerate() {
         let l = exp.scene.column.width_m;

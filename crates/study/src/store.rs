@@ -71,7 +71,15 @@ pub fn publish_case(
     snapshots: &[Snapshot],
     wall_s: f64,
 ) -> io::Result<PathBuf> {
-    std::fs::create_dir_all(cases_root)?;
+    std::fs::create_dir_all(cases_root).map_err(|e| {
+        io::Error::new(
+            e.kind(),
+            format!(
+                "{}: cannot create the cases folder: {e}",
+                cases_root.display()
+            ),
+        )
+    })?;
     let final_dir = case_dir(cases_root, &case.id);
     let stamp = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)

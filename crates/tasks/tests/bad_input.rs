@@ -645,11 +645,9 @@ fn bad_studies_fail_before_any_case_runs_and_say_where() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// Requested of the study runner (`isph_study::run_study`: the error of
-/// `create_dir_all(cases_root)` is returned without its path): an output
-/// folder that cannot be created must be named.
+/// An output folder that cannot be created is named (the runner once
+/// printed `Not a directory (os error 20)` alone).
 #[test]
-#[ignore = "the study runner prints `Not a directory (os error 20)` without the path"]
 fn an_unwritable_reports_folder_is_named() {
     let root = common::temp("bad-study-reports-named");
     std::fs::create_dir_all(root.join("studies/scenes")).unwrap();
