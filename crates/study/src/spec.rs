@@ -422,7 +422,12 @@ pub fn scene_from_table(table: &toml::Table) -> Result<Scene, String> {
 
 fn toml_error(file: &Path, text: &str, e: &toml::de::Error) -> StudyError {
     let line = e.span().map(|s| line_of(text, s.start));
-    StudyError::new(file, e.message().trim().to_string()).with_line(line)
+    let err = StudyError::new(file, e.message().trim().to_string()).with_line(line);
+    // A value of the wrong type: name the key on that line too.
+    match line.and_then(|l| isph_io::locate::field_at_line(text, l)) {
+        Some(field) => err.field(field),
+        None => err,
+    }
 }
 
 fn rel_display(root: &Path, p: &Path) -> String {

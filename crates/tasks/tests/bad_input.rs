@@ -479,9 +479,12 @@ fn study_cases() -> Vec<StudyCase> {
         study_case(
             "wrong_type_in_study",
             sedit("spacings_m = [0.008]", "spacings_m = \"0.008\""),
-            // The study parser names the line but not the field (reported
-            // to the study crate's owner): `bad.toml:2: invalid type ...`.
-            vec!["{study}:2:", "invalid type", "expected a sequence"],
+            vec![
+                "{study}:2:",
+                "field `spacings_m`",
+                "invalid type",
+                "expected a sequence",
+            ],
         ),
         study_case(
             "study_end_time_zero",
