@@ -1,6 +1,7 @@
 //! The two-step projection scheme (paper Fig. 2, eq. 11-16), one step:
 //!
-//! 1. cell sort and neighbour candidates at r^n (with a skin);
+//! 1. cell sort and neighbour candidates (with a skin, so that one search
+//!    serves while no particle has moved half the skin since);
 //! 2. density at r^n (eq. 10), predictor with gravity and laminar viscosity
 //!    (eq. 8, 11-12): u* = u^n + (g + nu lap u) dt, r* = r^n + u* dt;
 //! 3. density rho* at r* (eq. 10), free surface rho* < beta rho0 (eq. 17);
@@ -59,6 +60,9 @@ pub struct Simulation<K: Kernel> {
     g: f64,
     eta2: f64,
     skin: f64,
+    /// Positions at the last neighbour search.
+    x_search: Vec<f64>,
+    y_search: Vec<f64>,
     tank_length: f64,
     wall_height: f64,
     dummy_rows: usize,
@@ -101,7 +105,8 @@ impl<K: Kernel> Simulation<K> {
         let layout = geometry::build::<K>(scene, dr, h);
         let gate_present = layout.particles.kind.contains(&ParticleKind::Gate);
         // The skin must cover the relative displacement of a pair within one
-        // step (2 cfl h at most); checked every step, with a re-sort if not.
+        // step (2 cfl h at most); checked before each use of the lists, with
+        // a new search where it does not.
         let skin = (2.2 * scene.numerics.cfl).max(0.5) * h;
         Simulation {
             particles: layout.particles,
@@ -113,6 +118,8 @@ impl<K: Kernel> Simulation<K> {
             g: scene.fluid.gravity_m_s2,
             eta2: (0.1 * h) * (0.1 * h),
             skin,
+            x_search: Vec::new(),
+            y_search: Vec::new(),
             tank_length: layout.tank_length,
             wall_height: layout.wall_height,
             dummy_rows: layout.dummy_rows,
@@ -167,6 +174,8 @@ impl<K: Kernel> Simulation<K> {
             |i| kind[i] != ParticleKind::Dummy,
             &mut self.candidates,
         );
+        self.x_search.clone_from(&ps.x);
+        self.y_search.clone_from(&ps.y);
     }
 
     /// Pairs at the current positions and summation density, eq. 10; a
@@ -218,7 +227,11 @@ impl<K: Kernel> Simulation<K> {
     /// One projection step of length dt.
     pub fn step(&mut self, dt: f64) -> Result<StepRecord, RunFault> {
         let t_start = Instant::now();
-        self.sort_and_search();
+        // The lists of the last search serve while they hold (the particles
+        // keep that search's cell order meanwhile).
+        if !self.candidates_valid() {
+            self.sort_and_search();
+        }
         let t_nb = Instant::now();
         self.pairs_and_density();
         let t_dens = Instant::now();
@@ -227,7 +240,7 @@ impl<K: Kernel> Simulation<K> {
 
         // The candidates must still hold every pair within the support at r*.
         let mut resorted = 0.0;
-        if 2.0 * self.max_displacement() > self.skin {
+        if !self.candidates_valid() {
             self.sort_and_search();
             resorted = t_pred.elapsed().as_secs_f64();
         }
@@ -399,14 +412,20 @@ impl<K: Kernel> Simulation<K> {
         best
     }
 
-    fn max_displacement(&self) -> f64 {
+    /// The candidate lists hold every pair within the kernel support while
+    /// no particle has moved half the skin since the search: a pair outside
+    /// the search radius then is still outside the support.
+    fn candidates_valid(&self) -> bool {
         let ps = &self.particles;
+        if self.x_search.len() != ps.len() {
+            return false; // no search yet
+        }
         let mut d2: f64 = 0.0;
         for i in 0..ps.len() {
-            let (dx, dy) = (ps.x[i] - ps.x_prev[i], ps.y[i] - ps.y_prev[i]);
+            let (dx, dy) = (ps.x[i] - self.x_search[i], ps.y[i] - self.y_search[i]);
             d2 = d2.max(dx * dx + dy * dy);
         }
-        d2.sqrt()
+        2.0 * d2.sqrt() <= self.skin
     }
 
     /// Eq. 17: rho* < beta rho0 marks a free-surface particle (p = 0).
@@ -814,4 +833,58 @@ fn reflect_off_tank(ps: &mut Particles, i: usize, length: f64, top: f64) -> Opti
         ps.vy[i] = ps.vy[i].max(0.0);
     }
     depth
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Candidate lists reused across steps still hold every pair within the
+    /// kernel support, checked against brute force after every step of a
+    /// dam break (where the fastest particle moves a CFL's worth a step).
+    #[test]
+    fn reused_candidate_lists_hold_every_pair_within_the_support() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../studies/scenes/koshizuka_oka_1996.toml"
+        );
+        let scene: Scene = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let settings = RunSettings {
+            spacing_m: 0.008,
+            kernel: KernelKind::Cubic,
+            end_time_s: None,
+        };
+        let mut sim = Simulation::<CubicSpline>::new(&scene, &settings);
+        sim.sort_and_search();
+        let support2 = (CubicSpline::SUPPORT * sim.h).powi(2);
+        let (mut reused, mut checked) = (0, 0);
+        for _ in 0..150 {
+            let dt = sim.time_step();
+            sim.step(dt).unwrap();
+            if !sim.candidates_valid() {
+                continue;
+            }
+            reused += 1;
+            let ps = &sim.particles;
+            for i in 0..ps.len() {
+                if ps.kind[i] == ParticleKind::Dummy {
+                    continue;
+                }
+                for j in 0..ps.len() {
+                    let d2 = (ps.x[i] - ps.x[j]).powi(2) + (ps.y[i] - ps.y[j]).powi(2);
+                    if j != i && d2 < support2 {
+                        checked += 1;
+                        assert!(
+                            sim.candidates[i].contains(&(j as u32)),
+                            "step {}: pair ({i}, {j}) at {:.3} h is not a candidate",
+                            sim.steps,
+                            d2.sqrt() / sim.h
+                        );
+                    }
+                }
+            }
+        }
+        assert!(reused >= 30, "lists valid after only {reused} of 150 steps");
+        assert!(checked > 100_000, "{checked} pairs checked");
+    }
 }
