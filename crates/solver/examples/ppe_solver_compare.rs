@@ -41,6 +41,9 @@ fn main() {
     sim.keep_system = true;
     println!("| t (s) | unknowns | nnz | start | solver | iterations | true residual | median ms | ms / Jacobi's |");
     println!("|---|---|---|---|---|---|---|---|---|");
+    // How good the warm start is: its distance from the new solution and the
+    // residual it leaves, relative to the solution and to b.
+    let mut warm_rows = Vec::new();
     for t_probe in [0.05, 0.2, 0.4, 0.8] {
         while sim.t < t_probe {
             let dt = sim.time_step();
@@ -54,6 +57,11 @@ fn main() {
             let r: f64 = ax.iter().zip(&b).map(|(p, q)| (p - q) * (p - q)).sum();
             r.sqrt() / b.iter().map(|v| v * v).sum::<f64>().sqrt()
         };
+        let mut exact = warm.clone();
+        SsorBiCgStab::default().solve(team, &a, &b, &mut exact, 1e-12, 10_000, 1.4);
+        let norm = |v: &[f64]| v.iter().map(|e| e * e).sum::<f64>().sqrt();
+        let diff: Vec<f64> = exact.iter().zip(&warm).map(|(p, q)| p - q).collect();
+        warm_rows.push((sim.t, norm(&diff) / norm(&exact), true_res(&warm)));
         for (start, x0) in [("zero", &zero), ("warm", &warm)] {
             let mut jacobi_ms = f64::NAN;
             let mut solvers: Vec<NamedSolver> = vec![(
@@ -127,5 +135,11 @@ fn main() {
                 );
             }
         }
+    }
+    println!();
+    println!("| t (s) | warm start: ||x_warm - x|| / ||x|| | ||b - A x_warm|| / ||b|| |");
+    println!("|---|---|---|");
+    for (t, d, r) in warm_rows {
+        println!("| {t:.2} | {d:.3} | {r:.3} |");
     }
 }
