@@ -367,6 +367,21 @@ pub struct SkipRow {
     pub samples_identical: bool,
 }
 
+/// A skip measured: a case whose gate plate was removed once clear, against
+/// the same case keeping it (`numerics.drop_clear_gate = false`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GateSkipRow {
+    pub case: String,
+    pub spacing_m: f64,
+    pub dropped_at_s: f64,
+    pub drop_wall_s: f64,
+    pub keep_wall_s: f64,
+    pub drop_mre_pct: f64,
+    pub keep_mre_pct: f64,
+    /// Largest front difference between the two runs over common samples.
+    pub max_front_diff_m: f64,
+}
+
 /// What one bench run produced.
 #[derive(Clone, Debug)]
 pub struct BenchReport {
@@ -379,6 +394,7 @@ pub struct BenchReport {
     pub loadavg_end: String,
     pub profile: Option<Result<Profile, String>>,
     pub skips: Vec<SkipRow>,
+    pub gate_skips: Vec<GateSkipRow>,
     /// Against the previous run (bench.csv as it was before this run).
     pub previous_comparisons: Vec<(String, Option<Comparison>)>,
     pub wall_s: f64,
@@ -632,12 +648,14 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
     }
     let mut rows = Vec::new();
     let mut skips = Vec::new();
+    let mut gate_skips = Vec::new();
     for (case, scene) in cases.iter().zip(&scenes) {
         let spec = CaseSpec {
             scene: root.join(case.scene),
             spacing_m: case.spacing_m,
             kernel: case.kernel,
             end_time_s: case.end_time_s,
+            overrides: Vec::new(),
         };
         let mut runs = Vec::new();
         for rep in 0..reps {
@@ -701,6 +719,45 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
             auto_mre_pct: short_mre.0,
             samples_identical,
         });
+        // A case whose gate was dropped once clear, once more keeping it.
+        if let Some(dropped_at_s) = full.summary.gate_dropped_at_s {
+            let kept = run_child(
+                &CaseSpec {
+                    overrides: vec!["numerics.drop_clear_gate=false".into()],
+                    ..spec.clone()
+                },
+                &work,
+                &format!("{}-gate", case.key),
+                &[],
+                &[],
+            )?;
+            let kept_mre = front_mre(root, case, scene, &kept)?;
+            let max_front_diff_m = full
+                .t_s
+                .iter()
+                .zip(&full.front_x_m)
+                .filter_map(|(t, x)| {
+                    let k = kept.t_s.iter().position(|kt| kt.to_bits() == t.to_bits())?;
+                    Some((x - kept.front_x_m[k]).abs())
+                })
+                .fold(0.0, f64::max);
+            if opts.progress {
+                eprintln!(
+                    "bench: {} keeping the gate: {:.2} s",
+                    case.key, kept.summary.wall_time.total_s
+                );
+            }
+            gate_skips.push(GateSkipRow {
+                case: case.key.clone(),
+                spacing_m: case.spacing_m,
+                dropped_at_s,
+                drop_wall_s: rows.last().map_or(f64::NAN, |r: &CaseRow| r.wall_median_s),
+                keep_wall_s: kept.summary.wall_time.total_s,
+                drop_mre_pct: mre.0,
+                keep_mre_pct: kept_mre.0,
+                max_front_diff_m,
+            });
+        }
     }
     let prof = if opts.profile {
         if opts.progress {
@@ -736,6 +793,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         loadavg_end,
         profile: prof,
         skips,
+        gate_skips,
         previous_comparisons,
         wall_s: started.elapsed().as_secs_f64(),
     };
@@ -919,6 +977,35 @@ fn readme(
                 "**no**"
             }
         );
+    }
+    if !rep.gate_skips.is_empty() {
+        s.push_str("\n## Skips: removing the gate once it is clear\n\n");
+        s.push_str(
+            "A lifted gate's plate (and its dummies) is removed once no fluid particle is within \
+             the kernel support of it (`numerics.drop_clear_gate`, on by default). Its rows are \
+             then a block of the PPE with a zero source, decoupled from the fluid, so removing \
+             it changes the fluid's equations not at all; the runs still differ at round-off (the \
+             SSOR blocks are cut by row count, so the preconditioner changes), and the flow's \
+             chaos amplifies that. Each case with a gate once more, keeping the gate to the end; \
+             wall times: the median above, the single run.\n\n\
+             | case | gate removed at s | wall s (removed) | wall s (kept) | wall ratio | front MRE % (removed) | front MRE % (kept) | MRE change, points | largest front difference (spacings) |\n\
+             |---|---|---|---|---|---|---|---|---|\n",
+        );
+        for g in &rep.gate_skips {
+            let _ = writeln!(
+                s,
+                "| {} | {:.3} | {:.2} | {:.2} | {:.3} | {} | {} | {:+.2} | {:.2} |",
+                g.case,
+                g.dropped_at_s,
+                g.drop_wall_s,
+                g.keep_wall_s,
+                g.drop_wall_s / g.keep_wall_s,
+                fmt(g.drop_mre_pct, 2),
+                fmt(g.keep_mre_pct, 2),
+                g.drop_mre_pct - g.keep_mre_pct,
+                g.max_front_diff_m / g.spacing_m
+            );
+        }
     }
     s.push_str("\n## Against the baseline\n\n");
     match baseline {

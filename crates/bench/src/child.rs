@@ -19,6 +19,9 @@ pub struct CaseSpec {
     pub spacing_m: f64,
     pub kernel: KernelKind,
     pub end_time_s: Option<f64>,
+    /// Scene overrides, `key=value` as for `isph run --set`.
+    #[serde(default)]
+    pub overrides: Vec<String>,
 }
 
 /// What a child reports.
@@ -45,7 +48,13 @@ pub fn status_kb(status: &str, key: &str) -> Option<u64> {
 
 fn run_spec(spec: &CaseSpec) -> Result<ChildResult, String> {
     let start = Instant::now();
-    let scene = isph_io::load_scene(&spec.scene).map_err(|e| e.to_string())?;
+    let overrides = spec
+        .overrides
+        .iter()
+        .map(|o| isph_io::parse_override(o))
+        .collect::<Result<Vec<_>, _>>()?;
+    let scene =
+        isph_io::load_scene_with_overrides(&spec.scene, &overrides).map_err(|e| e.to_string())?;
     let settings = RunSettings {
         spacing_m: spec.spacing_m,
         kernel: spec.kernel,

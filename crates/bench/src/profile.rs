@@ -217,6 +217,7 @@ pub fn profile_short_case(root: &Path, work: &Path, quick: bool) -> Result<Profi
         spacing_m: dr,
         kernel: KernelKind::Cubic,
         end_time_s: Some(end),
+        overrides: Vec::new(),
     };
     std::fs::create_dir_all(work).map_err(|e| e.to_string())?;
     let out = work.join("callgrind.out");

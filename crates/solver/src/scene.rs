@@ -233,6 +233,11 @@ pub struct Numerics {
     /// tank (beyond the paper; counted in the summary).
     #[serde(default = "yes")]
     pub wall_reflection: bool,
+    /// Remove the gate plate and its dummies once no fluid particle is
+    /// within the kernel support of it (a skip; `cargo xtask bench` measures
+    /// what it changes).
+    #[serde(default = "yes")]
+    pub drop_clear_gate: bool,
 }
 
 fn d_h_over_dr() -> f64 {
@@ -291,6 +296,7 @@ impl Default for Numerics {
             ppe_ssor_omega: d_omega(),
             time_shift_s: 0.0,
             wall_reflection: true,
+            drop_clear_gate: true,
         }
     }
 }

@@ -312,7 +312,7 @@ impl<K: Kernel> Simulation<K> {
         self.steps += 1;
         self.t += dt;
         self.check_and_remove()?;
-        if self.gate_present {
+        if self.gate_present && self.scene.numerics.drop_clear_gate {
             self.drop_gate_if_clear();
         }
         let t_end = Instant::now();
@@ -886,5 +886,46 @@ mod tests {
         }
         assert!(reused >= 30, "lists valid after only {reused} of 150 steps");
         assert!(checked > 100_000, "{checked} pairs checked");
+    }
+}
+
+#[cfg(test)]
+mod gate_tests {
+    use super::*;
+
+    /// The clear gate is removed by default and kept with
+    /// `numerics.drop_clear_gate = false`; until the removal both runs are
+    /// the same computation, bit for bit.
+    #[test]
+    fn a_clear_gate_is_removed_unless_the_scene_keeps_it() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../studies/scenes/cruchaga_2007.toml"
+        );
+        let mut scene: Scene = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let settings = RunSettings {
+            spacing_m: 0.008,
+            kernel: KernelKind::Cubic,
+            end_time_s: Some(0.4),
+        };
+        let dropped = run(&scene, &settings, &mut crate::Quiet).unwrap();
+        scene.numerics.drop_clear_gate = false;
+        let kept = run(&scene, &settings, &mut crate::Quiet).unwrap();
+        let at = dropped
+            .summary
+            .gate_dropped_at_s
+            .expect("the gate clears by 0.4 s");
+        assert_eq!(kept.summary.gate_dropped_at_s, None);
+        assert!(kept.summary.particles.gate > 0);
+        let before: Vec<_> = dropped.samples.iter().filter(|s| s.t_s < at).collect();
+        assert!(
+            before.len() >= 5,
+            "{} samples before the drop at {at} s",
+            before.len()
+        );
+        for (a, b) in before.iter().zip(&kept.samples) {
+            assert_eq!(a.t_s.to_bits(), b.t_s.to_bits());
+            assert_eq!(a.values, b.values, "t = {} s", a.t_s);
+        }
     }
 }
