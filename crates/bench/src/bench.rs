@@ -950,6 +950,13 @@ fn readme(
             );
         }
     }
+    s.push_str(
+        "\n## Skips\n\nBy construction, with no other path to compare: dummy particles are \
+         no PPE unknowns and get no neighbour lists or density sums of their own (each copies \
+         its wall particle's pressure and density); probes are evaluated at the sample times \
+         only; snapshots are made only at the times a scene or study asks for. Measured below: \
+         stopping at the end of the reference window, and removing a clear gate.\n",
+    );
     s.push_str("\n## Skips: stopping at the end of the reference window\n\n");
     s.push_str(
         "A study that only scores the front against a reference may stop where the reference \
