@@ -380,6 +380,8 @@ pub struct GateSkipRow {
     pub keep_mre_pct: f64,
     /// Largest front difference between the two runs over common samples.
     pub max_front_diff_m: f64,
+    /// Both runs have the same sample times and fronts, bit for bit.
+    pub samples_identical: bool,
 }
 
 /// What one bench run produced.
@@ -732,6 +734,17 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
                 &[],
             )?;
             let kept_mre = front_mre(root, case, scene, &kept)?;
+            let samples_identical = full.t_s.len() == kept.t_s.len()
+                && full
+                    .t_s
+                    .iter()
+                    .zip(&kept.t_s)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+                && full
+                    .front_x_m
+                    .iter()
+                    .zip(&kept.front_x_m)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
             let max_front_diff_m = full
                 .t_s
                 .iter()
@@ -756,6 +769,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
                 drop_mre_pct: mre.0,
                 keep_mre_pct: kept_mre.0,
                 max_front_diff_m,
+                samples_identical,
             });
         }
     }
@@ -989,19 +1003,21 @@ fn readme(
         s.push_str("\n## Skips: removing the gate once it is clear\n\n");
         s.push_str(
             "A lifted gate's plate (and its dummies) is removed once no fluid particle is within \
-             the kernel support of it (`numerics.drop_clear_gate`, on by default). Its rows are \
-             then a block of the PPE with a zero source, decoupled from the fluid, so removing \
-             it changes the fluid's equations not at all; the runs still differ at round-off (the \
-             SSOR blocks are cut by row count, so the preconditioner changes), and the flow's \
-             chaos amplifies that. Each case with a gate once more, keeping the gate to the end; \
-             wall times: the median above, the single run.\n\n\
-             | case | gate removed at s | wall s (removed) | wall s (kept) | wall ratio | front MRE % (removed) | front MRE % (kept) | MRE change, points | largest front difference (spacings) |\n\
-             |---|---|---|---|---|---|---|---|---|\n",
+             the kernel support of it (`numerics.drop_clear_gate`, on by default). No fluid \
+             particle then has the plate in its support, and a plate particle, with no fluid in \
+             its own, has rho* below beta rho0: a free-surface particle (p = 0), no PPE unknown. \
+             Removing the plate changes no fluid equation, so the runs should agree; were the \
+             PPE systems to differ at all, round-off and the flow's chaos would show it. Each \
+             case with a gate once more, keeping the gate to the end; wall times: the median \
+             above, the single run. Front samples identical: every front sample of the two runs \
+             equal, bit for bit.\n\n\
+             | case | gate removed at s | wall s (removed) | wall s (kept) | wall ratio | front MRE % (removed) | front MRE % (kept) | MRE change, points | largest front difference (m) | front samples identical |\n\
+             |---|---|---|---|---|---|---|---|---|---|\n",
         );
         for g in &rep.gate_skips {
             let _ = writeln!(
                 s,
-                "| {} | {:.3} | {:.2} | {:.2} | {:.3} | {} | {} | {:+.2} | {:.2} |",
+                "| {} | {:.3} | {:.2} | {:.2} | {:.3} | {} | {} | {:+.2} | {:.1e} | {} |",
                 g.case,
                 g.dropped_at_s,
                 g.drop_wall_s,
@@ -1010,7 +1026,8 @@ fn readme(
                 fmt(g.drop_mre_pct, 2),
                 fmt(g.keep_mre_pct, 2),
                 g.drop_mre_pct - g.keep_mre_pct,
-                g.max_front_diff_m / g.spacing_m
+                g.max_front_diff_m,
+                if g.samples_identical { "yes" } else { "no" }
             );
         }
     }
