@@ -223,17 +223,5 @@ fn efficiency(report_only: bool, run: RunArgs) -> ExitCode {
             }
         }
     }
-    match isph_bench::efficiency_report(&root(), &studies) {
-        Ok(()) => {
-            println!(
-                "report: {}",
-                root().join("reports/efficiency/README.md").display()
-            );
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("{e}");
-            ExitCode::from(2)
-        }
-    }
+    isph_bench::efficiency::efficiency_exit_code(&root(), &studies)
 }

@@ -442,6 +442,24 @@ fn f(x: f64, d: usize) -> String {
 }
 
 /// Read the studies, write reports/efficiency/README.md and its figures.
+/// What `cargo xtask efficiency` and the bench binary print and exit with
+/// after the report: 0 and its path, or 2 and the error.
+pub fn efficiency_exit_code(root: &Path, studies: &[&str]) -> std::process::ExitCode {
+    match efficiency_report(root, studies) {
+        Ok(()) => {
+            println!(
+                "report: {}",
+                root.join("reports/efficiency/README.md").display()
+            );
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
 pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String> {
     let mut points = Vec::new();
     for s in study_names {

@@ -65,19 +65,7 @@ fn main() -> ExitCode {
             } else {
                 names
             };
-            match isph_bench::efficiency_report(&root(), &names) {
-                Ok(()) => {
-                    println!(
-                        "report: {}",
-                        root().join("reports/efficiency/README.md").display()
-                    );
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    ExitCode::from(2)
-                }
-            }
+            isph_bench::efficiency::efficiency_exit_code(&root(), &names)
         }
         _ => {
             eprintln!("{usage}");
