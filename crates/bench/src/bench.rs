@@ -372,7 +372,6 @@ pub struct SkipRow {
 #[derive(Clone, Debug, PartialEq)]
 pub struct GateSkipRow {
     pub case: String,
-    pub spacing_m: f64,
     pub dropped_at_s: f64,
     pub drop_wall_s: f64,
     pub keep_wall_s: f64,
@@ -762,7 +761,6 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
             }
             gate_skips.push(GateSkipRow {
                 case: case.key.clone(),
-                spacing_m: case.spacing_m,
                 dropped_at_s,
                 drop_wall_s: rows.last().map_or(f64::NAN, |r: &CaseRow| r.wall_median_s),
                 keep_wall_s: kept.summary.wall_time.total_s,

@@ -263,8 +263,6 @@ pub struct SsorBiCgStab {
     local: Vec<u32>,
     split: Vec<RowSplit>,
     bounds: Vec<usize>,
-    diag: Vec<f64>,
-    inv_diag: Vec<f64>,
     /// The matrix scaled to a unit diagonal, D^-1/2 A D^-1/2, and D^-1/2.
     scaled: Vec<f64>,
     unscale: Vec<f64>,
@@ -312,10 +310,11 @@ struct Sweeps<'a> {
     local: &'a [u32],
     data: &'a [f64],
     split: &'a [RowSplit],
-    /// D / omega.
-    diag: &'a [f64],
-    /// omega / D: a product, not a division, on the sweeps' critical path.
-    inv_diag: &'a [f64],
+    /// D / omega of the unit-diagonal matrix: 1 / omega.
+    diag: f64,
+    /// omega / D = omega: a product, not a division, on the sweeps'
+    /// critical path.
+    inv_diag: f64,
     /// D^-1/2 of the unscaled matrix: the sweeps work on D^-1/2 A D^-1/2.
     unscale: &'a [f64],
     block_len: usize,
@@ -340,7 +339,7 @@ impl Sweeps<'_> {
                     acc -= *self.data.get_unchecked(k)
                         * *y.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
-                *y.get_unchecked_mut(li) = acc * *self.inv_diag.get_unchecked(i);
+                *y.get_unchecked_mut(li) = acc * self.inv_diag;
             }
         }
     }
@@ -358,27 +357,27 @@ impl Sweeps<'_> {
                     acc -= *self.data.get_unchecked(k)
                         * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
                 }
-                *t.get_unchecked_mut(li) = acc * *self.inv_diag.get_unchecked(i);
+                *t.get_unchecked_mut(li) = acc * self.inv_diag;
             }
         }
     }
 
     fn backward(&self, team: &Team, t: &mut [f64]) {
-        assert_eq!(t.len(), self.diag.len());
+        assert_eq!(t.len(), self.unscale.len());
         team.chunks_mut(t, self.block_len, |start, tb| {
             self.backward_block(start, tb)
         });
     }
 
     fn forward(&self, team: &Team, y: &mut [f64]) {
-        assert_eq!(y.len(), self.diag.len());
+        assert_eq!(y.len(), self.unscale.len());
         team.chunks_mut(y, self.block_len, |start, yb| self.forward_block(start, yb));
     }
 
     /// out = (D/omega + U) v.
     fn upper_product(&self, v: &[f64], out: &mut [f64]) {
         for i in 0..v.len() {
-            let mut acc = self.diag[i] * v[i];
+            let mut acc = self.diag * v[i];
             let start = i / self.block_len * self.block_len;
             for k in self.split[i].diag_pos + 1..self.split[i].hi {
                 acc += self.data[k] * v[start + self.local[k] as usize];
@@ -390,12 +389,12 @@ impl Sweeps<'_> {
     /// Block `start` of out = A^ v = t + M1^-1 (v - (2 - omega) (D/omega) t
     /// + O t), given t = M2^-1 v in full (O: the entries outside the blocks).
     fn product_block(&self, start: usize, v: &[f64], k_scale: f64, t: &[f64], ob: &mut [f64]) {
-        assert!(v.len() == t.len() && v.len() == self.diag.len() && start + ob.len() <= v.len());
+        assert!(v.len() == t.len() && v.len() == self.unscale.len() && start + ob.len() <= v.len());
         for (li, o) in ob.iter_mut().enumerate() {
             let i = start + li;
             // SAFETY: as for the sweeps; t has n elements.
             unsafe {
-                let mut acc = v[i] - k_scale * self.diag.get_unchecked(i) * t[i];
+                let mut acc = v[i] - k_scale * self.diag * t[i];
                 for k in *self.indptr.get_unchecked(i)..self.split.get_unchecked(i).lo {
                     acc += *self.data.get_unchecked(k)
                         * *t.get_unchecked(*self.local.get_unchecked(k) as usize);
@@ -445,8 +444,6 @@ impl SsorBiCgStab {
         assert!(omega > 0.0 && omega < 2.0, "SSOR needs 0 < omega < 2");
         let n = b.len();
         for v in [
-            &mut self.diag,
-            &mut self.inv_diag,
             &mut self.unscale,
             &mut self.y,
             &mut self.r,
@@ -497,9 +494,6 @@ impl SsorBiCgStab {
                 *unscale = 1.0 / d.sqrt();
             },
         );
-        // SSOR of the unit-diagonal matrix: D^-1/2 A D^-1/2 = I + L + U.
-        self.diag.fill(1.0 / omega);
-        self.inv_diag.fill(omega);
         // Block-local columns and the scaled entries, chunks of rows in
         // parallel.
         self.local.resize(data.len(), 0);
@@ -536,8 +530,9 @@ impl SsorBiCgStab {
             local: &self.local,
             data: &self.scaled,
             split: &self.split,
-            diag: &self.diag,
-            inv_diag: &self.inv_diag,
+            // SSOR of the unit-diagonal matrix: D^-1/2 A D^-1/2 = I + L + U.
+            diag: 1.0 / omega,
+            inv_diag: omega,
             unscale: &self.unscale,
             block_len,
         };

@@ -82,7 +82,7 @@ pub struct Simulation<K: Kernel> {
     /// The threads of this run's parallel loops (rayon's current count).
     team: Team,
     max_accel: f64,
-    pub times: PhaseTimes,
+    times: PhaseTimes,
     left_tank: usize,
     mass_left: f64,
     gate_dropped_at: Option<f64>,
