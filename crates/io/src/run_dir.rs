@@ -718,6 +718,10 @@ mod tests {
             wall_reflections: 3,
             max_wall_penetration_m: 1e-4,
             wall_time: PhaseTimes::default(),
+            scheme: Default::default(),
+            kernel_correction_fallbacks: 2,
+            shift_largest_m: 1.5e-5,
+            shift_capped: 1,
             threads: 2,
             solver_version: isph_solver::SOLVER_VERSION.into(),
         };

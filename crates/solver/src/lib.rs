@@ -15,6 +15,7 @@ pub mod particles;
 pub mod pressure_poisson;
 pub mod probes;
 pub mod scene;
+pub mod scheme;
 pub mod solver;
 pub mod source;
 pub mod team;
@@ -22,7 +23,7 @@ pub mod team;
 pub use kernel::KernelKind;
 pub use output::{
     Observer, ParticleCounts, PhaseTimes, Quiet, RunFault, RunOutput, RunSettings, Sample,
-    Snapshot, Stat, StepRecord, Summary,
+    Snapshot, Stage, StageTimes, Stat, StepRecord, Summary,
 };
 pub use particles::ParticleKind;
 pub use scene::{Scene, SceneError};

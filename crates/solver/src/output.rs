@@ -61,21 +61,87 @@ pub struct ParticleCounts {
     pub total: usize,
 }
 
-/// Wall time spent in each phase of the step loop (s).
+/// The named stages of a step, in the order `Simulation::step` runs them
+/// (a stage may run twice a step: neighbours and density, at r^n and r*).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    Neighbours,
+    Density,
+    Shifting,
+    Predictor,
+    FreeSurface,
+    KernelCorrection,
+    PpeSource,
+    Assembly,
+    Solve,
+    Corrector,
+    Checks,
+}
+
+/// Wall time of each stage of the step loop (s), named as the stages.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PhaseTimes {
+pub struct StageTimes {
     /// Cell sort, permutation of the arrays and candidate search.
     pub neighbours_s: f64,
-    /// Pair kernels (grad W, F_ij) with the summation density, at r^n and
-    /// at r*, and the free-surface marks.
+    /// Pair kernels (grad W, F_ij) with the summation density, r^n and r*.
     pub density_s: f64,
-    /// PPE matrix and source.
+    /// Particle shifting (and its velocity correction).
+    pub shifting_s: f64,
+    /// Predictor: gravity and viscosity, r*.
+    pub predictor_s: f64,
+    pub free_surface_s: f64,
+    /// Renormalisation matrices.
+    pub kernel_correction_s: f64,
+    pub ppe_source_s: f64,
+    /// PPE matrix.
     pub assembly_s: f64,
-    /// The PPE solve, with its preconditioner's set-up.
+    /// The PPE solve with its preconditioner's set-up, and the pressure
+    /// scatter.
     pub solve_s: f64,
-    /// Predictor, corrector, pressure scatter, checks and the gate.
+    /// Pressure gradient and position update.
+    pub corrector_s: f64,
+    /// Non-finite values, wall crossings, outflow and the gate.
+    pub checks_s: f64,
+}
+
+/// Wall time spent in each phase of the step loop (s): five phases that
+/// group the stages (the bench's shares), and every stage on its own.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseTimes {
+    /// Stage `neighbours`.
+    pub neighbours_s: f64,
+    /// Stages `density` and `free_surface`.
+    pub density_s: f64,
+    /// Stages `kernel_correction`, `ppe_source` and `assembly`.
+    pub assembly_s: f64,
+    /// Stage `solve`.
+    pub solve_s: f64,
+    /// Stages `shifting`, `predictor`, `corrector` and `checks`.
     pub rest_s: f64,
     pub total_s: f64,
+    #[serde(default)]
+    pub stages: StageTimes,
+}
+
+impl PhaseTimes {
+    pub fn add(&mut self, stage: Stage, seconds: f64) {
+        let s = &mut self.stages;
+        let (phase, own) = match stage {
+            Stage::Neighbours => (&mut self.neighbours_s, &mut s.neighbours_s),
+            Stage::Density => (&mut self.density_s, &mut s.density_s),
+            Stage::FreeSurface => (&mut self.density_s, &mut s.free_surface_s),
+            Stage::KernelCorrection => (&mut self.assembly_s, &mut s.kernel_correction_s),
+            Stage::PpeSource => (&mut self.assembly_s, &mut s.ppe_source_s),
+            Stage::Assembly => (&mut self.assembly_s, &mut s.assembly_s),
+            Stage::Solve => (&mut self.solve_s, &mut s.solve_s),
+            Stage::Shifting => (&mut self.rest_s, &mut s.shifting_s),
+            Stage::Predictor => (&mut self.rest_s, &mut s.predictor_s),
+            Stage::Corrector => (&mut self.rest_s, &mut s.corrector_s),
+            Stage::Checks => (&mut self.rest_s, &mut s.checks_s),
+        };
+        *phase += seconds;
+        *own += seconds;
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -133,6 +199,19 @@ pub struct Summary {
     #[serde(default)]
     pub max_wall_penetration_m: f64,
     pub wall_time: PhaseTimes,
+    /// The scheme's ingredients as run (preset and options).
+    #[serde(default)]
+    pub scheme: crate::scheme::Scheme,
+    /// Fluid particle-steps whose renormalisation matrix was near-singular
+    /// and fell back to the uncorrected gradient.
+    #[serde(default)]
+    pub kernel_correction_fallbacks: usize,
+    /// Largest single shift of a particle (m), and particle-steps whose shift
+    /// hit the cap.
+    #[serde(default)]
+    pub shift_largest_m: f64,
+    #[serde(default)]
+    pub shift_capped: usize,
     pub threads: usize,
     pub solver_version: String,
 }

@@ -1,11 +1,16 @@
 //! Particle data as a structure of arrays, kept sorted by neighbour cell.
+//!
+//! Every array is declared once, in `particle_arrays!`: `push`, `permute`
+//! and `retain` are generated from that list, so an array missing from one
+//! of them cannot compile.
 
 use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[repr(u8)]
 pub enum ParticleKind {
     /// Water; moves.
+    #[default]
     Fluid = 0,
     /// The row of wall particles whose pressure the PPE solves (Fig. 3).
     Wall = 1,
@@ -31,28 +36,75 @@ impl ParticleKind {
     }
 }
 
-/// All particles, structure of arrays. Index order changes every step (cell
-/// sort); `id` is the stable identity.
-#[derive(Clone, Debug, Default)]
-pub struct Particles {
-    pub id: Vec<u32>,
-    pub kind: Vec<ParticleKind>,
-    pub x: Vec<f64>,
-    pub y: Vec<f64>,
-    pub vx: Vec<f64>,
-    pub vy: Vec<f64>,
-    pub mass: Vec<f64>,
-    pub rho: Vec<f64>,
-    pub p: Vec<f64>,
+/// Declares `Particles` and `PermuteScratch` from one list of arrays; each
+/// array starts at its type's default when a particle is pushed.
+macro_rules! particle_arrays {
+    ($( $(#[$doc:meta])* $name:ident : $ty:ty ),* $(,)?) => {
+        /// All particles, structure of arrays. Index order changes with every
+        /// cell sort; `id` is the stable identity.
+        #[derive(Clone, Debug, Default)]
+        pub struct Particles {
+            $( $(#[$doc])* pub $name: Vec<$ty>, )*
+        }
+
+        /// Reusable buffers of `Particles::permute`, one per array, so that
+        /// the step loop does not allocate.
+        #[derive(Default)]
+        pub struct PermuteScratch {
+            inverse: Vec<u32>,
+            $( $name: Vec<$ty>, )*
+        }
+
+        impl Particles {
+            fn push_defaults(&mut self) {
+                $( self.$name.push(<$ty>::default()); )*
+            }
+            fn permute_all(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
+                $( apply(&mut self.$name, order, &mut scratch.$name); )*
+            }
+            fn retain_all(&mut self, drop: &[bool]) {
+                $( keep(&mut self.$name, drop); )*
+            }
+        }
+    };
+}
+
+particle_arrays! {
+    id: u32,
+    kind: ParticleKind,
+    x: f64,
+    y: f64,
+    vx: f64,
+    vy: f64,
+    mass: f64,
+    rho: f64,
+    p: f64,
     /// For a dummy: index of the wall (or gate) particle on its wall normal.
     /// For every other particle: its own index.
-    pub mirror: Vec<u32>,
-    pub free_surface: Vec<bool>,
+    mirror: u32,
+    free_surface: bool,
     /// Position and velocity at the start of the current step (t^n).
-    pub x_prev: Vec<f64>,
-    pub y_prev: Vec<f64>,
-    pub vx_prev: Vec<f64>,
-    pub vy_prev: Vec<f64>,
+    x_prev: f64,
+    y_prev: f64,
+    vx_prev: f64,
+    vy_prev: f64,
+}
+
+fn apply<T: Copy>(v: &mut [T], order: &[u32], old: &mut Vec<T>) {
+    old.clear();
+    old.extend_from_slice(v);
+    for (new, &o) in order.iter().enumerate() {
+        v[new] = old[o as usize];
+    }
+}
+
+fn keep<T>(v: &mut Vec<T>, drop: &[bool]) {
+    let mut i = 0;
+    v.retain(|_| {
+        let keep = !drop[i];
+        i += 1;
+        keep
+    });
 }
 
 impl Particles {
@@ -63,30 +115,23 @@ impl Particles {
         self.x.is_empty()
     }
     pub fn push(&mut self, kind: ParticleKind, x: f64, y: f64, mirror: u32) {
-        self.id.push(self.x.len() as u32);
-        self.kind.push(kind);
-        self.x.push(x);
-        self.y.push(y);
-        self.vx.push(0.0);
-        self.vy.push(0.0);
-        self.mass.push(0.0);
-        self.rho.push(0.0);
-        self.p.push(0.0);
-        self.mirror.push(mirror);
-        self.free_surface.push(false);
-        self.x_prev.push(x);
-        self.y_prev.push(y);
-        self.vx_prev.push(0.0);
-        self.vy_prev.push(0.0);
+        let i = self.len();
+        self.push_defaults();
+        self.id[i] = i as u32;
+        self.kind[i] = kind;
+        self.x[i] = x;
+        self.y[i] = y;
+        self.x_prev[i] = x;
+        self.y_prev[i] = y;
+        self.mirror[i] = mirror;
     }
     pub fn count(&self, kind: ParticleKind) -> usize {
         self.kind.iter().filter(|k| **k == kind).count()
     }
 
     /// Reorder every array by `order` (new index -> old index), remapping the
-    /// mirror links. The scratch buffers keep their capacity between calls,
-    /// so the step loop does not allocate; an identity order (no particle
-    /// changed cell rank, the common case between two steps) costs one scan.
+    /// mirror links. An identity order (no particle changed cell rank, the
+    /// common case between two steps) costs one scan.
     pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
         let n = self.len();
         if order
@@ -96,35 +141,11 @@ impl Particles {
         {
             return;
         }
-        let inverse = &mut scratch.inverse;
-        inverse.resize(n, 0);
+        scratch.inverse.resize(n, 0);
         for (new, &old) in order.iter().enumerate() {
-            inverse[old as usize] = new as u32;
+            scratch.inverse[old as usize] = new as u32;
         }
-        fn apply<T: Copy>(v: &mut [T], order: &[u32], old: &mut Vec<T>) {
-            old.clear();
-            old.extend_from_slice(v);
-            for (new, &o) in order.iter().enumerate() {
-                v[new] = old[o as usize];
-            }
-        }
-        let scratch_f = &mut scratch.f64s;
-        let mut applyf = |v: &mut Vec<f64>| apply(v, order, scratch_f);
-        applyf(&mut self.x);
-        applyf(&mut self.y);
-        applyf(&mut self.vx);
-        applyf(&mut self.vy);
-        applyf(&mut self.mass);
-        applyf(&mut self.rho);
-        applyf(&mut self.p);
-        applyf(&mut self.x_prev);
-        applyf(&mut self.y_prev);
-        applyf(&mut self.vx_prev);
-        applyf(&mut self.vy_prev);
-        apply(&mut self.id, order, &mut scratch.u32s);
-        apply(&mut self.kind, order, &mut scratch.kinds);
-        apply(&mut self.free_surface, order, &mut scratch.bools);
-        apply(&mut self.mirror, order, &mut scratch.u32s);
+        self.permute_all(order, scratch);
         for m in self.mirror.iter_mut() {
             *m = scratch.inverse[*m as usize];
         }
@@ -142,31 +163,7 @@ impl Particles {
                 k += 1;
             }
         }
-        macro_rules! keep {
-            ($v:expr) => {{
-                let mut i = 0;
-                $v.retain(|_| {
-                    let keep = !drop[i];
-                    i += 1;
-                    keep
-                });
-            }};
-        }
-        keep!(self.id);
-        keep!(self.kind);
-        keep!(self.x);
-        keep!(self.y);
-        keep!(self.vx);
-        keep!(self.vy);
-        keep!(self.mass);
-        keep!(self.rho);
-        keep!(self.p);
-        keep!(self.mirror);
-        keep!(self.free_surface);
-        keep!(self.x_prev);
-        keep!(self.y_prev);
-        keep!(self.vx_prev);
-        keep!(self.vy_prev);
+        self.retain_all(drop);
         for m in self.mirror.iter_mut() {
             let nm = new_index[*m as usize];
             assert!(nm != u32::MAX, "a kept dummy lost its wall particle");
@@ -175,12 +172,54 @@ impl Particles {
     }
 }
 
-/// Reusable buffers of `Particles::permute`.
-#[derive(Default)]
-pub struct PermuteScratch {
-    inverse: Vec<u32>,
-    f64s: Vec<f64>,
-    u32s: Vec<u32>,
-    kinds: Vec<ParticleKind>,
-    bools: Vec<bool>,
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn permute_and_retain_move_every_array_together() {
+        let mut ps = Particles::default();
+        for i in 0..6 {
+            let kind = if i % 3 == 2 {
+                ParticleKind::Dummy
+            } else {
+                ParticleKind::Wall
+            };
+            // Dummies 2 and 5 mirror particles 1 and 4.
+            let mirror = if kind == ParticleKind::Dummy {
+                i - 1
+            } else {
+                i
+            };
+            ps.push(kind, i as f64, 10.0 + i as f64, mirror);
+            ps.p[i as usize] = 100.0 + i as f64;
+        }
+        let order = [5u32, 4, 3, 2, 1, 0];
+        ps.permute(&order, &mut PermuteScratch::default());
+        for n in 0..6 {
+            let old = order[n] as f64;
+            assert_eq!(ps.x[n], old);
+            assert_eq!(ps.y[n], 10.0 + old);
+            assert_eq!(ps.x_prev[n], old);
+            assert_eq!(ps.p[n], 100.0 + old);
+            assert_eq!(ps.id[n], order[n]);
+            let m = ps.mirror[n] as usize;
+            if ps.kind[n] == ParticleKind::Dummy {
+                assert_eq!(ps.id[m] + 1, ps.id[n]);
+            } else {
+                assert_eq!(m, n);
+            }
+        }
+        // Drop the wall particle of id 3 (now at index 2): ids 0,1,2,4,5 stay.
+        let drop: Vec<bool> = ps.id.iter().map(|&id| id == 3).collect();
+        ps.retain(&drop);
+        assert_eq!(ps.len(), 5);
+        assert_eq!(ps.id, vec![5, 4, 2, 1, 0]);
+        assert_eq!(ps.p, vec![105.0, 104.0, 102.0, 101.0, 100.0]);
+        for n in 0..5 {
+            if ps.kind[n] == ParticleKind::Dummy {
+                assert_eq!(ps.id[ps.mirror[n] as usize] + 1, ps.id[n]);
+            }
+        }
+    }
 }

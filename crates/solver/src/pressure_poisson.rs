@@ -1,7 +1,8 @@
 //! Assembly of the pressure Poisson equation (paper eq. 14) over fluid, wall
 //! and gate particles:
 //!
-//!   div(grad p / rho*)_i = (rho0 - rho*_i) / (rho0 dt^2),
+//!   div(grad p / rho*)_i = source_i  (eq. 14's (rho0 - rho*_i) / (rho0 dt^2)
+//!                                     or another `scheme::ppe_source`),
 //!
 //! with the Laplacian of Shao & Lo (2003) (paper eq. 7)
 //!
@@ -50,8 +51,8 @@ pub struct PpeInput<'a> {
     /// Warm start: the pressure of the last step.
     pub p_old: &'a [f64],
     pub pairs: &'a [Vec<Pair>],
-    pub rho0: f64,
-    pub dt: f64,
+    /// Source of every particle's row (`scheme::ppe_source`).
+    pub source: &'a [f64],
 }
 
 impl PressurePoisson {
@@ -75,19 +76,10 @@ impl PressurePoisson {
         self.solution.resize(nu, 0.0);
         let unknown_of = &self.unknown_of;
         let particle_of = &self.particle_of;
-        let inv_dt2 = 1.0 / (inp.rho0 * inp.dt * inp.dt);
         // Right-hand side and warm start: cheap, on the calling thread.
         for (row, (b, x0)) in self.rhs.iter_mut().zip(&mut self.solution).enumerate() {
             let i = particle_of[row] as usize;
-            // A wall row is partly wetted more often than not, so its
-            // density deficit is missing fluid, not expansion: a wall
-            // pushes back under compression and never pulls.
-            let deficit = inp.rho[i] - inp.rho0;
-            *b = if inp.kind[i] == ParticleKind::Fluid {
-                deficit
-            } else {
-                deficit.max(0.0)
-            } * inv_dt2;
+            *b = inp.source[i];
             *x0 = inp.p_old[i];
         }
         team.for_each_mut(&mut self.rows, 256, |row, entries| {

@@ -238,6 +238,98 @@ pub struct Numerics {
     /// what it changes).
     #[serde(default = "yes")]
     pub drop_clear_gate: bool,
+    /// The scheme preset: "paper" (the paper's method, the default) or
+    /// "stabilised"; each option below, when given, replaces the preset's
+    /// choice (see `scheme::Scheme::of` and docs/stabilisation.md).
+    #[serde(default)]
+    pub scheme: SchemePreset,
+    /// Free-surface detection: "density" (eq. 17) or "divergence" (Lee et
+    /// al. 2008: div r below `free_surface_divergence`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free_surface: Option<FreeSurfaceKind>,
+    /// Threshold of the divergence test (2 inside a full 2D support).
+    #[serde(default = "d_div_r")]
+    pub free_surface_divergence: f64,
+    /// PPE source: "density_invariant" (eq. 14), "divergence_free" (div u*
+    /// / dt) or "mixed" (div u* / dt plus `ppe_relaxation` times eq. 14's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ppe_source: Option<PpeSourceKind>,
+    /// Weight of the density-invariant term of the mixed source.
+    #[serde(default = "d_relax")]
+    pub ppe_relaxation: f64,
+    /// Pressure gradient of the corrector: "symmetric" (eq. 15) or
+    /// "difference" (sum V_j (p_j - p_i) grad W).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pressure_gradient: Option<PressureGradientKind>,
+    /// Renormalised kernel gradients (Bonet & Lok 1999) in the pressure
+    /// gradient, the velocity divergence and the shift's Taylor correction.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel_correction: Option<bool>,
+    /// Particle shifting: "none" or "fickian" (Lind et al. 2012).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shifting: Option<ShiftingKind>,
+    /// A of the Fickian diffusion coefficient D = A h^2.
+    #[serde(default = "d_shift_a")]
+    pub shifting_coefficient: f64,
+    /// Largest shift of one step, in particle spacings.
+    #[serde(default = "d_shift_cap")]
+    pub shifting_max_dr: f64,
+    /// Taylor correction of the velocity at the shifted position.
+    #[serde(default = "yes")]
+    pub shifting_velocity_correction: bool,
+}
+
+fn d_div_r() -> f64 {
+    1.5
+}
+fn d_relax() -> f64 {
+    0.05
+}
+fn d_shift_a() -> f64 {
+    0.01
+}
+fn d_shift_cap() -> f64 {
+    0.05
+}
+
+/// A named set of scheme options.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SchemePreset {
+    /// The paper's method (Shao & Lo 2003 as restated in METHOD.md).
+    #[default]
+    Paper,
+    /// The stabilised scheme (docs/stabilisation.md).
+    Stabilised,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FreeSurfaceKind {
+    Density,
+    Divergence,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PpeSourceKind {
+    DensityInvariant,
+    DivergenceFree,
+    Mixed,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PressureGradientKind {
+    Symmetric,
+    Difference,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ShiftingKind {
+    None,
+    Fickian,
 }
 
 fn d_h_over_dr() -> f64 {
@@ -297,6 +389,17 @@ impl Default for Numerics {
             time_shift_s: 0.0,
             wall_reflection: true,
             drop_clear_gate: true,
+            scheme: SchemePreset::Paper,
+            free_surface: None,
+            free_surface_divergence: d_div_r(),
+            ppe_source: None,
+            ppe_relaxation: d_relax(),
+            pressure_gradient: None,
+            kernel_correction: None,
+            shifting: None,
+            shifting_coefficient: d_shift_a(),
+            shifting_max_dr: d_shift_cap(),
+            shifting_velocity_correction: true,
         }
     }
 }
@@ -577,6 +680,29 @@ impl Scene {
                 "is {}; allowed: |shift| below end_time_s + 1 s",
                 n.time_shift_s
             ),
+        );
+        need(
+            n.free_surface_divergence > 0.5 && n.free_surface_divergence < 2.0,
+            "numerics.free_surface_divergence",
+            format!(
+                "is {}; allowed: 0.5 < threshold < 2 (2 inside a full support)",
+                n.free_surface_divergence
+            ),
+        );
+        need(
+            n.ppe_relaxation >= 0.0 && n.ppe_relaxation <= 1.0,
+            "numerics.ppe_relaxation",
+            format!("is {}; allowed: 0 ..= 1", n.ppe_relaxation),
+        );
+        need(
+            n.shifting_coefficient >= 0.0 && n.shifting_coefficient <= 1.0,
+            "numerics.shifting_coefficient",
+            format!("is {}; allowed: 0 ..= 1", n.shifting_coefficient),
+        );
+        need(
+            n.shifting_max_dr > 0.0 && n.shifting_max_dr <= 0.5,
+            "numerics.shifting_max_dr",
+            format!("is {}; allowed: 0 < cap <= 0.5 spacings", n.shifting_max_dr),
         );
         if errs.is_empty() {
             Ok(())

@@ -1,13 +1,17 @@
-//! The two-step projection scheme (paper Fig. 2, eq. 11-16), one step:
+//! The two-step projection scheme (paper Fig. 2, eq. 11-16) as a list of
+//! named stages (`Simulation::step`), each a function of `scheme::*`
+//! chosen once per run (`Scheme::of` the scene's `[numerics]`):
 //!
-//! 1. cell sort and neighbour candidates (with a skin, so that one search
+//! 1. neighbours: cell sort and candidates (with a skin, so that one search
 //!    serves while no particle has moved half the skin since);
-//! 2. density at r^n (eq. 10), predictor with gravity and laminar viscosity
-//!    (eq. 8, 11-12): u* = u^n + (g + nu lap u) dt, r* = r^n + u* dt;
-//! 3. density rho* at r* (eq. 10), free surface rho* < beta rho0 (eq. 17);
-//! 4. pressure Poisson equation (eq. 14) over fluid, wall and gate particles;
+//! 2. density at r^n (eq. 10); shifting (optional, on r^n = the last step's
+//!    r^{n+1}: after the corrector); predictor with gravity and laminar
+//!    viscosity (eq. 8, 11-12): u* = u^n + (g + nu lap u) dt, r* = r^n + u* dt;
+//! 3. density rho* at r* (eq. 10), free surface, kernel correction
+//!    (optional), PPE source;
+//! 4. PPE assembly (eq. 7, 14) over fluid, wall and gate particles and solve;
 //! 5. corrector (eq. 6, 13, 15-16): u^{n+1} = u* - dt (grad p / rho*),
-//!    r^{n+1} = r^n + (u^n + u^{n+1}) dt / 2.
+//!    r^{n+1} = r^n + (u^n + u^{n+1}) dt / 2; checks, outflow and the gate.
 
 use crate::geometry;
 use crate::kernel::{CubicSpline, Kernel, KernelKind, QuarticSpline, QuinticSpline, WendlandC2};
@@ -18,8 +22,22 @@ use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
 use crate::probes;
 use crate::scene::{Outflow, PpePreconditioner, Scene, SceneError};
+use crate::scheme::shifting::ShiftScratch;
+use crate::scheme::{
+    boundary, density, free_surface, kernel_correction, ppe_source, pressure_gradient, shifting,
+    viscosity, Constants, Scheme, Shifting,
+};
 use crate::team::Team;
+use nalgebra::Matrix2;
 use std::time::Instant;
+
+/// What the solve stage hands to the step record.
+struct SolveReport {
+    iterations: usize,
+    relative_residual: f64,
+    converged: bool,
+    unknowns: usize,
+}
 
 /// Run one case to its end time (or until a fault, recorded in the output).
 /// Errors are problems of the input, found before any step is taken.
@@ -48,49 +66,77 @@ pub fn run(
     })
 }
 
-/// Solver state of one run, monomorphised per kernel.
-pub struct Simulation<K: Kernel> {
-    pub particles: Particles,
-    scene: Scene,
-    kernel_kind: KernelKind,
-    dr: f64,
-    h: f64,
-    rho0: f64,
-    nu: f64,
-    g: f64,
-    eta2: f64,
-    skin: f64,
-    /// Positions at the last neighbour search.
-    x_search: Vec<f64>,
-    y_search: Vec<f64>,
-    tank_length: f64,
-    wall_height: f64,
-    dummy_rows: usize,
-    gate_speed: f64,
-    gate_present: bool,
-    end_time: f64,
-    pub t: f64,
-    pub steps: usize,
+/// Neighbour search state: the cell grid, the candidate lists (with a
+/// skin) and the pairs at the current positions.
+#[derive(Default)]
+struct Neighbourhood {
     grid: CellGrid,
     order: Vec<u32>,
     scratch: PermuteScratch,
     candidates: Vec<Vec<u32>>,
     pairs: Vec<Vec<Pair>>,
+    /// Positions at the last search.
+    x_search: Vec<f64>,
+    y_search: Vec<f64>,
+}
+
+/// The PPE's buffers and Krylov solvers.
+#[derive(Default)]
+struct PressureSolve {
     ppe: PressurePoisson,
     krylov: BiCgStab,
     ssor: SsorBiCgStab,
-    /// The threads of this run's parallel loops (rayon's current count).
-    team: Team,
-    max_accel: f64,
-    times: PhaseTimes,
+    /// Per-particle source of the step (`scheme::ppe_source`).
+    source: Vec<f64>,
+}
+
+/// Per-step work arrays of the optional stages.
+#[derive(Default)]
+struct SchemeWork {
+    div_r: Vec<f64>,
+    /// Renormalisation matrices (empty when the correction is off).
+    l: Vec<Matrix2<f64>>,
+    shift: ShiftScratch,
+}
+
+/// What happened on the way, for the summary.
+#[derive(Default)]
+struct Tallies {
     left_tank: usize,
     mass_left: f64,
     gate_dropped_at: Option<f64>,
     wall_reflections: usize,
     max_wall_penetration: f64,
+    kernel_correction_fallbacks: usize,
+    shift_largest: f64,
+    shift_capped: usize,
+}
+
+/// Solver state of one run, monomorphised per kernel.
+pub struct Simulation<K: Kernel> {
+    pub particles: Particles,
+    scene: Scene,
+    kernel_kind: KernelKind,
+    scheme: Scheme,
+    c: Constants,
+    skin: f64,
+    dummy_rows: usize,
+    gate_speed: f64,
+    gate_present: bool,
+    end_time: f64,
     /// Neighbours of a particle inside a full lattice.
     lattice_neighbours: usize,
-    /// When set, every step keeps a copy of its PPE system (matrix, rhs) in
+    pub t: f64,
+    pub steps: usize,
+    nb: Neighbourhood,
+    pp: PressureSolve,
+    work: SchemeWork,
+    /// The threads of this run's parallel loops (rayon's current count).
+    team: Team,
+    max_accel: f64,
+    times: PhaseTimes,
+    tally: Tallies,
+    /// When set, every step keeps a copy of its PPE system in
     /// `last_system` (matrix, right-hand side, warm-start guess), for
     /// solver comparisons.
     pub keep_system: bool,
@@ -111,40 +157,32 @@ impl<K: Kernel> Simulation<K> {
         Simulation {
             particles: layout.particles,
             kernel_kind: settings.kernel,
-            dr,
-            h,
-            rho0: scene.fluid.density_kg_m3,
-            nu: scene.fluid.kinematic_viscosity_m2_s,
-            g: scene.fluid.gravity_m_s2,
-            eta2: (0.1 * h) * (0.1 * h),
+            scheme: Scheme::of(&scene.numerics),
+            c: Constants {
+                dr,
+                h,
+                rho0: scene.fluid.density_kg_m3,
+                nu: scene.fluid.kinematic_viscosity_m2_s,
+                g: scene.fluid.gravity_m_s2,
+                eta2: (0.1 * h) * (0.1 * h),
+                tank_length: layout.tank_length,
+                wall_height: layout.wall_height,
+            },
             skin,
-            x_search: Vec::new(),
-            y_search: Vec::new(),
-            tank_length: layout.tank_length,
-            wall_height: layout.wall_height,
             dummy_rows: layout.dummy_rows,
             gate_speed: layout.gate_speed,
             gate_present,
             end_time: settings.end_time_s.unwrap_or(scene.end_time_s),
+            lattice_neighbours: geometry::lattice_neighbours(K::SUPPORT * h / dr),
             t: 0.0,
             steps: 0,
-            grid: CellGrid::default(),
-            order: Vec::new(),
-            scratch: PermuteScratch::default(),
-            candidates: Vec::new(),
-            pairs: Vec::new(),
-            ppe: PressurePoisson::default(),
-            krylov: BiCgStab::default(),
-            ssor: SsorBiCgStab::default(),
+            nb: Neighbourhood::default(),
+            pp: PressureSolve::default(),
+            work: SchemeWork::default(),
             team: Team::new(rayon::current_num_threads()),
             max_accel: scene.fluid.gravity_m_s2,
             times: PhaseTimes::default(),
-            left_tank: 0,
-            mass_left: 0.0,
-            gate_dropped_at: None,
-            wall_reflections: 0,
-            max_wall_penetration: 0.0,
-            lattice_neighbours: geometry::lattice_neighbours(K::SUPPORT * h / dr),
+            tally: Tallies::default(),
             keep_system: false,
             last_system: None,
             scene: scene.clone(),
@@ -153,51 +191,137 @@ impl<K: Kernel> Simulation<K> {
     }
 
     fn search_radius(&self) -> f64 {
-        K::SUPPORT * self.h + self.skin
+        K::SUPPORT * self.c.h + self.skin
+    }
+
+    /// Run one stage, adding its wall time to the stage's account.
+    #[inline(always)]
+    fn timed<R>(&mut self, stage: Stage, f: impl FnOnce(&mut Self) -> R) -> R {
+        let t0 = Instant::now();
+        let r = f(self);
+        self.times.add(stage, t0.elapsed().as_secs_f64());
+        r
+    }
+
+    /// One projection step of length dt: the stages in order.
+    pub fn step(&mut self, dt: f64) -> Result<StepRecord, RunFault> {
+        let t_start = Instant::now();
+        // At r^n (the last step's r^{n+1}).
+        self.timed(Stage::Neighbours, Self::search_if_stale);
+        self.timed(Stage::Density, Self::pairs_and_density);
+        if self.scheme.shifting != Shifting::None && self.steps > 0 {
+            self.timed(Stage::Shifting, Self::shift);
+        }
+        self.timed(Stage::Predictor, |s| s.predictor(dt));
+        // At r*.
+        self.timed(Stage::Neighbours, Self::search_if_stale);
+        self.timed(Stage::Density, Self::pairs_and_density);
+        self.timed(Stage::FreeSurface, Self::mark_free_surface);
+        if self.scheme.kernel_correction {
+            self.timed(Stage::KernelCorrection, Self::renormalise);
+        }
+        self.timed(Stage::PpeSource, |s| s.ppe_source(dt));
+        let a = self.timed(Stage::Assembly, Self::assemble);
+        let report = self.timed(Stage::Solve, |s| s.solve(a))?;
+        self.timed(Stage::Corrector, |s| s.corrector(dt));
+        self.steps += 1;
+        self.t += dt;
+        self.timed(Stage::Checks, Self::check_and_remove)?;
+        self.times.total_s += t_start.elapsed().as_secs_f64();
+        Ok(StepRecord {
+            step: self.steps,
+            t_s: self.t,
+            dt_s: dt,
+            ppe_iterations: report.iterations,
+            ppe_residual: report.relative_residual,
+            ppe_converged: report.converged,
+            ppe_unknowns: report.unknowns,
+            free_surface_particles: self
+                .particles
+                .free_surface
+                .iter()
+                .zip(&self.particles.kind)
+                .filter(|(f, k)| **f && **k == ParticleKind::Fluid)
+                .count(),
+        })
     }
 
     /// Cell sort of every array, then candidate neighbours.
     fn sort_and_search(&mut self) {
         let radius = self.search_radius();
         let ps = &mut self.particles;
-        self.grid
-            .sort(&self.team, &ps.x, &ps.y, radius, &mut self.order);
-        ps.permute(&self.order, &mut self.scratch);
+        let nb = &mut self.nb;
+        nb.grid
+            .sort(&self.team, &ps.x, &ps.y, radius, &mut nb.order);
+        ps.permute(&nb.order, &mut nb.scratch);
         // A dummy needs no neighbours of its own: it copies its wall
         // particle's density and pressure and never moves with the fluid.
         let kind = &ps.kind;
-        self.grid.search(
+        nb.grid.search(
             &self.team,
             &ps.x,
             &ps.y,
             radius,
             |i| kind[i] != ParticleKind::Dummy,
-            &mut self.candidates,
+            &mut nb.candidates,
         );
-        self.x_search.clone_from(&ps.x);
-        self.y_search.clone_from(&ps.y);
+        nb.x_search.clone_from(&ps.x);
+        nb.y_search.clone_from(&ps.y);
     }
 
-    /// Pairs at the current positions and summation density, eq. 10; a
-    /// dummy takes its wall particle's density.
+    /// The lists of the last search serve while they hold (the particles
+    /// keep that search's cell order meanwhile).
+    fn search_if_stale(&mut self) {
+        if !self.candidates_valid() {
+            self.sort_and_search();
+        }
+    }
+
+    /// Pairs at the current positions and summation density, eq. 10.
     fn pairs_and_density(&mut self) {
         let ps = &mut self.particles;
         pairs_and_density::<K>(
             &self.team,
             &ps.x,
             &ps.y,
-            self.h,
-            self.eta2,
+            self.c.h,
+            self.c.eta2,
             &ps.mass,
-            &self.candidates,
-            &mut self.pairs,
+            &self.nb.candidates,
+            &mut self.nb.pairs,
             &mut ps.rho,
         );
-        for i in 0..ps.len() {
-            if ps.kind[i] == ParticleKind::Dummy {
-                ps.rho[i] = ps.rho[ps.mirror[i] as usize];
-            }
+        density::copy_to_dummies(ps);
+    }
+
+    /// Particle shifting on the pairs at r^{n+1} of the last step.
+    fn shift(&mut self) {
+        let Shifting::Fickian {
+            coefficient,
+            max_dr,
+            velocity_correction,
+        } = self.scheme.shifting
+        else {
+            return;
+        };
+        if self.scheme.kernel_correction && velocity_correction {
+            self.renormalise();
+        } else {
+            self.work.l.clear();
         }
+        let tally = shifting::shift::<K>(
+            &self.team,
+            &self.c,
+            coefficient,
+            max_dr,
+            velocity_correction,
+            &mut self.particles,
+            &self.nb.pairs,
+            &self.work.l,
+            &mut self.work.shift,
+        );
+        self.tally.shift_largest = self.tally.shift_largest.max(tally.largest_m);
+        self.tally.shift_capped += tally.capped;
     }
 
     /// The time step for the next step: CFL, viscous and force bounds.
@@ -210,136 +334,19 @@ impl<K: Kernel> Simulation<K> {
             }
         }
         let n = &self.scene.numerics;
+        let h = self.c.h;
         let mut dt = n.dt_max_s;
         if umax2 > 0.0 {
-            dt = dt.min(n.cfl * self.h / umax2.sqrt());
+            dt = dt.min(n.cfl * h / umax2.sqrt());
         }
-        if self.nu > 0.0 {
-            dt = dt.min(n.viscous_number * self.h * self.h / self.nu);
+        if self.c.nu > 0.0 {
+            dt = dt.min(n.viscous_number * h * h / self.c.nu);
         }
-        let a = self.max_accel.max(self.g);
+        let a = self.max_accel.max(self.c.g);
         if a > 0.0 {
-            dt = dt.min(n.force_number * (self.h / a).sqrt());
+            dt = dt.min(n.force_number * (h / a).sqrt());
         }
         dt
-    }
-
-    /// One projection step of length dt.
-    pub fn step(&mut self, dt: f64) -> Result<StepRecord, RunFault> {
-        let t_start = Instant::now();
-        // The lists of the last search serve while they hold (the particles
-        // keep that search's cell order meanwhile).
-        if !self.candidates_valid() {
-            self.sort_and_search();
-        }
-        let t_nb = Instant::now();
-        self.pairs_and_density();
-        let t_dens = Instant::now();
-        self.predictor(dt);
-        let t_pred = Instant::now();
-
-        // The candidates must still hold every pair within the support at r*.
-        let mut resorted = 0.0;
-        if !self.candidates_valid() {
-            self.sort_and_search();
-            resorted = t_pred.elapsed().as_secs_f64();
-        }
-        let t_nb2 = Instant::now();
-        self.pairs_and_density();
-        self.mark_free_surface();
-        let t_dens2 = Instant::now();
-
-        let a = self.ppe.assemble(
-            &self.team,
-            &PpeInput {
-                kind: &self.particles.kind,
-                mass: &self.particles.mass,
-                rho: &self.particles.rho,
-                mirror: &self.particles.mirror,
-                free_surface: &self.particles.free_surface,
-                p_old: &self.particles.p,
-                pairs: &self.pairs,
-                rho0: self.rho0,
-                dt,
-            },
-        );
-        let t_asm = Instant::now();
-        let warm_start = self.keep_system.then(|| self.ppe.solution.clone());
-        let n = &self.scene.numerics;
-        let (rhs, x) = (&self.ppe.rhs, &mut self.ppe.solution);
-        let report = match n.ppe_preconditioner {
-            PpePreconditioner::Ssor => self.ssor.solve(
-                &self.team,
-                &a,
-                rhs,
-                x,
-                n.ppe_tolerance,
-                n.ppe_max_iterations,
-                n.ppe_ssor_omega,
-            ),
-            PpePreconditioner::Jacobi => {
-                self.krylov
-                    .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
-            }
-        };
-        let unknowns = a.rows();
-        if self.keep_system {
-            self.last_system = Some((a.clone(), self.ppe.rhs.clone(), warm_start.unwrap()));
-        }
-        self.ppe.recycle(a);
-        let t_solve = Instant::now();
-        if !report.relative_residual.is_finite() {
-            // Name the particle: the first with a non-finite PPE source or
-            // pressure, else the one with the largest |source|.
-            let (rhs, x) = (&self.ppe.rhs, &self.ppe.solution);
-            let row = (0..rhs.len())
-                .find(|&r| !rhs[r].is_finite() || !x[r].is_finite())
-                .or_else(|| (0..rhs.len()).max_by(|&a, &b| rhs[a].abs().total_cmp(&rhs[b].abs())));
-            let particle = row.map(|r| self.particles.id[self.ppe.particle_of[r] as usize]);
-            let what = match row {
-                Some(r) if !rhs[r].is_finite() => format!("its PPE source is {}", rhs[r]),
-                Some(r) if !x[r].is_finite() => format!("its pressure is {}", x[r]),
-                Some(r) => format!("the largest |PPE source|, {:.3e} Pa/m^2", rhs[r]),
-                None => "no unknown".into(),
-            };
-            return Err(self.fault(
-                particle,
-                format!("the PPE solve diverged (residual is not finite); particle: {what}"),
-            ));
-        }
-        self.scatter_pressure();
-        self.corrector(dt);
-        self.steps += 1;
-        self.t += dt;
-        self.check_and_remove()?;
-        if self.gate_present && self.scene.numerics.drop_clear_gate {
-            self.drop_gate_if_clear();
-        }
-        let t_end = Instant::now();
-
-        let s = |a: Instant, b: Instant| (b - a).as_secs_f64();
-        self.times.neighbours_s += s(t_start, t_nb) + resorted;
-        self.times.density_s += s(t_nb, t_dens) + s(t_nb2, t_dens2);
-        self.times.assembly_s += s(t_dens2, t_asm);
-        self.times.solve_s += s(t_asm, t_solve);
-        self.times.rest_s += s(t_dens, t_pred) + s(t_solve, t_end) + (s(t_pred, t_nb2) - resorted);
-        self.times.total_s += s(t_start, t_end);
-        Ok(StepRecord {
-            step: self.steps,
-            t_s: self.t,
-            dt_s: dt,
-            ppe_iterations: report.iterations,
-            ppe_residual: report.relative_residual,
-            ppe_converged: report.converged,
-            ppe_unknowns: unknowns,
-            free_surface_particles: self
-                .particles
-                .free_surface
-                .iter()
-                .zip(&self.particles.kind)
-                .filter(|(f, k)| **f && **k == ParticleKind::Fluid)
-                .count(),
-        })
     }
 
     /// Predictor, eq. 8 and 11-12. Walls and dummies are at rest; the gate
@@ -350,33 +357,19 @@ impl<K: Kernel> Simulation<K> {
         ps.y_prev.copy_from_slice(&ps.y);
         ps.vx_prev.copy_from_slice(&ps.vx);
         ps.vy_prev.copy_from_slice(&ps.vy);
-        let (kind, mass, rho, vx0, vy0, pairs) = (
+        viscosity::predict_velocity(
+            &self.team,
+            &self.c,
+            dt,
             &ps.kind,
             &ps.mass,
             &ps.rho,
             &ps.vx_prev,
             &ps.vy_prev,
-            &self.pairs,
+            &self.nb.pairs,
+            &mut ps.vx,
+            &mut ps.vy,
         );
-        let (nu, g) = (self.nu, self.g);
-        self.team
-            .for_each_mut2(&mut ps.vx, &mut ps.vy, 512, |i, vx, vy| {
-                if kind[i] != ParticleKind::Fluid {
-                    return;
-                }
-                // Laminar viscosity, Morris et al. (1997) / paper eq. 8.
-                let (mut ax, mut ay) = (0.0, -g);
-                if nu > 0.0 {
-                    for pr in &pairs[i] {
-                        let j = pr.j as usize;
-                        let c = mass[j] * 4.0 * nu * pr.lap / (rho[i] + rho[j]);
-                        ax += c * (vx0[i] - vx0[j]);
-                        ay += c * (vy0[i] - vy0[j]);
-                    }
-                }
-                *vx = vx0[i] + ax * dt;
-                *vy = vy0[i] + ay * dt;
-            });
         let gate_speed = self.gate_speed;
         let mirror = &ps.mirror;
         for i in 0..ps.len() {
@@ -417,89 +410,169 @@ impl<K: Kernel> Simulation<K> {
     /// the search radius then is still outside the support.
     fn candidates_valid(&self) -> bool {
         let ps = &self.particles;
-        if self.x_search.len() != ps.len() {
+        let nb = &self.nb;
+        if nb.x_search.len() != ps.len() {
             return false; // no search yet
         }
         let mut d2: f64 = 0.0;
         for i in 0..ps.len() {
-            let (dx, dy) = (ps.x[i] - self.x_search[i], ps.y[i] - self.y_search[i]);
+            let (dx, dy) = (ps.x[i] - nb.x_search[i], ps.y[i] - nb.y_search[i]);
             d2 = d2.max(dx * dx + dy * dy);
         }
         2.0 * d2.sqrt() <= self.skin
     }
 
-    /// Eq. 17: rho* < beta rho0 marks a free-surface particle (p = 0).
     fn mark_free_surface(&mut self) {
-        let ps = &mut self.particles;
-        let limit = self.scene.numerics.free_surface_beta * self.rho0;
-        // Also free surface: a fluid particle with fewer than half the
-        // neighbours of a full lattice. A clump of a few particles pressed
-        // together can pass the density test, and a clump with no p = 0
-        // particle makes a singular (pure Neumann) block of the PPE.
-        let min_neighbours = self.lattice_neighbours / 2;
-        for i in 0..ps.len() {
-            ps.free_surface[i] = ps.kind[i].in_ppe()
-                && (ps.rho[i] < limit
-                    || (ps.kind[i] == ParticleKind::Fluid && self.pairs[i].len() < min_neighbours));
+        free_surface::mark(
+            &self.team,
+            self.scheme.free_surface,
+            self.c.rho0,
+            self.lattice_neighbours,
+            &self.nb.pairs,
+            &mut self.particles,
+            &mut self.work.div_r,
+        );
+    }
+
+    fn renormalise(&mut self) {
+        self.tally.kernel_correction_fallbacks += kernel_correction::renormalise(
+            &self.team,
+            &self.particles,
+            &self.nb.pairs,
+            &mut self.work.l,
+        );
+    }
+
+    fn ppe_source(&mut self, dt: f64) {
+        if !self.scheme.kernel_correction {
+            self.work.l.clear();
         }
-        for i in 0..ps.len() {
-            if ps.kind[i] == ParticleKind::Dummy {
-                ps.free_surface[i] = ps.free_surface[ps.mirror[i] as usize];
+        ppe_source::source(
+            &self.team,
+            self.scheme.ppe_source,
+            self.c.rho0,
+            dt,
+            &self.particles,
+            &self.nb.pairs,
+            &self.work.l,
+            &mut self.pp.source,
+        );
+    }
+
+    fn assemble(&mut self) -> sprs::CsMat<f64> {
+        self.pp.ppe.assemble(
+            &self.team,
+            &PpeInput {
+                kind: &self.particles.kind,
+                mass: &self.particles.mass,
+                rho: &self.particles.rho,
+                mirror: &self.particles.mirror,
+                free_surface: &self.particles.free_surface,
+                p_old: &self.particles.p,
+                pairs: &self.nb.pairs,
+                source: &self.pp.source,
+            },
+        )
+    }
+
+    /// The PPE solve, then every particle's pressure (free surface 0,
+    /// dummies their wall particle's).
+    fn solve(&mut self, a: sprs::CsMat<f64>) -> Result<SolveReport, RunFault> {
+        let pp = &mut self.pp;
+        let warm_start = self.keep_system.then(|| pp.ppe.solution.clone());
+        let n = &self.scene.numerics;
+        let (rhs, x) = (&pp.ppe.rhs, &mut pp.ppe.solution);
+        let report = match n.ppe_preconditioner {
+            PpePreconditioner::Ssor => pp.ssor.solve(
+                &self.team,
+                &a,
+                rhs,
+                x,
+                n.ppe_tolerance,
+                n.ppe_max_iterations,
+                n.ppe_ssor_omega,
+            ),
+            PpePreconditioner::Jacobi => {
+                pp.krylov
+                    .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
             }
+        };
+        let unknowns = a.rows();
+        if self.keep_system {
+            self.last_system = Some((a.clone(), pp.ppe.rhs.clone(), warm_start.unwrap()));
         }
+        pp.ppe.recycle(a);
+        if !report.relative_residual.is_finite() {
+            // Name the particle: the first with a non-finite PPE source or
+            // pressure, else the one with the largest |source|.
+            let (rhs, x) = (&pp.ppe.rhs, &pp.ppe.solution);
+            let row = (0..rhs.len())
+                .find(|&r| !rhs[r].is_finite() || !x[r].is_finite())
+                .or_else(|| (0..rhs.len()).max_by(|&a, &b| rhs[a].abs().total_cmp(&rhs[b].abs())));
+            let particle = row.map(|r| self.particles.id[pp.ppe.particle_of[r] as usize]);
+            let what = match row {
+                Some(r) if !rhs[r].is_finite() => format!("its PPE source is {}", rhs[r]),
+                Some(r) if !x[r].is_finite() => format!("its pressure is {}", x[r]),
+                Some(r) => format!("the largest |PPE source|, {:.3e} Pa/m^2", rhs[r]),
+                None => "no unknown".into(),
+            };
+            return Err(self.fault(
+                particle,
+                format!("the PPE solve diverged (residual is not finite); particle: {what}"),
+            ));
+        }
+        self.scatter_pressure();
+        Ok(SolveReport {
+            iterations: report.iterations,
+            relative_residual: report.relative_residual,
+            converged: report.converged,
+            unknowns,
+        })
     }
 
     fn scatter_pressure(&mut self) {
         let ps = &mut self.particles;
+        let ppe = &self.pp.ppe;
         for i in 0..ps.len() {
-            let u = self.ppe.unknown_of[i];
+            let u = ppe.unknown_of[i];
             ps.p[i] = if u == NOT_UNKNOWN {
                 0.0
             } else {
-                self.ppe.solution[u as usize]
+                ppe.solution[u as usize]
             };
         }
-        for i in 0..ps.len() {
-            if ps.kind[i] == ParticleKind::Dummy {
-                ps.p[i] = ps.p[ps.mirror[i] as usize];
-            }
-        }
+        boundary::copy_pressure_to_dummies(ps);
     }
 
     /// Corrector, eq. 6, 13, 15-16.
     fn corrector(&mut self, dt: f64) {
-        let ps = &mut self.particles;
-        let (kind, mass, rho, p, pairs) = (&ps.kind, &ps.mass, &ps.rho, &ps.p, &self.pairs);
-        self.team
-            .for_each_mut2(&mut ps.vx, &mut ps.vy, 512, |i, vx, vy| {
-                if kind[i] != ParticleKind::Fluid {
-                    return;
-                }
-                let pi = p[i] / (rho[i] * rho[i]);
-                let (mut gx, mut gy) = (0.0, 0.0);
-                for pr in &pairs[i] {
-                    let j = pr.j as usize;
-                    let c = mass[j] * (pi + p[j] / (rho[j] * rho[j]));
-                    gx += c * pr.gx;
-                    gy += c * pr.gy;
-                }
-                *vx -= dt * gx;
-                *vy -= dt * gy;
-            });
+        pressure_gradient::correct_velocity(
+            &self.team,
+            self.scheme.pressure_gradient,
+            dt,
+            &mut self.particles,
+            &self.nb.pairs,
+            if self.scheme.kernel_correction {
+                &self.work.l
+            } else {
+                &[]
+            },
+        );
         // The pressure acceleration is implicit in the projection; only body
         // and viscous forces enter the force bound (feeding the pressure
         // term back would shrink dt, which raises the density-invariant
         // source ~ 1/dt^2, which raises the pressure: a runaway).
+        let ps = &mut self.particles;
         let reflect = self.scene.numerics.wall_reflection;
-        let (length, top) = (self.tank_length, self.wall_height);
+        let (length, top) = (self.c.tank_length, self.c.wall_height);
         for i in 0..ps.len() {
             if ps.kind[i] == ParticleKind::Fluid {
                 ps.x[i] = ps.x_prev[i] + 0.5 * (ps.vx_prev[i] + ps.vx[i]) * dt;
                 ps.y[i] = ps.y_prev[i] + 0.5 * (ps.vy_prev[i] + ps.vy[i]) * dt;
                 if reflect {
-                    if let Some(d) = reflect_off_tank(ps, i, length, top) {
-                        self.wall_reflections += 1;
-                        self.max_wall_penetration = self.max_wall_penetration.max(d);
+                    if let Some(d) = boundary::reflect_off_tank(ps, i, length, top) {
+                        self.tally.wall_reflections += 1;
+                        self.tally.max_wall_penetration = self.tally.max_wall_penetration.max(d);
                     }
                 }
             }
@@ -515,10 +588,11 @@ impl<K: Kernel> Simulation<K> {
         }
     }
 
-    /// NaN/Inf, wall crossings and water leaving the tank, every step.
+    /// NaN/Inf, wall crossings and water leaving the tank, every step; then
+    /// the gate, once clear.
     fn check_and_remove(&mut self) -> Result<(), RunFault> {
         let ps = &self.particles;
-        let dr = self.dr;
+        let dr = self.c.dr;
         let outer = (self.dummy_rows as f64 + 0.5) * dr;
         let mut leaving = Vec::new();
         for i in 0..ps.len() {
@@ -541,7 +615,7 @@ impl<K: Kernel> Simulation<K> {
                 continue;
             }
             let (x, y) = (ps.x[i], ps.y[i]);
-            let outside = x < -outer || x > self.tank_length + outer || y < -outer;
+            let outside = x < -outer || x > self.c.tank_length + outer || y < -outer;
             if outside {
                 leaving.push(i);
                 continue;
@@ -551,8 +625,8 @@ impl<K: Kernel> Simulation<K> {
             // a particle that crossed a wall, a fault.
             // A particle that has passed the whole wall row (its outer edge,
             // one spacing behind the face) has crossed the wall.
-            let beyond_side = x < -dr || x > self.tank_length + dr;
-            if beyond_side && y >= self.wall_height - 2.0 * dr {
+            let beyond_side = x < -dr || x > self.c.tank_length + dr;
+            if beyond_side && y >= self.c.wall_height - 2.0 * dr {
                 leaving.push(i);
                 continue;
             }
@@ -562,7 +636,7 @@ impl<K: Kernel> Simulation<K> {
                     format!(
                         "fluid particle crossed the wall row at ({x:.5}, {y:.5}) m \
                          (tank 0 .. {:.4} m, bottom at 0)",
-                        self.tank_length
+                        self.c.tank_length
                     ),
                 ));
             }
@@ -581,12 +655,15 @@ impl<K: Kernel> Simulation<K> {
             let mut drop = vec![false; ps.len()];
             for &i in &leaving {
                 drop[i] = true;
-                self.mass_left += ps.mass[i];
+                self.tally.mass_left += ps.mass[i];
             }
-            self.left_tank += leaving.len();
+            self.tally.left_tank += leaving.len();
             self.particles.retain(&drop);
             // Index-based lists are stale now; rebuilt at the next step.
             self.sort_and_search();
+        }
+        if self.gate_present && self.scene.numerics.drop_clear_gate {
+            self.drop_gate_if_clear();
         }
         Ok(())
     }
@@ -595,12 +672,12 @@ impl<K: Kernel> Simulation<K> {
     /// kernel support of any gate particle.
     fn drop_gate_if_clear(&mut self) {
         let ps = &self.particles;
-        let reach2 = (K::SUPPORT * self.h).powi(2);
+        let reach2 = (K::SUPPORT * self.c.h).powi(2);
         let gates: Vec<usize> = (0..ps.len())
             .filter(|&i| ps.kind[i] == ParticleKind::Gate)
             .collect();
         let touching = gates.iter().any(|&g| {
-            self.candidates[g].iter().any(|&j| {
+            self.nb.candidates[g].iter().any(|&j| {
                 let j = j as usize;
                 ps.kind[j] == ParticleKind::Fluid
                     && (ps.x[g] - ps.x[j]).powi(2) + (ps.y[g] - ps.y[j]).powi(2) < reach2
@@ -618,28 +695,28 @@ impl<K: Kernel> Simulation<K> {
             .collect();
         self.particles.retain(&drop);
         self.gate_present = false;
-        self.gate_dropped_at = Some(self.t);
+        self.tally.gate_dropped_at = Some(self.t);
         self.sort_and_search();
     }
 
     fn sample(&mut self) -> Sample {
         let ps = &self.particles;
-        let body = probes::main_body(&ps.kind, &ps.x, &ps.y, &self.candidates, self.dr);
+        let body = probes::main_body(&ps.kind, &ps.x, &ps.y, &self.nb.candidates, self.c.dr);
         let pr = &self.scene.probes;
         let mut values = Vec::new();
         if pr.front {
-            values.push(probes::front(&ps.x, &body, self.dr));
+            values.push(probes::front(&ps.x, &body, self.c.dr));
         }
         for &xg in &pr.gauges_x_m {
-            values.push(probes::height_at(&ps.x, &ps.y, &body, xg, self.dr));
+            values.push(probes::height_at(&ps.x, &ps.y, &body, xg, self.c.dr));
         }
         if pr.left_wall_height {
-            values.push(probes::height_at(&ps.x, &ps.y, &body, 0.0, self.dr));
+            values.push(probes::height_at(&ps.x, &ps.y, &body, 0.0, self.c.dr));
         }
         for s in &pr.pressure {
             values.push(probes::pressure_at(
                 self.kernel_kind,
-                self.h,
+                self.c.h,
                 &ps.kind,
                 &ps.x,
                 &ps.y,
@@ -655,7 +732,7 @@ impl<K: Kernel> Simulation<K> {
             for i in 0..ps.len() {
                 if ps.kind[i] == ParticleKind::Fluid {
                     kinetic += 0.5 * ps.mass[i] * (ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]);
-                    potential += ps.mass[i] * self.g * ps.y[i];
+                    potential += ps.mass[i] * self.c.g * ps.y[i];
                 }
             }
             values.push(kinetic);
@@ -780,8 +857,8 @@ impl<K: Kernel> Simulation<K> {
         let summary = Summary {
             scene: self.scene.name.clone(),
             kernel: self.kernel_kind,
-            spacing_m: self.dr,
-            h_m: self.h,
+            spacing_m: self.c.dr,
+            h_m: self.c.h,
             end_time_s: end,
             t_reached_s: self.t,
             particles: initial_counts,
@@ -790,12 +867,16 @@ impl<K: Kernel> Simulation<K> {
             ppe_iterations: Stat::of(steps.iter().map(|s| s.ppe_iterations as f64)),
             ppe_worst_residual: steps.iter().map(|s| s.ppe_residual).fold(0.0, f64::max),
             ppe_unconverged_steps: steps.iter().filter(|s| !s.ppe_converged).count(),
-            particles_left_tank: self.left_tank,
-            mass_left_tank_kg_per_m: self.mass_left,
-            gate_dropped_at_s: self.gate_dropped_at,
-            wall_reflections: self.wall_reflections,
-            max_wall_penetration_m: self.max_wall_penetration,
+            particles_left_tank: self.tally.left_tank,
+            mass_left_tank_kg_per_m: self.tally.mass_left,
+            gate_dropped_at_s: self.tally.gate_dropped_at,
+            wall_reflections: self.tally.wall_reflections,
+            max_wall_penetration_m: self.tally.max_wall_penetration,
             wall_time: self.times,
+            scheme: self.scheme,
+            kernel_correction_fallbacks: self.tally.kernel_correction_fallbacks,
+            shift_largest_m: self.tally.shift_largest,
+            shift_capped: self.tally.shift_capped,
             threads: self.team.threads(),
             solver_version: crate::SOLVER_VERSION.to_string(),
         };
@@ -807,32 +888,6 @@ impl<K: Kernel> Simulation<K> {
             fault,
         }
     }
-}
-
-/// Beyond the paper (numerics.wall_reflection): a fluid particle that the
-/// position update carried behind a tank wall face, below the wall top, is
-/// mirrored back through the face and loses its velocity into the wall.
-/// Pressure alone does not always stop a fast, free-surface (p = 0) tip at a
-/// wall; every reflection is counted in the summary.
-fn reflect_off_tank(ps: &mut Particles, i: usize, length: f64, top: f64) -> Option<f64> {
-    let mut depth = None;
-    if ps.y[i] < top {
-        if ps.x[i] < 0.0 {
-            depth = Some(-ps.x[i]);
-            ps.x[i] = -ps.x[i];
-            ps.vx[i] = ps.vx[i].max(0.0);
-        } else if ps.x[i] > length {
-            depth = Some(ps.x[i] - length);
-            ps.x[i] = 2.0 * length - ps.x[i];
-            ps.vx[i] = ps.vx[i].min(0.0);
-        }
-    }
-    if ps.y[i] < 0.0 && ps.x[i] > 0.0 && ps.x[i] < length {
-        depth = Some(depth.unwrap_or(0.0).max(-ps.y[i]));
-        ps.y[i] = -ps.y[i];
-        ps.vy[i] = ps.vy[i].max(0.0);
-    }
-    depth
 }
 
 #[cfg(test)]
@@ -856,7 +911,7 @@ mod tests {
         };
         let mut sim = Simulation::<CubicSpline>::new(&scene, &settings);
         sim.sort_and_search();
-        let support2 = (CubicSpline::SUPPORT * sim.h).powi(2);
+        let support2 = (CubicSpline::SUPPORT * sim.c.h).powi(2);
         let (mut reused, mut checked) = (0, 0);
         for _ in 0..150 {
             let dt = sim.time_step();
@@ -875,10 +930,10 @@ mod tests {
                     if j != i && d2 < support2 {
                         checked += 1;
                         assert!(
-                            sim.candidates[i].contains(&(j as u32)),
+                            sim.nb.candidates[i].contains(&(j as u32)),
                             "step {}: pair ({i}, {j}) at {:.3} h is not a candidate",
                             sim.steps,
-                            d2.sqrt() / sim.h
+                            d2.sqrt() / sim.c.h
                         );
                     }
                 }

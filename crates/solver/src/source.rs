@@ -28,6 +28,36 @@ const FILES: &[(&str, &[u8])] = &[
     ),
     ("src/probes.rs", include_bytes!("probes.rs")),
     ("src/scene.rs", include_bytes!("scene.rs")),
+    (
+        "src/scheme/boundary.rs",
+        include_bytes!("scheme/boundary.rs"),
+    ),
+    ("src/scheme/density.rs", include_bytes!("scheme/density.rs")),
+    (
+        "src/scheme/free_surface.rs",
+        include_bytes!("scheme/free_surface.rs"),
+    ),
+    (
+        "src/scheme/kernel_correction.rs",
+        include_bytes!("scheme/kernel_correction.rs"),
+    ),
+    ("src/scheme/mod.rs", include_bytes!("scheme/mod.rs")),
+    (
+        "src/scheme/ppe_source.rs",
+        include_bytes!("scheme/ppe_source.rs"),
+    ),
+    (
+        "src/scheme/pressure_gradient.rs",
+        include_bytes!("scheme/pressure_gradient.rs"),
+    ),
+    (
+        "src/scheme/shifting.rs",
+        include_bytes!("scheme/shifting.rs"),
+    ),
+    (
+        "src/scheme/viscosity.rs",
+        include_bytes!("scheme/viscosity.rs"),
+    ),
     ("src/solver.rs", include_bytes!("solver.rs")),
     ("src/source.rs", include_bytes!("source.rs")),
     ("src/team.rs", include_bytes!("team.rs")),
@@ -96,14 +126,28 @@ mod tests {
     #[test]
     fn the_compiled_in_list_is_every_source_file_on_disk() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let mut on_disk: Vec<String> = std::fs::read_dir(dir.join("src"))
-            .unwrap()
-            .flatten()
-            .map(|e| format!("src/{}", e.file_name().to_string_lossy()))
-            .filter(|n| n.ends_with(".rs"))
+        fn walk(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+            for e in std::fs::read_dir(dir).unwrap().flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    walk(&p, out);
+                } else if p.extension().is_some_and(|x| x == "rs") {
+                    out.push(p);
+                }
+            }
+        }
+        let mut paths = vec![dir.join("Cargo.toml")];
+        walk(&dir.join("src"), &mut paths);
+        paths.sort();
+        let on_disk: Vec<String> = paths
+            .iter()
+            .map(|p| {
+                p.strip_prefix(dir)
+                    .unwrap()
+                    .to_string_lossy()
+                    .replace('\\', "/")
+            })
             .collect();
-        on_disk.push("Cargo.toml".into());
-        on_disk.sort();
         let listed: Vec<String> = FILES.iter().map(|(n, _)| n.to_string()).collect();
         assert_eq!(
             listed, on_disk,

@@ -53,5 +53,8 @@ fn paper_scheme_is_bit_identical_to_the_solver_before_the_stages() {
         std::fs::write(&file, &got).unwrap();
     }
     let want = std::fs::read_to_string(&file).unwrap();
-    assert_eq!(got, want, "the paper scheme's time series or step log changed");
+    assert_eq!(
+        got, want,
+        "the paper scheme's time series or step log changed"
+    );
 }
