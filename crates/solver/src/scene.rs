@@ -265,18 +265,25 @@ pub struct Numerics {
     /// gradient, the velocity divergence and the shift's Taylor correction.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernel_correction: Option<bool>,
-    /// Particle shifting: "none" or "fickian" (Lind et al. 2012).
+    /// Particle shifting: "none", "fickian" (Lind et al. 2012: D = A h^2)
+    /// or "fickian_velocity" (Skillen et al. 2013: D = A h |u_i| dt).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shifting: Option<ShiftingKind>,
-    /// A of the Fickian diffusion coefficient D = A h^2.
-    #[serde(default = "d_shift_a")]
-    pub shifting_coefficient: f64,
+    /// A of the Fickian diffusion coefficient (0.01 for "fickian", 2 for
+    /// "fickian_velocity" when not given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shifting_coefficient: Option<f64>,
     /// Largest shift of one step, in particle spacings.
     #[serde(default = "d_shift_cap")]
     pub shifting_max_dr: f64,
     /// Taylor correction of the velocity at the shifted position.
     #[serde(default = "yes")]
     pub shifting_velocity_correction: bool,
+    /// Negative pressures of the solve set to zero before the pressure
+    /// gradient (a free-surface flow cannot hold tension; negative SPH
+    /// pressure pulls particles into clumps: the tensile instability).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clamp_negative_pressure: Option<bool>,
 }
 
 fn d_div_r() -> f64 {
@@ -284,9 +291,6 @@ fn d_div_r() -> f64 {
 }
 fn d_relax() -> f64 {
     0.05
-}
-fn d_shift_a() -> f64 {
-    0.01
 }
 fn d_shift_cap() -> f64 {
     0.05
@@ -330,6 +334,7 @@ pub enum PressureGradientKind {
 pub enum ShiftingKind {
     None,
     Fickian,
+    FickianVelocity,
 }
 
 fn d_h_over_dr() -> f64 {
@@ -397,9 +402,10 @@ impl Default for Numerics {
             pressure_gradient: None,
             kernel_correction: None,
             shifting: None,
-            shifting_coefficient: d_shift_a(),
+            shifting_coefficient: None,
             shifting_max_dr: d_shift_cap(),
             shifting_velocity_correction: true,
+            clamp_negative_pressure: None,
         }
     }
 }
@@ -694,11 +700,13 @@ impl Scene {
             "numerics.ppe_relaxation",
             format!("is {}; allowed: 0 ..= 1", n.ppe_relaxation),
         );
-        need(
-            n.shifting_coefficient >= 0.0 && n.shifting_coefficient <= 1.0,
-            "numerics.shifting_coefficient",
-            format!("is {}; allowed: 0 ..= 1", n.shifting_coefficient),
-        );
+        if let Some(a) = n.shifting_coefficient {
+            need(
+                (0.0..=10.0).contains(&a),
+                "numerics.shifting_coefficient",
+                format!("is {a}; allowed: 0 ..= 10"),
+            );
+        }
         need(
             n.shifting_max_dr > 0.0 && n.shifting_max_dr <= 0.5,
             "numerics.shifting_max_dr",

@@ -210,7 +210,7 @@ impl<K: Kernel> Simulation<K> {
         self.timed(Stage::Neighbours, Self::search_if_stale);
         self.timed(Stage::Density, Self::pairs_and_density);
         if self.scheme.shifting != Shifting::None && self.steps > 0 {
-            self.timed(Stage::Shifting, Self::shift);
+            self.timed(Stage::Shifting, |s| s.shift(dt));
         }
         self.timed(Stage::Predictor, |s| s.predictor(dt));
         // At r*.
@@ -295,9 +295,10 @@ impl<K: Kernel> Simulation<K> {
     }
 
     /// Particle shifting on the pairs at r^{n+1} of the last step.
-    fn shift(&mut self) {
+    fn shift(&mut self, dt: f64) {
         let Shifting::Fickian {
             coefficient,
+            velocity_scaled,
             max_dr,
             velocity_correction,
         } = self.scheme.shifting
@@ -312,7 +313,11 @@ impl<K: Kernel> Simulation<K> {
         let tally = shifting::shift::<K>(
             &self.team,
             &self.c,
-            coefficient,
+            if velocity_scaled {
+                shifting::Diffusion::Velocity { a: coefficient, dt }
+            } else {
+                shifting::Diffusion::Constant { a: coefficient }
+            },
             max_dr,
             velocity_correction,
             &mut self.particles,
@@ -540,6 +545,9 @@ impl<K: Kernel> Simulation<K> {
             } else {
                 ppe.solution[u as usize]
             };
+        }
+        if self.scheme.clamp_negative_pressure {
+            boundary::clamp_negative_pressure(ps);
         }
         boundary::copy_pressure_to_dummies(ps);
     }

@@ -262,3 +262,55 @@ fn bad_spacing_and_end_time_are_refused_before_any_step() {
         assert!(errs[0].field == "spacing" || errs[0].field == "end_time");
     }
 }
+
+#[test]
+fn stabilised_scheme_keeps_still_water_still() {
+    // The stabilised preset on the still-water tank of the test above, 1 s
+    // at dr = 0.004: every bottom-pressure sample after 0.1 s within 10 % of
+    // rho0 g H (the paper scheme needs "90 % of samples" there: it spikes to
+    // ~40 %), the RMS speed at 1 s under 1 % of sqrt(g H) (paper scheme:
+    // 3.2 %) and the fastest particle under 5 %.
+    let mut s = scene("hydrostatic_tank");
+    s.numerics.scheme = isph_solver::scene::SchemePreset::Stabilised;
+    s.snapshots.times_s = vec![1.0];
+    let settings = RunSettings {
+        spacing_m: 0.004,
+        kernel: KernelKind::Cubic,
+        end_time_s: None,
+    };
+    let mut keep = Keep::default();
+    let out = run(&s, &settings, &mut keep).unwrap();
+    assert!(out.fault.is_none(), "{:?}", out.fault);
+    assert!(matches!(
+        out.summary.scheme.shifting,
+        isph_solver::scheme::Shifting::Fickian { .. }
+    ));
+    let expected = 1000.0 * 9.81 * 0.1;
+    let p = column(&out.probe_names, &out.samples, "pressure_bottom_centre_pa");
+    let worst = p
+        .iter()
+        .filter(|(t, _)| *t >= 0.1)
+        .map(|(_, v)| (v - expected).abs() / expected)
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.10,
+        "worst bottom-pressure sample {:.1} % off",
+        100.0 * worst
+    );
+    let snap = &keep.snapshots[0];
+    let speeds: Vec<f64> = (0..snap.x.len())
+        .filter(|&i| snap.kind[i] == ParticleKind::Fluid)
+        .map(|i| snap.vx[i].hypot(snap.vy[i]))
+        .collect();
+    let rms = (speeds.iter().map(|u| u * u).sum::<f64>() / speeds.len() as f64).sqrt();
+    let fastest = speeds.iter().cloned().fold(0.0, f64::max);
+    let c = (9.81f64 * 0.1).sqrt();
+    println!(
+        "worst {:.2} %, rms {:.4}, fastest {:.4} sqrt(gH)",
+        100.0 * worst,
+        rms / c,
+        fastest / c
+    );
+    assert!(rms < 0.01 * c, "RMS speed {:.4} sqrt(gH)", rms / c);
+    assert!(fastest < 0.05 * c, "fastest {:.4} sqrt(gH)", fastest / c);
+}

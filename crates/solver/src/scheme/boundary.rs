@@ -14,6 +14,13 @@ pub fn copy_pressure_to_dummies(ps: &mut Particles) {
     }
 }
 
+/// Negative pressures set to zero (dummies copy their wall particle's after).
+pub fn clamp_negative_pressure(ps: &mut Particles) {
+    for p in ps.p.iter_mut() {
+        *p = p.max(0.0);
+    }
+}
+
 /// A fluid particle carried behind a tank wall face, below the wall top, is
 /// mirrored back through the face and loses its velocity into the wall.
 /// Pressure alone does not always stop a fast, free-surface (p = 0) tip at a

@@ -2,7 +2,9 @@
 //! with L_i = B_i^-1, B_i = sum_j V_j grad_i W_ij (x) (r_j - r_i), so that
 //! sum_j V_j (f_j - f_i) grad~W_ij is exact for a linear f. A particle with
 //! few neighbours (|det B| below `MIN_DET`, e.g. a splash droplet) keeps the
-//! uncorrected gradient (L = I), counted.
+//! uncorrected gradient (L = I), counted. Free-surface particles keep it too
+//! (not counted): their support is truncated by construction, and the
+//! inverse of a half-empty B amplifies the gradient along the normal.
 
 use crate::neighbours::Pair;
 use crate::particles::{ParticleKind, Particles};
@@ -21,10 +23,10 @@ pub fn renormalise(
     l: &mut Vec<Matrix2<f64>>,
 ) -> usize {
     l.resize(ps.len(), Matrix2::identity());
-    let (kind, x, y, mass, rho) = (&ps.kind, &ps.x, &ps.y, &ps.mass, &ps.rho);
+    let (kind, x, y, mass, rho, fs) = (&ps.kind, &ps.x, &ps.y, &ps.mass, &ps.rho, &ps.free_surface);
     team.for_each_mut(l, 512, |i, li| {
         *li = Matrix2::identity();
-        if kind[i] != ParticleKind::Fluid {
+        if kind[i] != ParticleKind::Fluid || fs[i] {
             return;
         }
         let mut b = Matrix2::<f64>::zeros();
@@ -44,7 +46,7 @@ pub fn renormalise(
         }
     });
     (0..ps.len())
-        .filter(|&i| kind[i] == ParticleKind::Fluid && l[i] == Matrix2::identity())
+        .filter(|&i| kind[i] == ParticleKind::Fluid && !fs[i] && l[i] == Matrix2::identity())
         .count()
 }
 

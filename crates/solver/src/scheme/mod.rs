@@ -63,9 +63,12 @@ pub enum PpeSource {
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Shifting {
     None,
-    /// delta r = -A h^2 grad C (Lind et al. 2012), capped at `max_dr` dr.
+    /// delta r = -D grad C (Lind et al. 2012), D = A h^2, or with
+    /// `velocity_scaled` D = A h |u_i| dt (Skillen et al. 2013, eq. 13);
+    /// capped at `max_dr` dr.
     Fickian {
         coefficient: f64,
+        velocity_scaled: bool,
         max_dr: f64,
         velocity_correction: bool,
     },
@@ -80,6 +83,9 @@ pub struct Scheme {
     pub pressure_gradient: PressureGradientKind,
     pub kernel_correction: bool,
     pub shifting: Shifting,
+    /// p <- max(p, 0) after the solve (`boundary::clamp_negative_pressure`).
+    #[serde(default)]
+    pub clamp_negative_pressure: bool,
 }
 
 impl Default for Scheme {
@@ -92,11 +98,10 @@ impl Scheme {
     /// The preset's choices, each replaced by the option the scene sets.
     pub fn of(n: &Numerics) -> Scheme {
         let stabilised = n.scheme == SchemePreset::Stabilised;
-        let free_surface = n.free_surface.unwrap_or(if stabilised {
-            FreeSurfaceKind::Divergence
-        } else {
-            FreeSurfaceKind::Density
-        });
+        // The stabilised preset keeps the paper's free surface, gradient and
+        // uncorrected kernels: each was measured alone and in combination
+        // and did not help (docs/stabilisation.md).
+        let free_surface = n.free_surface.unwrap_or(FreeSurfaceKind::Density);
         let ppe_source = n.ppe_source.unwrap_or(if stabilised {
             PpeSourceKind::Mixed
         } else {
@@ -124,16 +129,22 @@ impl Scheme {
                     relaxation: n.ppe_relaxation,
                 },
             },
-            pressure_gradient: n.pressure_gradient.unwrap_or(if stabilised {
-                PressureGradientKind::Difference
-            } else {
-                PressureGradientKind::Symmetric
-            }),
-            kernel_correction: n.kernel_correction.unwrap_or(stabilised),
+            pressure_gradient: n
+                .pressure_gradient
+                .unwrap_or(PressureGradientKind::Symmetric),
+            kernel_correction: n.kernel_correction.unwrap_or(false),
+            clamp_negative_pressure: n.clamp_negative_pressure.unwrap_or(false),
             shifting: match shifting {
                 ShiftingKind::None => Shifting::None,
                 ShiftingKind::Fickian => Shifting::Fickian {
-                    coefficient: n.shifting_coefficient,
+                    coefficient: n.shifting_coefficient.unwrap_or(0.01),
+                    velocity_scaled: false,
+                    max_dr: n.shifting_max_dr,
+                    velocity_correction: n.shifting_velocity_correction,
+                },
+                ShiftingKind::FickianVelocity => Shifting::Fickian {
+                    coefficient: n.shifting_coefficient.unwrap_or(2.0),
+                    velocity_scaled: true,
                     max_dr: n.shifting_max_dr,
                     velocity_correction: n.shifting_velocity_correction,
                 },
@@ -169,10 +180,311 @@ mod tests {
         n.shifting = None;
         n.scheme = SchemePreset::Stabilised;
         let st = Scheme::of(&n);
-        assert_eq!(st.free_surface, FreeSurface::Divergence { threshold: 1.5 });
-        assert!(st.kernel_correction);
+        assert_eq!(st.ppe_source, PpeSource::Mixed { relaxation: 0.05 });
+        assert!(matches!(
+            st.shifting,
+            Shifting::Fickian {
+                coefficient: 0.01,
+                velocity_scaled: false,
+                ..
+            }
+        ));
+        assert_eq!(st.free_surface, paper.free_surface);
         // ... and an option can take a stabilised ingredient back out.
-        n.kernel_correction = Some(false);
-        assert!(!Scheme::of(&n).kernel_correction);
+        n.shifting = Some(ShiftingKind::None);
+        assert_eq!(Scheme::of(&n).shifting, Shifting::None);
+        assert_eq!(Scheme::of(&n).ppe_source, st.ppe_source);
+    }
+}
+
+/// A block of fluid on a square lattice with its pairs, for the stages'
+/// tests: `nx` x `ny` particles of spacing `dr`, h = 1.2 dr, cubic spline,
+/// rho = rho0 = 1000 and the lattice mass.
+#[cfg(test)]
+pub(crate) fn test_block(
+    nx: usize,
+    ny: usize,
+    dr: f64,
+) -> (
+    crate::particles::Particles,
+    Vec<Vec<crate::neighbours::Pair>>,
+    f64,
+) {
+    use crate::kernel::{CubicSpline, Kernel};
+    use crate::neighbours::{pairs_and_density, CellGrid};
+    use crate::particles::{ParticleKind, Particles};
+    let h = 1.2 * dr;
+    let mut ps = Particles::default();
+    for j in 0..ny {
+        for i in 0..nx {
+            let k = ps.len() as u32;
+            ps.push(ParticleKind::Fluid, i as f64 * dr, j as f64 * dr, k);
+        }
+    }
+    let m = crate::geometry::lattice_mass::<CubicSpline>(1000.0, dr, h);
+    ps.mass.iter_mut().for_each(|v| *v = m);
+    let team = crate::team::Team::new(1);
+    let (mut grid, mut order, mut cand) = (CellGrid::default(), Vec::new(), Vec::new());
+    let radius = CubicSpline::SUPPORT * h * 1.01;
+    grid.sort(&team, &ps.x, &ps.y, radius, &mut order);
+    ps.permute(&order, &mut Default::default());
+    grid.search(&team, &ps.x, &ps.y, radius, |_| true, &mut cand);
+    let mut pairs = Vec::new();
+    let mut rho = vec![0.0; ps.len()];
+    pairs_and_density::<CubicSpline>(
+        &team,
+        &ps.x,
+        &ps.y,
+        h,
+        0.01 * h * h,
+        &ps.mass,
+        &cand,
+        &mut pairs,
+        &mut rho,
+    );
+    ps.rho.iter_mut().for_each(|r| *r = 1000.0);
+    (ps, pairs, h)
+}
+
+#[cfg(test)]
+mod stage_tests {
+    use super::*;
+    use crate::team::Team;
+
+    /// Interior particles: at least 3 support radii (2.4 h = 2.88 dr) from
+    /// every edge of the block.
+    fn interior(ps: &crate::particles::Particles, n: usize, dr: f64) -> Vec<usize> {
+        let far = 3.0 * dr;
+        let top = (n - 1) as f64 * dr;
+        (0..ps.len())
+            .filter(|&i| {
+                let (x, y) = (ps.x[i], ps.y[i]);
+                x > far && y > far && x < top - far && y < top - far
+            })
+            .collect()
+    }
+
+    #[test]
+    fn corrected_gradients_are_exact_for_a_linear_field_even_at_the_edge() {
+        let dr = 0.01;
+        let (mut ps, pairs, _) = test_block(14, 14, dr);
+        let team = Team::new(2);
+        let mut l = Vec::new();
+        let fallbacks = kernel_correction::renormalise(&team, &ps, &pairs, &mut l);
+        // Only the four corners (a quarter of a support) are near-singular.
+        assert_eq!(fallbacks, 4);
+        let top = 13.0 * dr;
+        let is_corner = |i: usize| {
+            (ps.x[i] == 0.0 || (ps.x[i] - top).abs() < 1e-12)
+                && (ps.y[i] == 0.0 || (ps.y[i] - top).abs() < 1e-12)
+        };
+        // f = 3 x - 2 y: the corrected difference gradient is (3, -2) at
+        // every other particle, on the edges too; the uncorrected one is
+        // not at the edge.
+        let f: Vec<f64> = (0..ps.len())
+            .map(|i| 3.0 * ps.x[i] - 2.0 * ps.y[i])
+            .collect();
+        let grad = |i: usize, l: &[nalgebra::Matrix2<f64>]| {
+            let (mut gx, mut gy) = (0.0, 0.0);
+            for pr in &pairs[i] {
+                let j = pr.j as usize;
+                let (wx, wy) = kernel_correction::corrected(l, i, pr);
+                let v = ps.mass[j] / ps.rho[j] * (f[j] - f[i]);
+                gx += v * wx;
+                gy += v * wy;
+            }
+            (gx, gy)
+        };
+        for i in (0..ps.len()).filter(|&i| !is_corner(i)) {
+            let (gx, gy) = grad(i, &l);
+            assert!(
+                (gx - 3.0).abs() < 1e-9 && (gy + 2.0).abs() < 1e-9,
+                "{i}: ({gx}, {gy})"
+            );
+        }
+        let edge = (0..ps.len())
+            .find(|&i| ps.x[i] == 0.0 && ps.y[i] > 0.05)
+            .unwrap();
+        assert!(
+            (grad(edge, &[]).0 - 3.0).abs() > 0.3,
+            "uncorrected edge gradient"
+        );
+        // A free-surface particle keeps the uncorrected gradient (L = I).
+        ps.free_surface[edge] = true;
+        kernel_correction::renormalise(&team, &ps, &pairs, &mut l);
+        assert_eq!(l[edge], nalgebra::Matrix2::identity());
+    }
+
+    #[test]
+    fn position_divergence_is_two_inside_and_marks_the_edges() {
+        let dr = 0.01;
+        let n = 14;
+        let (mut ps, pairs, _) = test_block(n, n, dr);
+        let team = Team::new(2);
+        let mut div = Vec::new();
+        free_surface::position_divergence(&team, &ps, &pairs, &mut div);
+        for i in interior(&ps, n, dr) {
+            assert!((div[i] - 2.0).abs() < 0.03, "interior div r = {}", div[i]);
+        }
+        let lattice = crate::geometry::lattice_neighbours(2.4);
+        free_surface::mark(
+            &team,
+            FreeSurface::Divergence { threshold: 1.5 },
+            1000.0,
+            lattice,
+            &pairs,
+            &mut ps,
+            &mut div,
+        );
+        for i in 0..ps.len() {
+            let edge = ps.x[i] == 0.0 || ps.y[i] == 0.0 || ps.x[i] > 0.129 || ps.y[i] > 0.129;
+            if edge {
+                assert!(
+                    ps.free_surface[i],
+                    "edge particle at ({}, {})",
+                    ps.x[i], ps.y[i]
+                );
+            }
+            if ps.x[i] > 0.025 && ps.y[i] > 0.025 && ps.x[i] < 0.105 && ps.y[i] < 0.105 {
+                assert!(!ps.free_surface[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn divergence_free_source_is_minus_div_u_over_dt() {
+        let dr = 0.01;
+        let n = 14;
+        let (mut ps, pairs, _) = test_block(n, n, dr);
+        let team = Team::new(2);
+        let dt = 1e-3;
+        // u = (2 x, 0): div u = 2; u = (x, -y): div u = 0.
+        for (a, b, div) in [(2.0, 0.0, 2.0), (1.0, -1.0, 0.0)] {
+            for i in 0..ps.len() {
+                ps.vx[i] = a * ps.x[i];
+                ps.vy[i] = b * ps.y[i];
+            }
+            let mut src = Vec::new();
+            ppe_source::source(
+                &team,
+                PpeSource::DivergenceFree,
+                1000.0,
+                dt,
+                &ps,
+                &pairs,
+                &[],
+                &mut src,
+            );
+            for i in interior(&ps, n, dr) {
+                assert!(
+                    (src[i] + div / dt).abs() < 0.02 / dt,
+                    "source {} for div {div}",
+                    src[i]
+                );
+            }
+            // Mixed adds relaxation times the density term (rho = rho0: 0).
+            let mut mixed = Vec::new();
+            ps.rho[0] = 1010.0;
+            ppe_source::source(
+                &team,
+                PpeSource::Mixed { relaxation: 0.1 },
+                1000.0,
+                dt,
+                &ps,
+                &pairs,
+                &[],
+                &mut mixed,
+            );
+            ppe_source::source(
+                &team,
+                PpeSource::DivergenceFree,
+                1000.0,
+                dt,
+                &ps,
+                &pairs,
+                &[],
+                &mut src,
+            );
+            let want = src[0] + 0.1 * 10.0 / (1000.0 * dt * dt);
+            assert!((mixed[0] - want).abs() < 1e-9 * want.abs());
+            ps.rho[0] = 1000.0;
+        }
+    }
+
+    #[test]
+    fn shifting_leaves_a_lattice_alone_and_parts_a_clumped_pair() {
+        use crate::kernel::CubicSpline;
+        let dr = 0.01;
+        let n = 14;
+        let (mut ps, pairs, h) = test_block(n, n, dr);
+        let team = Team::new(2);
+        let c = Constants {
+            dr,
+            h,
+            rho0: 1000.0,
+            nu: 1e-6,
+            g: 9.81,
+            eta2: 0.01 * h * h,
+            tank_length: 10.0,
+            wall_height: 10.0,
+        };
+        let inner = interior(&ps, n, dr);
+        // Move one interior particle 0.9 dr towards its right neighbour.
+        let i = inner[inner.len() / 2];
+        let j = (0..ps.len())
+            .find(|&j| (ps.x[j] - ps.x[i] - dr).abs() < 1e-12 && ps.y[j] == ps.y[i])
+            .unwrap();
+        ps.x[i] += 0.9 * dr;
+        drop(pairs);
+        // Pairs at the moved positions, the arrays sorted by cell again.
+        let (id_i, id_j, id_far) = (ps.id[i], ps.id[j], ps.id[inner[0]]);
+        let mut cand: Vec<Vec<u32>> = Vec::new();
+        let mut grid = crate::neighbours::CellGrid::default();
+        let mut order = Vec::new();
+        let radius = 2.0 * h * 1.01;
+        grid.sort(&team, &ps.x, &ps.y, radius, &mut order);
+        ps.permute(&order, &mut Default::default());
+        grid.search(&team, &ps.x, &ps.y, radius, |_| true, &mut cand);
+        let at = |id: u32| ps.id.iter().position(|&k| k == id).unwrap();
+        let (i, j, far) = (at(id_i), at(id_j), at(id_far));
+        let (x0, xj0) = (ps.x[i], ps.x[j]);
+        let before = (ps.x[far], ps.y[far]);
+        let mut pairs2 = Vec::new();
+        let mut rho = vec![0.0; ps.len()];
+        crate::neighbours::pairs_and_density::<CubicSpline>(
+            &team,
+            &ps.x,
+            &ps.y,
+            h,
+            c.eta2,
+            &ps.mass,
+            &cand,
+            &mut pairs2,
+            &mut rho,
+        );
+        let mut scratch = shifting::ShiftScratch::default();
+        let tally = shifting::shift::<CubicSpline>(
+            &team,
+            &c,
+            shifting::Diffusion::Constant { a: 0.01 },
+            0.05,
+            false,
+            &mut ps,
+            &pairs2,
+            &[],
+            &mut scratch,
+        );
+        assert!(tally.largest_m > 0.0);
+        // The clumped pair moves apart along x ...
+        assert!(
+            ps.x[i] < x0 && ps.x[j] > xj0,
+            "{} -> {}, {} -> {}",
+            x0,
+            ps.x[i],
+            xj0,
+            ps.x[j]
+        );
+        // ... and a lattice particle far from both does not move.
+        assert!((ps.x[far] - before.0).abs() < 1e-12 && (ps.y[far] - before.1).abs() < 1e-12);
     }
 }

@@ -5,14 +5,23 @@
 //!   grad C_i = sum_j V_j (1 + R (W_ij / W(dr))^n) grad W_ij,  R = 0.2, n = 4,
 //!
 //! over every neighbour (walls and dummies too, so a wall is "occupied" and
-//! pushes the shift away from it). At and next to the free surface only the
-//! part tangential to the surface is kept (normal n = grad C / |grad C|,
-//! delta r <- (I - n n) delta r), so the surface does not diffuse outwards.
+//! pushes the shift away from it). At and next to the free surface the part
+//! along the outward normal (n = -grad C / |grad C|) is removed when it
+//! points outwards (delta r <- delta r - max(delta r . n, 0) n), so the
+//! surface does not diffuse outwards (Lind et al. 2012 keep only the
+//! tangential part; keeping an inward part lets the tensile term part a
+//! pair clumped across the surface, measured in docs/stabilisation.md).
 //! |delta r| is capped at `max_dr` spacings, and no shift carries a particle
 //! into a wall (`boundary::shift_inside_tank`). With `velocity_correction`
 //! the velocity is moved to the new position by a Taylor step (Xu et al.
 //! 2009, eq. 34): u_i <- u_i + (grad u)_i . delta r_i,
 //! (grad u)_i = sum_j V_j (u_j - u_i) (x) grad~W_ij.
+//!
+//! grad W in grad C is taken with the Thomas & Couchman (1992) form: inside
+//! the radius where |dW/dr| peaks, its peak value. A kernel's gradient
+//! vanishes as r -> 0, so with the plain gradient two particles that came
+//! closer than a third of h (the pairing of the cubic spline, seen in our
+//! dam breaks at 0.004 dr) feel no shift apart; with the peak value they do.
 
 use super::{boundary, kernel_correction, Constants};
 use crate::kernel::Kernel;
@@ -34,6 +43,17 @@ pub struct ShiftScratch {
     dv: Vec<f64>,
 }
 
+/// The diffusion coefficient D of the shift.
+#[derive(Clone, Copy, Debug)]
+pub enum Diffusion {
+    /// D = a h^2 (Lind et al. 2012).
+    Constant { a: f64 },
+    /// D = a h |u_i| dt (Skillen et al. 2013): the shift scales with the
+    /// distance a particle travels in the step, so still water is not
+    /// stirred by its own shifting.
+    Velocity { a: f64, dt: f64 },
+}
+
 /// What one shift did, for the run's summary.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ShiftTally {
@@ -45,7 +65,7 @@ pub struct ShiftTally {
 pub fn shift<K: Kernel>(
     team: &Team,
     c: &Constants,
-    coefficient: f64,
+    diffusion: Diffusion,
     max_dr: f64,
     velocity_correction: bool,
     ps: &mut Particles,
@@ -58,10 +78,11 @@ pub fn shift<K: Kernel>(
         v.clear();
         v.resize(n, 0.0);
     }
-    let d = coefficient * c.h * c.h;
     let cap = max_dr * c.dr;
     let w_dr = K::w(c.dr, c.h);
+    let (r_peak, dw_peak) = peak_gradient::<K>(c.h);
     let (kind, x, y, mass, rho, fs) = (&ps.kind, &ps.x, &ps.y, &ps.mass, &ps.rho, &ps.free_surface);
+    let (vx0, vy0) = (&ps.vx, &ps.vy);
     let (length, top, gap) = (c.tank_length, c.wall_height, 0.5 * c.dr);
     team.for_each_mut2(&mut s.dx, &mut s.dy, 512, |i, sx, sy| {
         if kind[i] != ParticleKind::Fluid {
@@ -71,21 +92,31 @@ pub fn shift<K: Kernel>(
         let mut near_surface = fs[i];
         for pr in &pairs[i] {
             let j = pr.j as usize;
-            let r = (x[i] - x[j]).hypot(y[i] - y[j]);
+            let (dx, dy) = (x[i] - x[j], y[i] - y[j]);
+            let r = dx.hypot(dy);
             let tensile = 1.0 + TENSILE_R * (K::w(r, c.h) / w_dr).powi(TENSILE_N);
             let v = mass[j] / rho[j];
-            cx += v * tensile * pr.gx;
-            cy += v * tensile * pr.gy;
+            let (gx, gy) = if r < r_peak && r > 0.0 {
+                (dw_peak * dx / r, dw_peak * dy / r)
+            } else {
+                (pr.gx, pr.gy)
+            };
+            cx += v * tensile * gx;
+            cy += v * tensile * gy;
             near_surface |= fs[j] && kind[j] == ParticleKind::Fluid;
         }
+        let d = match diffusion {
+            Diffusion::Constant { a } => a * c.h * c.h,
+            Diffusion::Velocity { a, dt } => a * c.h * vx0[i].hypot(vy0[i]) * dt,
+        };
         let (mut dx, mut dy) = (-d * cx, -d * cy);
         if near_surface {
             let norm = cx.hypot(cy);
             if norm > 0.0 {
-                let (nx, ny) = (cx / norm, cy / norm);
-                let dn = dx * nx + dy * ny;
-                dx -= dn * nx;
-                dy -= dn * ny;
+                let (nx, ny) = (-cx / norm, -cy / norm);
+                let outward = (dx * nx + dy * ny).max(0.0);
+                dx -= outward * nx;
+                dy -= outward * ny;
             }
         }
         let len = dx.hypot(dy);
@@ -130,4 +161,33 @@ pub fn shift<K: Kernel>(
         ps.vy[i] += s.dv[i];
     }
     tally
+}
+
+/// Where |dW/dr| peaks and its (negative) value there.
+pub fn peak_gradient<K: Kernel>(h: f64) -> (f64, f64) {
+    let (mut r_best, mut best) = (0.0, 0.0);
+    for k in 1..=2000 {
+        let r = K::SUPPORT * h * k as f64 / 2000.0;
+        let d = K::dw_dr(r, h);
+        if d < best {
+            best = d;
+            r_best = r;
+        }
+    }
+    (r_best, best)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+
+    #[test]
+    fn the_cubic_splines_gradient_peaks_at_two_thirds_of_h() {
+        let (r, d) = peak_gradient::<CubicSpline>(1.0);
+        assert!((r - 2.0 / 3.0).abs() < 2e-3, "peak at {r}");
+        // M4: dW/dr at q = 2/3 is -(10/7 pi) (3q - 9q^2/4) = -(10/7 pi).
+        let want = -10.0 / (7.0 * std::f64::consts::PI);
+        assert!((d - want).abs() < 1e-5 * want.abs(), "{d} vs {want}");
+    }
 }
