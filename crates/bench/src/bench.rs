@@ -57,6 +57,9 @@ pub struct BenchCase {
     /// None: the scene's end time.
     pub end_time_s: Option<f64>,
     pub reference: FrontReference,
+    /// Scene overrides (`numerics.scheme="stabilised"` for the stabilised
+    /// preset's cases).
+    pub overrides: Vec<String>,
 }
 
 const KO_FRONT: FrontReference = FrontReference {
@@ -78,8 +81,24 @@ const CRUCHAGA_FRONT: FrontReference = FrontReference {
         "Cruchaga et al. (2007) photo estimates x_m_v1 vs t_s, ROUGH, while x < 0.42 m (right wall)",
 };
 
-/// The fixed set (cubic spline, to the scenes' end time 1.0 s).
+/// The fixed set (cubic spline, to the scenes' end time 1.0 s), for the
+/// paper preset (the scenes' default) and the stabilised one (keys ending
+/// in `-stabilised`).
 pub fn fixed_cases(quick: bool) -> Vec<BenchCase> {
+    let mut v = paper_cases(quick);
+    let stabilised: Vec<BenchCase> = v
+        .iter()
+        .map(|c| BenchCase {
+            key: format!("{}-stabilised", c.key),
+            overrides: vec!["numerics.scheme=\"stabilised\"".into()],
+            ..c.clone()
+        })
+        .collect();
+    v.extend(stabilised);
+    v
+}
+
+fn paper_cases(quick: bool) -> Vec<BenchCase> {
     let spacings: (&[f64], &[f64]) = if quick {
         (&[0.008], &[0.008])
     } else {
@@ -95,6 +114,7 @@ pub fn fixed_cases(quick: bool) -> Vec<BenchCase> {
             kernel: KernelKind::Cubic,
             end_time_s: None,
             reference: KO_FRONT,
+            overrides: Vec::new(),
         });
     }
     for &dr in spacings.1 {
@@ -106,6 +126,7 @@ pub fn fixed_cases(quick: bool) -> Vec<BenchCase> {
             kernel: KernelKind::Cubic,
             end_time_s: None,
             reference: CRUCHAGA_FRONT,
+            overrides: Vec::new(),
         });
     }
     v
@@ -656,7 +677,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
             spacing_m: case.spacing_m,
             kernel: case.kernel,
             end_time_s: case.end_time_s,
-            overrides: Vec::new(),
+            overrides: case.overrides.clone(),
         };
         let mut runs = Vec::new();
         for rep in 0..reps {
@@ -724,7 +745,11 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         if let Some(dropped_at_s) = full.summary.gate_dropped_at_s {
             let kept = run_child(
                 &CaseSpec {
-                    overrides: vec!["numerics.drop_clear_gate=false".into()],
+                    overrides: [
+                        spec.overrides.clone(),
+                        vec!["numerics.drop_clear_gate=false".into()],
+                    ]
+                    .concat(),
                     ..spec.clone()
                 },
                 &work,
