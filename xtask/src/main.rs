@@ -4,7 +4,8 @@
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
 //!   cargo xtask bench [--quick] [--repetitions N] [--no-profile]
 //!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
-//!   cargo xtask stress [--quick]
+//!   cargo xtask stress [--quick] [--scheme paper|stabilised|both]
+//!   cargo xtask stabilisation [--quick]
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -69,9 +70,21 @@ enum Task {
         #[command(flatten)]
         run: RunArgs,
     },
-    /// Numerical stability stress tests -> reports/stress/ (quick: reports/stress-quick/).
+    /// Numerical stability stress tests -> reports/stress/ (quick: reports/stress-quick/);
+    /// the stabilised preset's in their stabilised/.
     Stress {
         /// Shorter end times and fewer sweep points.
+        #[arg(long)]
+        quick: bool,
+        /// The scheme preset(s) every case runs with (numerics.scheme).
+        #[arg(long, default_value = "both", value_parser = ["paper", "stabilised", "both"])]
+        scheme: String,
+    },
+    /// The paper scheme, one stabilising option at a time and the stabilised
+    /// preset (studies/stabilisation.toml) -> reports/stabilisation/
+    /// (quick: reports/stabilisation-quick/).
+    Stabilisation {
+        /// The quick spacings and end times of the study file.
         #[arg(long)]
         quick: bool,
     },
@@ -150,17 +163,41 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Task::Stress { quick } => {
+        Task::Stress { quick, scheme } => {
+            let scheme = match isph_tasks::stress::SchemeChoice::parse(&scheme) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("stress: {e}");
+                    return ExitCode::from(2);
+                }
+            };
             match isph_tasks::stress::run_stress(
                 &root(),
-                &isph_tasks::stress::StressOptions { quick },
+                &isph_tasks::stress::StressOptions { quick, scheme },
+            ) {
+                Ok(reports) => {
+                    for r in reports {
+                        println!("{}", r.headline());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("stress: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Task::Stabilisation { quick } => {
+            match isph_tasks::stabilisation::run_stabilisation(
+                &root(),
+                &isph_tasks::stabilisation::StabilisationOptions { quick },
             ) {
                 Ok(report) => {
                     println!("{}", report.headline());
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
-                    eprintln!("stress: {e}");
+                    eprintln!("stabilisation: {e}");
                     ExitCode::FAILURE
                 }
             }

@@ -81,6 +81,10 @@ pub fn output_dir(root: &Path, name: &str, quick: bool) -> PathBuf {
     })
 }
 
+/// Files of `studies/` that are not study files: the nightly thresholds and
+/// the input of `cargo xtask stabilisation`.
+pub const NOT_STUDIES: &[&str] = &["nightly_thresholds", "stabilisation"];
+
 fn available_studies(root: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(root.join("studies"))
         .map(|rd| {
@@ -88,7 +92,7 @@ fn available_studies(root: &Path) -> Vec<String> {
                 .map(|e| e.path())
                 .filter(|p| p.extension().is_some_and(|x| x == "toml"))
                 .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().to_string()))
-                .filter(|s| s != "nightly_thresholds")
+                .filter(|s| !NOT_STUDIES.contains(&s.as_str()))
                 .collect()
         })
         .unwrap_or_default();
@@ -99,6 +103,17 @@ fn available_studies(root: &Path) -> Vec<String> {
 /// Load and check a study by name, before anything runs.
 pub fn load_study(root: &Path, name: &str) -> Result<Study, StudyErrors> {
     let file = study_file(root, name);
+    if NOT_STUDIES.contains(&name) {
+        return Err(StudyError::new(
+            &file,
+            format!(
+                "'{name}.toml' is not a study file (its first lines say which task reads it); \
+                 available studies: {}",
+                available_studies(root).join(", ")
+            ),
+        )
+        .into());
+    }
     if !file.is_file() {
         return Err(StudyError::new(
             &file,

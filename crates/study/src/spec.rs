@@ -905,7 +905,9 @@ window = { below_right_wall = true }
         for e in std::fs::read_dir(root.join("studies")).unwrap().flatten() {
             let p = e.path();
             let stem = p.file_stem().unwrap().to_string_lossy().to_string();
-            if p.extension().is_some_and(|x| x == "toml") && stem != "nightly_thresholds" {
+            if p.extension().is_some_and(|x| x == "toml")
+                && !crate::NOT_STUDIES.contains(&stem.as_str())
+            {
                 let s = Study::load(&p, &root).unwrap_or_else(|e| panic!("{e}"));
                 assert_eq!(
                     s.name,

@@ -34,6 +34,9 @@ pub struct Watcher {
     pub stats: Vec<SnapStats>,
     /// The last snapshot seen (for the final-state analysis).
     pub last: Option<Snapshot>,
+    /// Keep every snapshot in `snapshots` (off by default: memory).
+    pub keep: bool,
+    pub snapshots: Vec<Snapshot>,
     /// Mechanical energy of each fluid particle at its last snapshot, by id.
     energy_of: Vec<Option<f64>>,
     removed: f64,
@@ -52,6 +55,8 @@ impl Watcher {
             disorder,
             stats: Vec::new(),
             last: None,
+            keep: false,
+            snapshots: Vec::new(),
             energy_of: Vec::new(),
             removed: 0.0,
             rss_base: rss,
@@ -135,6 +140,9 @@ impl Observer for Watcher {
             nn_min,
             removed_energy: self.removed,
         });
+        if self.keep {
+            self.snapshots.push(s.clone());
+        }
         self.last = Some(s.clone());
     }
 }

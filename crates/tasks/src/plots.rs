@@ -1,5 +1,6 @@
 //! Line charts with plotters (PNG; text in the embedded Noto Sans font, so no
-//! system font library is needed). The minimum of `isph-study`'s plots.
+//! system font library is needed). The minimum of `isph-study`'s plots:
+//! line panels and particle snapshots.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -163,6 +164,135 @@ pub fn line_panels(path: &Path, panels: &[Panel], panel_size: (u32, u32)) -> Plo
     for (a, p) in areas.iter().zip(panels) {
         draw_panel(a, p)?;
     }
+    root.present()?;
+    Ok(())
+}
+
+/// Blue - cyan - yellow - red colour map of s in [0, 1] (as isph-study's).
+pub fn heat(s: f64) -> RGBColor {
+    let s = if s.is_finite() {
+        s.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let stops = [
+        (0.0, (48, 18, 160)),
+        (0.33, (30, 170, 220)),
+        (0.66, (250, 220, 40)),
+        (1.0, (200, 20, 20)),
+    ];
+    for w in stops.windows(2) {
+        let ((a, ca), (b, cb)) = (w[0], w[1]);
+        if s <= b {
+            let f = (s - a) / (b - a);
+            let mix = |x: u8, y: u8| (x as f64 + f * (y as f64 - x as f64)).round() as u8;
+            return RGBColor(mix(ca.0, cb.0), mix(ca.1, cb.1), mix(ca.2, cb.2));
+        }
+    }
+    RGBColor(200, 20, 20)
+}
+
+/// Particles to draw: (x, y, pressure, is_fluid).
+pub type Particles = Vec<(f64, f64, f64, bool)>;
+
+/// One particle panel: (title, particles).
+pub type SnapshotPanel = (String, Particles);
+
+/// Top of the colour scale: the 99th percentile of the fluid pressures, so
+/// that a single impact peak does not wash out the rest.
+pub fn pressure_scale(panels: &[SnapshotPanel]) -> f64 {
+    let mut p: Vec<f64> = panels
+        .iter()
+        .flat_map(|p| p.1.iter().filter(|q| q.3).map(|q| q.2))
+        .filter(|v| v.is_finite())
+        .collect();
+    if p.is_empty() {
+        return 1.0;
+    }
+    p.sort_by(f64::total_cmp);
+    let k = ((p.len() - 1) as f64 * 0.99).round() as usize;
+    p[k].max(1e-9)
+}
+
+/// Particle snapshots coloured by pressure (walls grey) on a grid of `cols`
+/// columns, filled row by row, with one colour scale 0 .. p_max (the 99th
+/// percentile over every panel) and a colour bar; lengths over `scale`.
+/// isph-study's `snapshot_panels`, with the number of columns chosen.
+pub fn snapshot_grid(
+    path: &Path,
+    title: &str,
+    panels: &[SnapshotPanel],
+    cols: usize,
+    extent: (f64, f64),
+    scale: f64,
+) -> PlotResult {
+    register_fonts();
+    let n = panels.len().max(1);
+    let cols = cols.clamp(1, n);
+    let rows = n.div_ceil(cols);
+    let pw = 560u32;
+    let ph = ((pw as f64 - 80.0) * extent.1 / extent.0 + 90.0) as u32;
+    let root = BitMapBackend::new(path, (pw * cols as u32 + 110, ph * rows as u32 + 50))
+        .into_drawing_area();
+    root.fill(&WHITE)?;
+    let (head, body) = root.split_vertically(50);
+    head.titled(title, ("sans-serif", 22))?;
+    let (grid, bar) = body.split_horizontally(pw * cols as u32);
+    let pmax = pressure_scale(panels);
+    let areas = grid.split_evenly((rows, cols));
+    for (a, (t, pts)) in areas.iter().zip(panels) {
+        let mut chart = ChartBuilder::on(a)
+            .caption(t, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(34)
+            .y_label_area_size(44)
+            .build_cartesian_2d(
+                -0.02 * extent.0..extent.0 * 1.02,
+                -0.02 * extent.1..extent.1 * 1.02,
+            )?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x / L")
+            .y_desc("y / L")
+            .label_style(("sans-serif", 12))
+            .draw()?;
+        // Particles outside the drawn part of the tank are left out.
+        let (xmax, ymax) = (extent.0 * 1.02, extent.1 * 1.02);
+        let inside = pts
+            .iter()
+            .filter(|q| q.0 / scale <= xmax && q.1 / scale <= ymax);
+        chart.draw_series(inside.map(|&(x, y, p, fluid)| {
+            let c = if fluid {
+                heat(p / pmax)
+            } else {
+                RGBColor(150, 150, 150)
+            };
+            Circle::new((x / scale, y / scale), 2, c.filled())
+        }))?;
+    }
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(30)
+        .margin_bottom(40)
+        .margin_right(50)
+        .y_label_area_size(0)
+        .right_y_label_area_size(45)
+        .build_cartesian_2d(0f64..1f64, 0f64..pmax)?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc("p (Pa), clipped at the 99th percentile")
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    let steps = 64;
+    cb.draw_series((0..steps).map(|k| {
+        let a = pmax * k as f64 / steps as f64;
+        let b = pmax * (k + 1) as f64 / steps as f64;
+        Rectangle::new(
+            [(0.0, a), (1.0, b)],
+            heat((k as f64 + 0.5) / steps as f64).filled(),
+        )
+    }))?;
     root.present()?;
     Ok(())
 }

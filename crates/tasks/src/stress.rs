@@ -23,11 +23,46 @@ pub struct StressOptions {
     /// Shorter end times and fewer sweep points (a minute or two), written to
     /// `reports/stress-quick/`.
     pub quick: bool,
+    /// The scheme preset(s) every case runs with.
+    pub scheme: SchemeChoice,
 }
 
-/// The headline numbers of a stress run.
+/// Which presets `cargo xtask stress` runs (`--scheme`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SchemeChoice {
+    Paper,
+    Stabilised,
+    /// Both, the paper's report with a side-by-side table at its top.
+    #[default]
+    Both,
+}
+
+impl SchemeChoice {
+    /// "paper", "stabilised" or "both".
+    pub fn parse(text: &str) -> Result<SchemeChoice, String> {
+        match text {
+            "paper" => Ok(SchemeChoice::Paper),
+            "stabilised" => Ok(SchemeChoice::Stabilised),
+            "both" => Ok(SchemeChoice::Both),
+            _ => Err(format!(
+                "unknown scheme `{text}`: expected paper, stabilised or both"
+            )),
+        }
+    }
+    fn presets(self) -> &'static [&'static str] {
+        match self {
+            SchemeChoice::Paper => &["paper"],
+            SchemeChoice::Stabilised => &["stabilised"],
+            SchemeChoice::Both => &["paper", "stabilised"],
+        }
+    }
+}
+
+/// The headline numbers of a stress run of one preset.
 #[derive(Clone, Debug)]
 pub struct StressReport {
+    /// `numerics.scheme` of every case.
+    pub preset: String,
     pub out_dir: PathBuf,
     pub readme: PathBuf,
     /// Largest CFL number of the sweep such that it and every smaller one
@@ -45,13 +80,33 @@ pub struct StressReport {
     pub energy_max_growth_open_pct: f64,
     /// Harder scenes: (scene, outcome in words).
     pub harder: Vec<(String, String)>,
+    /// The side-by-side measures of the "Both presets" table.
+    pub side: Side,
     pub wall_s: f64,
+}
+
+/// The headline measures of one preset, as the "Both presets" table shows them.
+#[derive(Clone, Debug, Default)]
+pub struct Side {
+    pub still_bounded: Option<bool>,
+    pub vmax_settled_over_sqrt_gh: f64,
+    pub vrms_settled_over_sqrt_gh: f64,
+    pub closest_pair_end_dr: f64,
+    pub max_sample_error_pct: f64,
+    pub drift_pct: f64,
+    pub largest_stable_cfl: Option<f64>,
+    /// Smallest CFL of the sweep that is stable (by the same definition).
+    pub smallest_stable_cfl: Option<f64>,
+    pub long_settled: Option<bool>,
+    pub fine_outcome: String,
+    pub fine_wall_s: f64,
+    pub fine_memory_mb: Option<f64>,
 }
 
 impl StressReport {
     /// The closing lines `cargo xtask stress` prints.
     pub fn headline(&self) -> String {
-        let mut s = format!("report: {}\n", self.readme.display());
+        let mut s = format!("preset {}: report {}\n", self.preset, self.readme.display());
         let _ = writeln!(
             s,
             "largest stable CFL: {}",
@@ -116,7 +171,7 @@ const FINE_DR: f64 = 0.00075;
 // Jobs.
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-enum Section {
+pub(crate) enum Section {
     Hydro,
     HydroSweep,
     Cfl,
@@ -124,54 +179,62 @@ enum Section {
     Long,
     Harder,
     Sweep,
+    /// A case of another task (`cargo xtask stabilisation`).
+    Study,
 }
 
 #[derive(Clone, Debug)]
-struct Job {
-    section: Section,
-    label: String,
+pub(crate) struct Job {
+    pub(crate) section: Section,
+    pub(crate) label: String,
     /// The swept value, where there is one.
-    param: Option<(String, f64)>,
-    scene: Result<Scene, String>,
-    settings: RunSettings,
-    snapshot_interval: Option<f64>,
-    disorder: bool,
+    pub(crate) param: Option<(String, f64)>,
+    pub(crate) scene: Result<Scene, String>,
+    pub(crate) settings: RunSettings,
+    pub(crate) snapshot_interval: Option<f64>,
+    pub(crate) disorder: bool,
     /// Scene file, for the harder scenes.
-    file: Option<PathBuf>,
+    pub(crate) file: Option<PathBuf>,
+    /// Keep every snapshot of the run in `Done::snapshots`.
+    pub(crate) keep_snapshots: bool,
+    /// The scheme preset the stress task set (`numerics.scheme`), if any.
+    pub(crate) preset: Option<&'static str>,
 }
 
-struct Done {
-    job: Job,
-    out: Result<RunOutput, String>,
-    stats: Vec<SnapStats>,
-    last: Option<Snapshot>,
-    wall_s: f64,
-    rss_added_mb: Option<f64>,
+pub(crate) struct Done {
+    pub(crate) job: Job,
+    pub(crate) out: Result<RunOutput, String>,
+    pub(crate) stats: Vec<SnapStats>,
+    pub(crate) last: Option<Snapshot>,
+    /// Every snapshot, when the job asked for them (`keep_snapshots`).
+    pub(crate) snapshots: Vec<Snapshot>,
+    pub(crate) wall_s: f64,
+    pub(crate) rss_added_mb: Option<f64>,
 }
 
 impl Done {
-    fn ok(&self) -> Option<&RunOutput> {
+    pub(crate) fn ok(&self) -> Option<&RunOutput> {
         self.out.as_ref().ok()
     }
-    fn series(&self, name: &str) -> Vec<(f64, f64)> {
+    pub(crate) fn series(&self, name: &str) -> Vec<(f64, f64)> {
         self.ok().map(|o| series(o, name)).unwrap_or_default()
     }
-    fn dr(&self) -> f64 {
+    pub(crate) fn dr(&self) -> f64 {
         self.job.settings.spacing_m
     }
-    fn scene(&self) -> &Scene {
+    pub(crate) fn scene(&self) -> &Scene {
         self.job.scene.as_ref().expect("a run implies a scene")
     }
 }
 
-fn series(out: &RunOutput, name: &str) -> Vec<(f64, f64)> {
+pub(crate) fn series(out: &RunOutput, name: &str) -> Vec<(f64, f64)> {
     match out.probe_names.iter().position(|n| n == name) {
         Some(k) => out.samples.iter().map(|s| (s.t_s, s.values[k])).collect(),
         None => Vec::new(),
     }
 }
 
-fn load(root: &Path, rel: &str, sets: &[String]) -> Result<Scene, String> {
+pub(crate) fn load(root: &Path, rel: &str, sets: &[String]) -> Result<Scene, String> {
     let overrides = sets
         .iter()
         .map(|s| isph_io::parse_override(s))
@@ -179,7 +242,7 @@ fn load(root: &Path, rel: &str, sets: &[String]) -> Result<Scene, String> {
     isph_io::load_scene_with_overrides(&root.join(rel), &overrides).map_err(|e| e.to_string())
 }
 
-fn settings(dr: f64, end: f64) -> RunSettings {
+pub(crate) fn settings(dr: f64, end: f64) -> RunSettings {
     RunSettings {
         spacing_m: dr,
         kernel: KernelKind::Cubic,
@@ -187,7 +250,7 @@ fn settings(dr: f64, end: f64) -> RunSettings {
     }
 }
 
-fn run_job(job: Job) -> Done {
+pub(crate) fn run_job(job: Job) -> Done {
     let start = Instant::now();
     let mut scene = match &job.scene {
         Ok(s) => s.clone(),
@@ -198,6 +261,7 @@ fn run_job(job: Job) -> Done {
                 out: Err(e),
                 stats: Vec::new(),
                 last: None,
+                snapshots: Vec::new(),
                 wall_s: 0.0,
                 rss_added_mb: None,
             };
@@ -216,6 +280,7 @@ fn run_job(job: Job) -> Done {
     let mass = isph_solver::geometry::lattice_mass::<CubicSpline>(scene.fluid.density_kg_m3, dr, h);
     // Specific energies (mass 1); scaled by the particle mass afterwards.
     let mut w = Watcher::new(dr, scene.fluid.gravity_m_s2, 1.0, job.disorder);
+    w.keep = job.keep_snapshots;
     let out = isph_solver::run(&scene, &job.settings, &mut w).map_err(|errs| {
         errs.iter()
             .map(|e| e.to_string())
@@ -229,6 +294,7 @@ fn run_job(job: Job) -> Done {
     Done {
         rss_added_mb: w.rss_added_mb(),
         last: w.last.take(),
+        snapshots: std::mem::take(&mut w.snapshots),
         job,
         out,
         stats,
@@ -240,7 +306,7 @@ fn run_job(job: Job) -> Done {
 // Measures.
 
 /// Mean of the y of the points with x in [a, b].
-fn mean_in(pts: &[(f64, f64)], a: f64, b: f64) -> f64 {
+pub(crate) fn mean_in(pts: &[(f64, f64)], a: f64, b: f64) -> f64 {
     let v: Vec<f64> = pts
         .iter()
         .filter(|(t, _)| *t >= a && *t <= b)
@@ -253,7 +319,7 @@ fn mean_in(pts: &[(f64, f64)], a: f64, b: f64) -> f64 {
     }
 }
 
-fn std_of(v: &[f64]) -> f64 {
+pub(crate) fn std_of(v: &[f64]) -> f64 {
     if v.len() < 2 {
         return f64::NAN;
     }
@@ -262,7 +328,7 @@ fn std_of(v: &[f64]) -> f64 {
 }
 
 /// Least-squares slope of y over x.
-fn slope(pts: &[(f64, f64)]) -> f64 {
+pub(crate) fn slope(pts: &[(f64, f64)]) -> f64 {
     let n = pts.len() as f64;
     if pts.len() < 2 {
         return f64::NAN;
@@ -394,7 +460,7 @@ fn all_finite(out: &RunOutput) -> bool {
 // ---------------------------------------------------------------------------
 // Formatting.
 
-fn f(v: f64, digits: usize) -> String {
+pub(crate) fn f(v: f64, digits: usize) -> String {
     if v.is_nan() {
         return "n/a".into();
     }
@@ -412,7 +478,7 @@ fn f(v: f64, digits: usize) -> String {
     }
 }
 
-fn e3(v: f64) -> String {
+pub(crate) fn e3(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.2e}")
     } else {
@@ -428,7 +494,7 @@ fn yes(b: bool) -> &'static str {
     }
 }
 
-fn fnv(bytes: &[u8], mut h: u64) -> u64 {
+pub(crate) fn fnv(bytes: &[u8], mut h: u64) -> u64 {
     for b in bytes {
         h ^= *b as u64;
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
@@ -451,7 +517,7 @@ fn case_hash(j: &Job) -> u64 {
     fnv(text.as_bytes(), 0xcbf2_9ce4_8422_2325)
 }
 
-fn utc_now() -> String {
+pub(crate) fn utc_now() -> String {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs() as i64)
@@ -474,7 +540,7 @@ fn utc_now() -> String {
     )
 }
 
-fn machine() -> String {
+pub(crate) fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|t| {
@@ -534,7 +600,8 @@ struct Plan {
     energy_end: f64,
     long_end: f64,
     harder_cap: Option<f64>,
-    fine_end: Option<f64>,
+    /// End time of the fine column (replaces its scene's).
+    fine_end: f64,
     sweep_end: f64,
     tols: Vec<f64>,
     betas: Vec<f64>,
@@ -554,7 +621,7 @@ impl Plan {
                 long_end: 1.0,
                 harder_cap: Some(0.2),
                 // One sample interval (0.005 s): the shortest end time allowed.
-                fine_end: Some(0.005),
+                fine_end: 0.005,
                 sweep_end: 0.4,
                 tols: vec![1e-3, 1e-6],
                 betas: vec![0.95, 0.98],
@@ -570,7 +637,8 @@ impl Plan {
                 energy_end: 2.0,
                 long_end: 5.0,
                 harder_cap: None,
-                fine_end: None,
+                // The target of issue 10: the 4x finer column runs to 0.1 s.
+                fine_end: 0.1,
                 sweep_end: 1.0,
                 tols: vec![1e-2, 1e-3, 1e-4, 1e-6, 1e-8],
                 betas: vec![0.9, 0.95, 0.98, 0.99],
@@ -582,7 +650,13 @@ impl Plan {
 const HYDRO: &str = "studies/scenes/hydrostatic_tank.toml";
 const EXP1: &str = "studies/scenes/koshizuka_oka_1996.toml";
 
-fn jobs(root: &Path, p: &Plan) -> Vec<Job> {
+fn jobs(root: &Path, p: &Plan, preset: &'static str) -> Vec<Job> {
+    // Every scene of this preset's jobs gets `numerics.scheme = preset`.
+    let load = |root: &Path, rel: &str, sets: &[String]| {
+        let mut sets = sets.to_vec();
+        sets.push(format!("numerics.scheme=\"{preset}\""));
+        load(root, rel, &sets)
+    };
     let mut v = Vec::new();
     let job = |section, label: String, scene, settings, snap| Job {
         section,
@@ -593,6 +667,8 @@ fn jobs(root: &Path, p: &Plan) -> Vec<Job> {
         snapshot_interval: snap,
         disorder: false,
         file: None,
+        keep_snapshots: false,
+        preset: Some(preset),
     };
     // Still water.
     let mut h = job(
@@ -700,9 +776,9 @@ fn jobs(root: &Path, p: &Plan) -> Vec<Job> {
         let rel = format!("studies/scenes/stress/{name}.toml");
         let scene = load(root, &rel, &[]);
         let end = scene.as_ref().map(|s| s.end_time_s).unwrap_or(1.0);
-        let end = match (name, p.fine_end, p.harder_cap) {
-            ("fine_column", Some(e), _) => e.min(end),
-            (_, _, Some(cap)) if name != "fine_column" => cap.min(end),
+        let end = match (name, p.harder_cap) {
+            ("fine_column", _) => p.fine_end,
+            (_, Some(cap)) => cap.min(end),
             _ => end,
         };
         let mut j = job(
@@ -718,11 +794,14 @@ fn jobs(root: &Path, p: &Plan) -> Vec<Job> {
     v
 }
 
-/// Run every stress case and write the report.
-pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<StressReport, String> {
+/// Run every stress case, for each preset asked, and write the reports:
+/// the paper preset's in `reports/stress/` (with the "Both presets" table
+/// at its top when both ran), the stabilised one's in its `stabilised/`.
+pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>, String> {
     let start = Instant::now();
     let plan = Plan::new(opts.quick);
-    let all = jobs(root, &plan);
+    let presets = opts.scheme.presets();
+    let all: Vec<Job> = presets.iter().flat_map(|p| jobs(root, &plan, p)).collect();
     let (fine, rest): (Vec<Job>, Vec<Job>) = all
         .into_iter()
         .partition(|j| j.section == Section::Harder && j.label == "fine_column");
@@ -741,14 +820,16 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<StressReport, Str
     };
     order.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
     eprintln!(
-        "stress: {} cases on {cpus} threads, then the fine column alone",
-        order.len()
+        "stress: {} cases ({}) on {cpus} threads, then the fine column alone",
+        order.len(),
+        presets.join(" and ")
     );
     // One case per CPU, each on one thread (see `fan_out`).
     let mut done: Vec<Done> = isph_solver::team::fan_out(&order, cpus, 1, |j| {
         let d = run_job(j.clone());
         eprintln!(
-            "  {:<40} {:>7.1} s{}",
+            "  {:<11} {:<40} {:>7.1} s{}",
+            d.job.preset.unwrap_or(""),
             d.job.label,
             d.wall_s,
             match &d.out {
@@ -767,22 +848,185 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<StressReport, Str
         let d = isph_solver::team::fan_out(&[j], 1, cpus, |j| run_job(j.clone()))
             .pop()
             .expect("one result");
-        eprintln!("  {:<40} {:>7.1} s", d.job.label, d.wall_s);
+        eprintln!(
+            "  {:<11} {:<40} {:>7.1} s{}",
+            d.job.preset.unwrap_or(""),
+            d.job.label,
+            d.wall_s,
+            d.ok()
+                .and_then(|o| o.fault.as_ref())
+                .map(|f| format!("  fault: {f}"))
+                .unwrap_or_default()
+        );
         done.push(d);
     }
     let out_dir = root
         .join("reports")
         .join(if opts.quick { "stress-quick" } else { "stress" });
+    let stab_dir = out_dir.join("stabilised");
     std::fs::create_dir_all(root.join("reports")).map_err(|e| e.to_string())?;
     let total = start.elapsed().as_secs_f64();
-    let mut report = None;
-    isph_io::publish_dir(&out_dir, |tmp| -> Result<(), Box<dyn std::error::Error>> {
-        let r = write_report(tmp, &out_dir, &done, &plan, opts, total)?;
-        report = Some(r);
-        Ok(())
-    })
-    .map_err(|e| format!("cannot write {}: {e}", out_dir.display()))?;
-    report.ok_or_else(|| "no report".to_string())
+    let (paper, stab): (Vec<Done>, Vec<Done>) = done
+        .into_iter()
+        .partition(|d| d.job.preset == Some("paper"));
+    let err =
+        |dir: &Path, e: &dyn std::fmt::Display| format!("cannot write {}: {e}", dir.display());
+    let mut reports = Vec::new();
+    match opts.scheme {
+        SchemeChoice::Stabilised => {
+            // Only the subfolder is replaced; the paper's report stays.
+            std::fs::create_dir_all(&out_dir).map_err(|e| err(&out_dir, &e))?;
+            isph_io::publish_dir(&stab_dir, |tmp| -> Result<(), Box<dyn std::error::Error>> {
+                let (r, md) =
+                    write_report(tmp, &stab_dir, &stab, &plan, opts, "stabilised", total)?;
+                let md = md.replacen(BOTH_MARK, STAB_NOTE, 1);
+                isph_io::write_atomic(&tmp.join("README.md"), md.as_bytes())?;
+                reports.push(r);
+                Ok(())
+            })
+            .map_err(|e| err(&stab_dir, &e))?;
+        }
+        SchemeChoice::Paper | SchemeChoice::Both => {
+            isph_io::publish_dir(&out_dir, |tmp| -> Result<(), Box<dyn std::error::Error>> {
+                let (p, mut md) = write_report(tmp, &out_dir, &paper, &plan, opts, "paper", total)?;
+                let sub = tmp.join("stabilised");
+                if opts.scheme == SchemeChoice::Both {
+                    std::fs::create_dir_all(&sub)?;
+                    let (s, smd) =
+                        write_report(&sub, &stab_dir, &stab, &plan, opts, "stabilised", total)?;
+                    let smd = smd.replacen(BOTH_MARK, STAB_NOTE, 1);
+                    isph_io::write_atomic(&sub.join("README.md"), smd.as_bytes())?;
+                    md = md.replacen(BOTH_MARK, &both_table(&p, &s, opts.quick), 1);
+                    reports.push(p);
+                    reports.push(s);
+                } else {
+                    // Keep the stabilised report of an earlier run as it was.
+                    let old = stab_dir.clone();
+                    if old.is_dir() {
+                        copy_dir(&old, &sub)?;
+                    }
+                    md = md.replacen(
+                        BOTH_MARK,
+                        "Paper preset only (`--scheme paper`); the stabilised preset's report in \
+                         `stabilised/` is kept from an earlier run.\n\n",
+                        1,
+                    );
+                    reports.push(p);
+                }
+                isph_io::write_atomic(&tmp.join("README.md"), md.as_bytes())?;
+                Ok(())
+            })
+            .map_err(|e| err(&out_dir, &e))?;
+        }
+    }
+    Ok(reports)
+}
+
+/// Where the "Both presets" table goes in the paper's README.
+const BOTH_MARK: &str = "<!-- both presets -->\n";
+/// What the stabilised README says in its place.
+const STAB_NOTE: &str = "Both presets side by side: the table at the top of \
+                         [the paper preset's report](../README.md).\n\n";
+
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        let target = to.join(e.file_name());
+        if e.file_type()?.is_dir() {
+            copy_dir(&e.path(), &target)?;
+        } else {
+            std::fs::copy(e.path(), &target)?;
+        }
+    }
+    Ok(())
+}
+
+/// The headline measures of both presets side by side.
+fn both_table(p: &StressReport, s: &StressReport, quick: bool) -> String {
+    let mut md = String::from(
+        "## Both presets
+
+",
+    );
+    let _ = writeln!(
+        md,
+        "Every case below ran with `numerics.scheme = \"paper\"` (this report) and with \
+         `numerics.scheme = \"stabilised\"` ([`stabilised/README.md`](stabilised/README.md), the \
+         same sections){}. The headline measures, each defined in its section:\n",
+        if quick { " (quick mode)" } else { "" }
+    );
+    let _ = writeln!(md, "| measure | paper | stabilised |\n|---|---|---|");
+    let b = |v: Option<bool>| v.map_or("n/a".to_string(), |x| yes(x).to_string());
+    let c = |v: Option<f64>| v.map_or("none".to_string(), |x| x.to_string());
+    let mem = |v: Option<f64>| v.map_or("not measured".to_string(), |x| format!("{} MB", f(x, 0)));
+    let rows: Vec<(&str, String, String)> = vec![
+        (
+            "still water: bounded?",
+            b(p.side.still_bounded),
+            b(s.side.still_bounded),
+        ),
+        (
+            "still water: fastest particle after settling / sqrt(gH)",
+            e3(p.side.vmax_settled_over_sqrt_gh),
+            e3(s.side.vmax_settled_over_sqrt_gh),
+        ),
+        (
+            "still water: largest RMS speed after settling / sqrt(gH)",
+            e3(p.side.vrms_settled_over_sqrt_gh),
+            e3(s.side.vrms_settled_over_sqrt_gh),
+        ),
+        (
+            "still water: closest pair / dr at the end",
+            f(p.side.closest_pair_end_dr, 3),
+            f(s.side.closest_pair_end_dr, 3),
+        ),
+        (
+            "still water: largest single bottom-pressure sample error (%)",
+            f(p.side.max_sample_error_pct, 2),
+            f(s.side.max_sample_error_pct, 2),
+        ),
+        (
+            "still water: drift of the bottom-pressure error (points)",
+            f(p.side.drift_pct, 2),
+            f(s.side.drift_pct, 2),
+        ),
+        (
+            "CFL sweep: largest stable CFL",
+            c(p.side.largest_stable_cfl),
+            c(s.side.largest_stable_cfl),
+        ),
+        (
+            "CFL sweep: smallest stable CFL",
+            c(p.side.smallest_stable_cfl),
+            c(s.side.smallest_stable_cfl),
+        ),
+        (
+            "long run: close to hydrostatic?",
+            b(p.side.long_settled),
+            b(s.side.long_settled),
+        ),
+        (
+            "fine column (dr = 0.00075 m): outcome",
+            p.side.fine_outcome.replace('|', "/"),
+            s.side.fine_outcome.replace('|', "/"),
+        ),
+        (
+            "fine column: wall time (s)",
+            f(p.side.fine_wall_s, 1),
+            f(s.side.fine_wall_s, 1),
+        ),
+        (
+            "fine column: memory added (peak resident set)",
+            mem(p.side.fine_memory_mb),
+            mem(s.side.fine_memory_mb),
+        ),
+    ];
+    for (name, a, bb) in rows {
+        let _ = writeln!(md, "| {name} | {a} | {bb} |");
+    }
+    md.push('\n');
+    md
 }
 
 // ---------------------------------------------------------------------------
@@ -801,7 +1045,7 @@ fn by(done: &[Done], s: Section) -> Vec<&Done> {
     v
 }
 
-fn outcome(d: &Done) -> String {
+pub(crate) fn outcome(d: &Done) -> String {
     match &d.out {
         Err(e) => format!("refused before running: {e}"),
         Ok(o) => match &o.fault {
@@ -811,14 +1055,17 @@ fn outcome(d: &Done) -> String {
     }
 }
 
+/// Write one preset's `stress.csv` and figures into `dir`; returns the
+/// headline numbers and the README text (with `BOTH_MARK` after its intro).
 fn write_report(
     dir: &Path,
     final_dir: &Path,
     done: &[Done],
     plan: &Plan,
     opts: &StressOptions,
+    preset: &str,
     total_wall_s: f64,
-) -> Result<StressReport, Box<dyn std::error::Error>> {
+) -> Result<(StressReport, String), Box<dyn std::error::Error>> {
     let figs = dir.join("figures");
     std::fs::create_dir_all(&figs)?;
     let mut md = String::new();
@@ -828,31 +1075,36 @@ fn write_report(
     } else {
         ""
     };
-    let _ = writeln!(md, "# Stress tests: where the numerics hold and fail\n");
+    let _ = writeln!(
+        md,
+        "# Stress tests: where the numerics hold and fail ({preset} preset)\n"
+    );
     let _ = writeln!(
         md,
         "Written by `cargo xtask stress{}` on {}{quick_note}. Every case runs \
          the solver directly (cubic kernel, h = 1.2 dr, the scene's numerics unless \
-         stated); `stress.csv` holds every number below, `figures/` the plots.\n",
+         stated) with the **{preset}** scheme preset (`numerics.scheme = \"{preset}\"` \
+         added to every case); `stress.csv` holds every number below, `figures/` the plots.\n",
         if opts.quick { " --quick" } else { "" },
         utc_now()
     );
+    md.push_str(BOTH_MARK);
 
     // ---------------- still water
     let hydro = by(done, Section::Hydro)[0];
     let (drift, max_err) = section_hydro(&mut md, &mut csv, hydro, plan, &figs)?;
 
     // ---------------- CFL sweep
-    let largest = section_cfl(&mut md, &mut csv, &by(done, Section::Cfl), &figs)?;
+    let (largest, smallest) = section_cfl(&mut md, &mut csv, &by(done, Section::Cfl), &figs)?;
 
     // ---------------- energy budget + long run
     let closed = by(done, Section::Energy)[0];
     let long = by(done, Section::Long)[0];
     let (growth_closed, growth_open) = section_energy(&mut md, &mut csv, closed, long, &figs)?;
-    section_long(&mut md, &mut csv, long, &figs)?;
+    let long_settled = section_long(&mut md, &mut csv, long, &figs)?;
 
     // ---------------- harder scenes
-    let harder = section_harder(&mut md, &mut csv, &by(done, Section::Harder), &figs)?;
+    let harder = section_harder(&mut md, &mut csv, &by(done, Section::Harder), plan, &figs)?;
 
     // ---------------- sweeps
     section_sweeps(
@@ -902,8 +1154,28 @@ fn write_report(
         }
     }
     isph_io::write_atomic(&dir.join("stress.csv"), csv.text().as_bytes())?;
-    isph_io::write_atomic(&dir.join("README.md"), md.as_bytes())?;
-    Ok(StressReport {
+    let win = if plan.hydro_end > 5.0 { 1.0 } else { 0.2 };
+    let w = still_water(hydro, plan.hydro_settle, win);
+    let fine = by(done, Section::Harder)
+        .into_iter()
+        .find(|d| d.job.label == "fine_column");
+    let side = Side {
+        still_bounded: w.as_ref().map(|w| w.bounded),
+        vmax_settled_over_sqrt_gh: w.as_ref().map_or(f64::NAN, |w| w.vmax_settled / w.sqrt_gh),
+        vrms_settled_over_sqrt_gh: w.as_ref().map_or(f64::NAN, |w| w.vrms_settled / w.sqrt_gh),
+        closest_pair_end_dr: w.as_ref().map_or(f64::NAN, |w| w.last.nn_min),
+        max_sample_error_pct: w.as_ref().map_or(f64::NAN, |w| w.max_err),
+        drift_pct: w.as_ref().map_or(f64::NAN, |w| w.drift),
+        largest_stable_cfl: largest,
+        smallest_stable_cfl: smallest,
+        long_settled,
+        fine_outcome: fine.map_or("not run".into(), outcome),
+        fine_wall_s: fine.map_or(f64::NAN, |d| d.wall_s),
+        fine_memory_mb: fine.and_then(|d| d.rss_added_mb),
+    };
+    let report = StressReport {
+        preset: preset.to_string(),
+        side,
         out_dir: final_dir.to_path_buf(),
         readme: final_dir.join("README.md"),
         largest_stable_cfl: largest,
@@ -913,6 +1185,126 @@ fn write_report(
         energy_max_growth_open_pct: growth_open,
         harder,
         wall_s: total_wall_s,
+    };
+    Ok((report, md))
+}
+
+/// The still-water measures of a run of the hydrostatic tank (the
+/// `bottom_centre` sensor, snapshots with disorder): the definitions of the
+/// stress report's section 1, shared with `cargo xtask stabilisation`.
+#[derive(Clone, Debug)]
+pub(crate) struct StillWater {
+    /// rho0 g H (Pa) and sqrt(g H) (m/s), H the water depth.
+    pub(crate) p_ref: f64,
+    pub(crate) sqrt_gh: f64,
+    /// Time reached (s).
+    pub(crate) end: f64,
+    /// Bottom pressure error over time, % of rho0 g H.
+    pub(crate) err: Vec<(f64, f64)>,
+    /// Largest |error| of a single sample at t >= settle (%).
+    pub(crate) max_err: f64,
+    /// Mean error over the first settled window and over the last window (%),
+    /// and their difference (percentage points).
+    pub(crate) early: f64,
+    pub(crate) late: f64,
+    pub(crate) drift: f64,
+    /// Least-squares slope of the settled error (%/s) and its std (%).
+    pub(crate) trend: f64,
+    pub(crate) noise: f64,
+    /// Mean error of every consecutive window after settling, and the
+    /// largest |mean|.
+    pub(crate) windows: Vec<f64>,
+    pub(crate) worst_window: f64,
+    /// Largest speed (m/s) over the whole run and after settling; largest
+    /// RMS speed likewise.
+    pub(crate) vmax: f64,
+    pub(crate) vmax_settled: f64,
+    pub(crate) vrms: f64,
+    pub(crate) vrms_settled: f64,
+    /// The snapshot of the fastest particle after settling, the first and the last.
+    pub(crate) worst: SnapStats,
+    pub(crate) first: SnapStats,
+    pub(crate) last: SnapStats,
+    /// No fault, every window within HYDRO_ERR_TOL_PCT, RMS speed within
+    /// HYDRO_SPEED_TOL sqrt(gH), disorder within HYDRO_NN_STD_TOL.
+    pub(crate) bounded: bool,
+}
+
+/// The still-water measures after `settle` s, with windows of `win` s;
+/// None if the run was refused.
+pub(crate) fn still_water(d: &Done, settle: f64, win: f64) -> Option<StillWater> {
+    let o = d.ok()?;
+    let s = d.scene();
+    let depth = s.column.height_m;
+    let rho0 = s.fluid.density_kg_m3;
+    let g = s.fluid.gravity_m_s2;
+    let p_ref = rho0 * g * depth;
+    let end = o.summary.t_reached_s;
+    let err: Vec<(f64, f64)> = d
+        .series("pressure_bottom_centre_pa")
+        .into_iter()
+        .map(|(t, p)| (t, 100.0 * (p - p_ref) / p_ref))
+        .collect();
+    let settled: Vec<(f64, f64)> = err.iter().copied().filter(|p| p.0 >= settle).collect();
+    // NaN, not 0, for a run that stopped before any settled sample or window.
+    let max_of = |v: &mut dyn Iterator<Item = f64>| v.fold(f64::NAN, f64::max);
+    let max_err = max_of(&mut settled.iter().map(|p| p.1.abs()));
+    let early = mean_in(&err, settle, settle + win);
+    let late = mean_in(&err, end - win, end);
+    // The last window must start after the first settled one does.
+    let drift = if end - win >= settle {
+        late - early
+    } else {
+        f64::NAN
+    };
+    let trend = slope(&settled);
+    let noise = std_of(&settled.iter().map(|p| p.1).collect::<Vec<_>>());
+    let sqrt_gh = (g * depth).sqrt();
+    let st = &d.stats;
+    let vmax = st.iter().map(|s| s.max_speed).fold(0.0, f64::max);
+    let vmax_settled = max_of(&mut st.iter().filter(|s| s.t_s >= settle).map(|s| s.max_speed));
+    let vrms = st.iter().map(|s| s.rms_speed).fold(0.0, f64::max);
+    let worst = st
+        .iter()
+        .filter(|s| s.t_s >= settle)
+        .max_by(|a, b| a.max_speed.total_cmp(&b.max_speed))
+        .cloned()
+        .unwrap_or_default();
+    let last = st.last().cloned().unwrap_or_default();
+    let first = st.first().cloned().unwrap_or_default();
+    let mut windows = Vec::new();
+    let mut a = settle;
+    while a + win <= end + 1e-9 {
+        windows.push(mean_in(&err, a, a + win));
+        a += win;
+    }
+    let worst_window = max_of(&mut windows.iter().map(|v| v.abs()));
+    let vrms_settled = max_of(&mut st.iter().filter(|s| s.t_s >= settle).map(|s| s.rms_speed));
+    let bounded = o.fault.is_none()
+        && worst_window <= HYDRO_ERR_TOL_PCT
+        && vrms_settled <= HYDRO_SPEED_TOL * sqrt_gh
+        && last.nn_std <= HYDRO_NN_STD_TOL;
+    Some(StillWater {
+        p_ref,
+        sqrt_gh,
+        end,
+        err,
+        max_err,
+        early,
+        late,
+        drift,
+        trend,
+        noise,
+        windows,
+        worst_window,
+        vmax,
+        vmax_settled,
+        vrms,
+        vrms_settled,
+        worst,
+        first,
+        last,
+        bounded,
     })
 }
 
@@ -930,41 +1322,29 @@ fn section_hydro(
     };
     let s = d.scene();
     let depth = s.column.height_m;
-    let rho0 = s.fluid.density_kg_m3;
-    let g = s.fluid.gravity_m_s2;
-    let p_ref = rho0 * g * depth;
-    let end = o.summary.t_reached_s;
-    let err: Vec<(f64, f64)> = d
-        .series("pressure_bottom_centre_pa")
-        .into_iter()
-        .map(|(t, p)| (t, 100.0 * (p - p_ref) / p_ref))
-        .collect();
-    let settle = plan.hydro_settle;
-    let settled: Vec<(f64, f64)> = err.iter().copied().filter(|p| p.0 >= settle).collect();
-    let max_err = settled.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
     let win = if plan.hydro_end > 5.0 { 1.0 } else { 0.2 };
-    let early = mean_in(&err, settle, settle + win);
-    let late = mean_in(&err, end - win, end);
-    let drift = late - early;
-    let trend = slope(&settled);
-    let noise = std_of(&settled.iter().map(|p| p.1).collect::<Vec<_>>());
-    let sqrt_gh = (g * depth).sqrt();
+    let settle = plan.hydro_settle;
+    let w = still_water(d, settle, win).expect("a run implies measures");
+    let StillWater {
+        p_ref,
+        sqrt_gh,
+        end,
+        max_err,
+        early,
+        late,
+        drift,
+        trend,
+        noise,
+        worst_window,
+        vmax,
+        vmax_settled,
+        vrms,
+        vrms_settled,
+        bounded,
+        ..
+    } = w;
+    let (err, windows, worst, first, last) = (w.err, w.windows, w.worst, w.first, w.last);
     let st = &d.stats;
-    let vmax = st.iter().map(|s| s.max_speed).fold(0.0, f64::max);
-    let vmax_settled = st
-        .iter()
-        .filter(|s| s.t_s >= settle)
-        .map(|s| s.max_speed)
-        .fold(0.0, f64::max);
-    let vrms = st.iter().map(|s| s.rms_speed).fold(0.0, f64::max);
-    let worst = st
-        .iter()
-        .filter(|s| s.t_s >= settle)
-        .max_by(|a, b| a.max_speed.total_cmp(&b.max_speed))
-        .cloned()
-        .unwrap_or_default();
-    let last = st.last().cloned().unwrap_or_default();
-    let first = st.first().cloned().unwrap_or_default();
     let pe = d.series("potential_energy_j_per_m");
     let ke = d.series("kinetic_energy_j_per_m");
     let pe0 = pe.first().map_or(f64::NAN, |p| p.1);
@@ -972,22 +1352,6 @@ fn section_hydro(
     let ke_max = ke.iter().map(|p| p.1).fold(0.0, f64::max);
     let level = d.series("gauge_x0.100_height_m");
     let level_drift = mean_in(&level, end - win, end) - mean_in(&level, settle, settle + win);
-    let mut windows = Vec::new();
-    let mut a = settle;
-    while a + win <= end + 1e-9 {
-        windows.push(mean_in(&err, a, a + win));
-        a += win;
-    }
-    let worst_window = windows.iter().map(|v| v.abs()).fold(0.0, f64::max);
-    let vrms_settled = st
-        .iter()
-        .filter(|s| s.t_s >= settle)
-        .map(|s| s.rms_speed)
-        .fold(0.0, f64::max);
-    let bounded = o.fault.is_none()
-        && worst_window <= HYDRO_ERR_TOL_PCT
-        && vrms_settled <= HYDRO_SPEED_TOL * sqrt_gh
-        && last.nn_std <= HYDRO_NN_STD_TOL;
     let _ = writeln!(
         md,
         "`hydrostatic_tank.toml` (water {depth} m deep in a {} x {} m closed tank, \
@@ -1224,10 +1588,10 @@ fn section_cfl(
     csv: &mut Csv,
     runs: &[&Done],
     figs: &Path,
-) -> Result<Option<f64>, Box<dyn std::error::Error>> {
+) -> Result<(Option<f64>, Option<f64>), Box<dyn std::error::Error>> {
     let _ = writeln!(md, "## 2. Time-step (CFL) sweep\n");
     if runs.is_empty() {
-        return Ok(None);
+        return Ok((None, None));
     }
     // Criteria that need no reference: finished cleanly, energy, PPE.
     let own = |d: &Done| -> (bool, bool, bool, f64) {
@@ -1463,7 +1827,8 @@ fn section_cfl(
         (620, 420),
     )?;
     let _ = writeln!(md, "![CFL sweep](figures/cfl_sweep.png)\n");
-    Ok(largest)
+    let smallest = rows.iter().find(|r| r.ok).map(|r| r.cfl);
+    Ok((largest, smallest))
 }
 
 fn energy_table(md: &mut String, csv: &mut Csv, case: &str, d: &Done) -> f64 {
@@ -1585,14 +1950,14 @@ fn section_long(
     csv: &mut Csv,
     d: &Done,
     figs: &Path,
-) -> Result<(), Box<dyn std::error::Error>> {
+) -> Result<Option<bool>, Box<dyn std::error::Error>> {
     let _ = writeln!(
         md,
         "## 4. Long run: experiment 1 until the sloshing settles\n"
     );
     let Some(o) = d.ok() else {
         let _ = writeln!(md, "Did not run: {}\n", outcome(d));
-        return Ok(());
+        return Ok(None);
     };
     let s = d.scene();
     let dr = d.dr();
@@ -1751,13 +2116,14 @@ fn section_long(
         (620, 420),
     )?;
     let _ = writeln!(md, "\n![long run](figures/long_run.png)\n");
-    Ok(())
+    Ok(Some(settled))
 }
 
 fn section_harder(
     md: &mut String,
     csv: &mut Csv,
     runs: &[&Done],
+    plan: &Plan,
     figs: &Path,
 ) -> Result<Vec<(String, String)>, Box<dyn std::error::Error>> {
     let _ = writeln!(md, "## 5. Harder scenes\n");
@@ -1765,10 +2131,13 @@ fn section_harder(
         md,
         "Scene files in `studies/scenes/stress/`; each runs with the cubic kernel at the stated \
          spacing. The fine column (dr = {FINE_DR} m, 4x finer than the paper's finest 0.003 m) \
-         has its end time **capped** by its scene file (the start of the collapse, see the table) to \
-         bound its cost; it runs alone, after the other cases, so that the memory it adds to \
+         runs to t = {} s (its scene's end time replaced: issue 10's target is 0.1 s), the other \
+         scenes to their scene's end time{}. The fine column runs alone, after the other cases, so that the memory it adds to \
          the process (peak resident set, sampled every step, minus the resident set before \
-         it) is its own.\n"
+         it) is its own.\n",
+        f(plan.fine_end, 3),
+        plan.harder_cap
+            .map_or(String::new(), |c| format!(" capped at {c} s (quick mode)")),
     );
     let _ = writeln!(
         md,
