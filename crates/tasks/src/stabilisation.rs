@@ -697,6 +697,12 @@ fn dam_table(case: &CaseSpec, runs: &[(&VariantSpec, &Done)], reference: &[(f64,
         2,
         Cmp::Diff,
     ));
+    cols.push(col(
+        "front points used (a faulted run: those it reached)",
+        "front_points",
+        0,
+        Cmp::Diff,
+    ));
     for &t in &snap_times {
         cols.push(col(
             format!("free-surface particles, T = {}", f(t_of(first.1, t), 1)),
@@ -735,13 +741,14 @@ fn dam_table(case: &CaseSpec, runs: &[(&VariantSpec, &Done)], reference: &[(f64,
                         .collect();
                     (
                         noise_rms(&p, 4) / rgh,
-                        mre_pct(&d.series("front_x_m"), reference).0,
+                        mre_pct(&d.series("front_x_m"), reference),
                     )
                 }
-                None => (f64::NAN, f64::NAN),
+                None => (f64::NAN, (f64::NAN, 0)),
             };
             vals.push(noise);
-            vals.push(mre);
+            vals.push(mre.0);
+            vals.push(mre.1 as f64);
             for &t in &snap_times {
                 vals.push(snapshot_at(&d.snapshots, t).map_or(f64::NAN, |s| {
                     s.free_surface
