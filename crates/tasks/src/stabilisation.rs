@@ -1393,8 +1393,8 @@ fn targets(
             b,
             p,
             s,
-            verdict(p, b),
-            verdict(s, b),
+            "not comparable: one thread beside another run (the bench measures it)".into(),
+            "not comparable: one thread beside another run (the bench measures it)".into(),
         );
     }
     (md, lines)
