@@ -4,6 +4,7 @@
 use crate::case::Case;
 use crate::convergence::{gci, loglog_slope, pairwise_order, Gci, GciFailure};
 use crate::metrics::{error_metrics, interp, paired};
+use crate::pressure::{filtered_nrmse, measures, PressureMeasures};
 use crate::spec::{Experiment, ProbeSpec, Reference, Study};
 use crate::store::CaseData;
 use isph_solver::Scene;
@@ -35,6 +36,10 @@ pub struct ResultRow {
     /// "complete", "fault: ...", "failed: ..." or "not run".
     pub status: String,
     pub case_id: String,
+    /// A pressure reference's measures: (model, reference), in the
+    /// reference's units; there `mre_pct` is NaN (undefined) and
+    /// `nrmse_pct` is that of the filtered signals.
+    pub pressure: Option<(PressureMeasures, PressureMeasures)>,
 }
 
 /// The model series of one probe in a reference's units.
@@ -45,10 +50,8 @@ pub fn model_in_reference_units(
     scene: &Scene,
 ) -> Option<(Vec<f64>, Vec<f64>)> {
     let v = data.probe(probe)?;
-    let l = scene.column.width_m;
-    let g = scene.fluid.gravity_m_s2;
-    let ft = r.time_unit.factor(l, g);
-    let fv = r.value_unit.factor(l);
+    let ft = r.time_unit.factor(scene);
+    let fv = r.value_unit.factor(scene);
     let (t, v): (Vec<f64>, Vec<f64>) = data
         .t
         .iter()
@@ -57,6 +60,27 @@ pub fn model_in_reference_units(
         .map(|(t, v)| (t * ft, v * fv))
         .unzip();
     Some((t, v))
+}
+
+/// The pressure measures of a case's probe and of the reference (both in
+/// the reference's units), and the NRMSE % of the filtered model against
+/// the filtered reference with its number of points; None if the
+/// reference is not a pressure reference or the probe is missing.
+pub fn score_pressure(
+    data: &CaseData,
+    probe: &str,
+    r: &Reference,
+    scene: &Scene,
+) -> Option<(PressureMeasures, PressureMeasures, f64, usize)> {
+    let spec = r.pressure.as_ref()?;
+    let set = spec.settings(r.value_unit, scene);
+    let (mt, mv) = model_in_reference_units(data, probe, r, scene)?;
+    let (wt, _) = r.window_points(scene);
+    let end = wt.last().copied().unwrap_or(f64::NAN);
+    let ours = measures(&mt, &mv, &set, end);
+    let theirs = measures(&r.t, &r.v, &set, end);
+    let (nrmse, n) = filtered_nrmse((&mt, &mv), (&r.t, &r.v), set.filter_width, &wt);
+    Some((ours, theirs, nrmse, n))
 }
 
 /// Error of a case's probe against one reference, over the valid window.
@@ -128,6 +152,7 @@ pub fn result_rows(
                 t_reached_s: d.map(|d| d.summary.t_reached_s).unwrap_or(f64::NAN),
                 status: status.clone(),
                 case_id: case.id.clone(),
+                pressure: None,
             };
             let scored: Vec<&Reference> = probe.scored().collect();
             if scored.is_empty() {
@@ -140,10 +165,20 @@ pub fn result_rows(
                 row.reference_file = r.display_file.clone();
                 row.role = r.role.name().into();
                 if let Some(d) = d {
-                    let m = score(d, &probe.name, r, &case.scene);
-                    row.mre_pct = m.mre_pct;
-                    row.nrmse_pct = m.nrmse_pct;
-                    row.n_points = m.n_points;
+                    if r.pressure.is_some() {
+                        if let Some((ours, theirs, nrmse, n)) =
+                            score_pressure(d, &probe.name, r, &case.scene)
+                        {
+                            row.nrmse_pct = nrmse;
+                            row.n_points = n;
+                            row.pressure = Some((ours, theirs));
+                        }
+                    } else {
+                        let m = score(d, &probe.name, r, &case.scene);
+                        row.mre_pct = m.mre_pct;
+                        row.nrmse_pct = m.nrmse_pct;
+                        row.n_points = m.n_points;
+                    }
                 }
                 rows.push(row);
             }
@@ -318,13 +353,11 @@ fn series(d: &CaseData, probe: &str) -> Option<(Vec<f64>, Vec<f64>)> {
 /// End of the window in which a probe is compared with itself: the latest
 /// valid reference time (s) if the probe has a scored reference, else the end.
 pub fn self_window_end(probe: &ProbeSpec, scene: &Scene) -> Option<f64> {
-    let l = scene.column.width_m;
-    let g = scene.fluid.gravity_m_s2;
     probe
         .scored()
         .filter_map(|r| {
             let (t, _) = r.window_points(scene);
-            t.last().map(|x| x / r.time_unit.factor(l, g))
+            t.last().map(|x| x / r.time_unit.factor(scene))
         })
         .fold(None, |acc: Option<f64>, x| {
             Some(acc.map_or(x, |a| a.max(x)))

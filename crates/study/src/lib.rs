@@ -12,6 +12,8 @@ pub mod error;
 pub mod metrics;
 pub mod nightly;
 pub mod plots;
+pub mod pressure;
+pub mod pressure_report;
 pub mod reference;
 pub mod report;
 pub mod results;

@@ -240,6 +240,7 @@ mod tests {
             t_reached_s: 1.0,
             status: status.into(),
             case_id: format!("{kernel}{dr}"),
+            pressure: None,
         }
     }
 

@@ -126,17 +126,34 @@ impl RefTable {
 
     /// The (time, value) series of two columns; time must increase strictly.
     pub fn series(&self, time: &str, value: &str) -> Result<(Vec<f64>, Vec<f64>), StudyError> {
+        self.series_with(time, value, false)
+    }
+
+    /// The same; with `repeats`, a time may repeat (never decrease): the
+    /// vertical segment of a digitised impulsive signal, such as a pressure
+    /// rising within one digitised instant.
+    pub fn series_with(
+        &self,
+        time: &str,
+        value: &str,
+        repeats: bool,
+    ) -> Result<(Vec<f64>, Vec<f64>), StudyError> {
         let t = self.column(time)?;
         let v = self.column(value)?;
         for k in 1..t.len() {
-            if t[k] <= t[k - 1] {
+            if t[k] < t[k - 1] || (!repeats && t[k] == t[k - 1]) {
                 return Err(StudyError::new(
                     &self.file,
                     format!(
-                        "time does not increase: {} after {} (line {})",
+                        "time does not increase: {} after {} (line {}){}",
                         t[k],
                         t[k - 1],
-                        self.row_lines[k - 1]
+                        self.row_lines[k - 1],
+                        if repeats {
+                            ""
+                        } else {
+                            "; only a pressure reference may repeat a time"
+                        }
                     ),
                 )
                 .at_line(self.row_lines[k])
@@ -195,6 +212,13 @@ mod tests {
         assert_eq!(e.line, Some(4));
         assert_eq!(e.field.as_deref(), Some("T"));
         assert!(e.message.contains("does not increase"));
+        // a repeated time is allowed where asked (a pressure front), a
+        // decreasing one never
+        let (tt, z) = t.series_with("T", "Z", true).unwrap();
+        assert_eq!((tt, z), (vec![0.0, 0.4, 0.4], vec![1.0, 2.0, 3.0]));
+        let t = p("T,Z\n0.0,1\n0.4,2\n0.3,3\n").unwrap();
+        let e = t.series_with("T", "Z", true).unwrap_err();
+        assert_eq!(e.line, Some(4));
     }
 
     #[test]

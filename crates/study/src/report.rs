@@ -243,8 +243,8 @@ fn plot_reference(r: &Reference, exp: &Experiment) -> (Pts, Pts) {
     let s = &exp.scene;
     let l = s.column.width_m;
     let g = s.fluid.gravity_m_s2;
-    let ft = r.time_unit.factor(l, g);
-    let fv = r.value_unit.factor(l);
+    let ft = r.time_unit.factor(s);
+    let fv = r.value_unit.factor(s);
     let k = (2.0 * g / l).sqrt();
     let conv = |t: f64, v: f64| (t / ft * k, v / fv / l);
     let (wt, wv) = r.window_points(s);
@@ -949,6 +949,16 @@ pub fn write_report(
     let ec = analysis::error_convergences(input.rows);
     let sc = analysis::self_convergences(study, input.cases, input.data);
     convergence_section(&ctx, &mut md, &ec, &sc);
+    {
+        let fig_dir = out_dir.join("figures");
+        std::fs::create_dir_all(&fig_dir).map_err(|e| {
+            format!(
+                "{}: cannot create the figures folder: {e}",
+                fig_dir.display()
+            )
+        })?;
+        crate::pressure_report::section(input, &fig_dir, &mut md)?;
+    }
 
     let _ = writeln!(
         md,
@@ -969,7 +979,10 @@ pub fn write_report(
     }
 
     // ---- references
-    let _ = writeln!(md, "## References and their provenance\n");
+    let _ = writeln!(
+        md,
+        "## References and their provenance\n\n{INITIAL_CONDITION_RULE}\n"
+    );
     for e in &study.experiments {
         for p in &e.probes {
             if p.references.is_empty() {
@@ -985,11 +998,13 @@ pub fn write_report(
             }
             for r in &p.references {
                 let (wt, _) = r.window_points(&e.scene);
-                let _ = writeln!(md, "\n### {} — {} {} (`{}`)\n\nRole: **{}**{}. Columns `{}` ({}) and `{}` ({}). Window: {} ({} of {} points inside).{}\n",
+                let fixed = r.initial_condition_points(&e.scene);
+                let _ = writeln!(md, "\n### {} — {} {} (`{}`)\n\nRole: **{}**{}. Columns `{}` ({}) and `{}` ({}). Window: {} ({} of {} points inside{}).{}\n",
                     r.name, e.key, p.label, r.display_file, r.role.name(),
                     if r.role == Role::Peer { " — another model's result, plotted only, never used as an error reference" } else { "" },
                     r.time_column, r.time_unit.label(), r.value_column, r.value_unit.label(),
                     if r.window.why.is_empty() { "every point".to_string() } else { r.window.why.clone() }, wt.len(), r.t.len(),
+                    if fixed.is_empty() { String::new() } else { format!("; {} left out as fixed by the initial condition: {}", fixed.len(), fixed.iter().map(|(t, v)| format!("({t}, {v})")).collect::<Vec<_>>().join(", ")) },
                     if r.note.is_empty() { String::new() } else { format!(" {}.", r.note) });
                 let _ = writeln!(md, "```text");
                 for c in &r.comments {
@@ -1008,6 +1023,9 @@ pub fn write_report(
     Ok(path)
 }
 
+/// The scoring rule for reference points fixed by the initial condition.
+pub const INITIAL_CONDITION_RULE: &str = "Reference points that the initial condition fixes are left out of every error: a point at or before the model's t = 0 (reference time, in s, at most the scene's time shift) is matched by the model's initial state by construction, not predicted, and counting it would lower every MRE by one point's share.";
+
 fn cell(ours: Option<&ResultRow>, metric: &str, paper: Option<f64>) -> String {
     let v = ours.map(|r| {
         if metric == "mre_pct" {
@@ -1022,8 +1040,9 @@ fn cell(ours: Option<&ResultRow>, metric: &str, paper: Option<f64>) -> String {
     } else {
         ""
     };
+    let n = ours.map_or(0, |r| r.n_points);
     match v {
-        Some(v) if v.is_finite() => format!("**{v:.2}**{mark} ({p})"),
+        Some(v) if v.is_finite() => format!("**{v:.2}**{mark} ({p}), n = {n}"),
         Some(_) => format!("no result ({p})"),
         None => format!("not run ({p})"),
     }
@@ -1079,6 +1098,35 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
                     );
                 }
             }
+        }
+        let fixed: Vec<String> = paper_rows
+            .iter()
+            .filter_map(|p| p.primary())
+            .filter_map(|r| {
+                let pts = r.initial_condition_points(&exp.scene);
+                let (wt, _) = r.window_points(&exp.scene);
+                (!pts.is_empty()).then(|| {
+                    let n = wt.len() + pts.len();
+                    format!(
+                        "`{}` drops {} ({} of its {n} points in the window; {} remain), so, all else equal, our MRE over it is {n}/{} of the MRE that counts the point (the point's error is zero)",
+                        r.name,
+                        pts.iter()
+                            .map(|(t, v)| format!("({} = {t}, {} = {v})", r.time_column, r.value_column))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        pts.len(),
+                        wt.len(),
+                        wt.len()
+                    )
+                })
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "\n{INITIAL_CONDITION_RULE} n = the reference points used in the cell."
+        );
+        if !fixed.is_empty() {
+            let _ = writeln!(md, " Here {}. The paper does not say whether it counted such points: if it did, its numbers are that much lower than ours for the same model error, and the comparison of a cell with the paper's moves by that factor.", fixed.join("; "));
         }
         let _ = write!(md, "\n| dr (m) |");
         for p in &paper_rows {

@@ -1,6 +1,7 @@
 //! The results table as a polars DataFrame, written as CSV and Parquet.
 
 use crate::analysis::ResultRow;
+use crate::pressure::PressureMeasures;
 use polars::prelude::*;
 use polars_io::csv::write::CsvWriter;
 use polars_io::parquet::write::ParquetWriter;
@@ -49,7 +50,44 @@ pub fn results_frame(rows: &[ResultRow]) -> PolarsResult<DataFrame> {
         f("t_reached_s", &|r| r.t_reached_s),
         s("status", &|r| r.status.clone()),
         s("case_id", &|r| r.case_id.clone()),
+        f("p_arrival", &|r| pm(r, false).arrival_t),
+        f("p_peak_raw", &|r| pm(r, false).peak_raw),
+        f("p_peak_raw_t", &|r| pm(r, false).peak_raw_t),
+        f("p_peak_filtered", &|r| pm(r, false).peak_filtered),
+        f("p_peak_filtered_t", &|r| pm(r, false).peak_filtered_t),
+        f("p_plateau_mean", &|r| pm(r, false).plateau_mean),
+        f("p_noise_rms", &|r| pm(r, false).noise_rms),
+        f("ref_p_arrival", &|r| pm(r, true).arrival_t),
+        f("ref_p_peak_raw", &|r| pm(r, true).peak_raw),
+        f("ref_p_peak_raw_t", &|r| pm(r, true).peak_raw_t),
+        f("ref_p_peak_filtered", &|r| pm(r, true).peak_filtered),
+        f("ref_p_peak_filtered_t", &|r| pm(r, true).peak_filtered_t),
+        f("ref_p_plateau_mean", &|r| pm(r, true).plateau_mean),
+        f("ref_p_noise_rms", &|r| pm(r, true).noise_rms),
     ])
+}
+
+/// The pressure measures of a row (the model's, or the reference's); NaN
+/// (an empty cell) on a row that is not scored against a pressure reference.
+fn pm(r: &ResultRow, reference: bool) -> PressureMeasures {
+    match &r.pressure {
+        Some((ours, theirs)) => {
+            if reference {
+                *theirs
+            } else {
+                *ours
+            }
+        }
+        None => PressureMeasures {
+            arrival_t: f64::NAN,
+            peak_raw: f64::NAN,
+            peak_raw_t: f64::NAN,
+            peak_filtered: f64::NAN,
+            peak_filtered_t: f64::NAN,
+            plateau_mean: f64::NAN,
+            noise_rms: f64::NAN,
+        },
+    }
 }
 
 pub fn write_results(df: &mut DataFrame, dir: &Path) -> Result<(), Box<dyn std::error::Error>> {
@@ -146,6 +184,7 @@ mod tests {
             t_reached_s: 1.0,
             status: "complete".into(),
             case_id: format!("{kernel}-{dr}"),
+            pressure: None,
         }
     }
 
@@ -196,5 +235,37 @@ mod tests {
             .unwrap();
         assert!((mean - 12.0).abs() < 1e-12);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn pressure_measures_are_columns_empty_on_other_rows() {
+        let m = |a: f64| PressureMeasures {
+            arrival_t: a,
+            peak_raw: 2.0,
+            peak_raw_t: a + 0.02,
+            peak_filtered: 1.5,
+            peak_filtered_t: a + 0.05,
+            plateau_mean: 0.6,
+            noise_rms: 0.1,
+        };
+        let mut p = row("cubic", 0.006, f64::NAN);
+        p.pressure = Some((m(2.3), m(2.43)));
+        let rows = vec![row("cubic", 0.006, 10.0), p];
+        let df = results_frame(&rows).unwrap();
+        let get = |c: &str| df.column(c).unwrap().f64().unwrap().clone();
+        assert_eq!(
+            get("p_arrival").get(0),
+            None,
+            "a front row has no pressure measures"
+        );
+        assert_eq!(get("p_arrival").get(1), Some(2.3));
+        assert_eq!(get("ref_p_arrival").get(1), Some(2.43));
+        assert!((get("p_peak_filtered_t").get(1).unwrap() - 2.35).abs() < 1e-12);
+        assert_eq!(get("ref_p_noise_rms").get(1), Some(0.1));
+        assert_eq!(
+            get("mre_pct").get(1),
+            None,
+            "the MRE of a pressure row is empty"
+        );
     }
 }

@@ -119,6 +119,40 @@ struct RawReference {
     window: Window,
     #[serde(default)]
     note: String,
+    #[serde(default)]
+    pressure: Option<Spanned<PressureSpec>>,
+}
+
+/// How a pressure reference is scored (`pressure = { ... }` of a reference
+/// whose value unit is a pressure), times in the reference's time unit.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PressureSpec {
+    /// Impact arrival: the first time the signal exceeds this fraction of
+    /// rho g H (H the column height).
+    pub arrival_fraction: f64,
+    /// The first peak: the largest value within this time after the arrival.
+    pub peak_window: f64,
+    /// Width of the centred moving average applied to model and reference.
+    pub filter_width: f64,
+    /// [start, end] of the post-impact window whose mean is reported.
+    pub plateau: [f64; 2],
+    /// Why these values (printed in the report).
+    #[serde(default)]
+    pub why: String,
+}
+
+impl PressureSpec {
+    /// The settings in the reference's units.
+    pub fn settings(&self, unit: ValueUnit, scene: &Scene) -> crate::pressure::PressureSettings {
+        let rho_g_h = scene.fluid.density_kg_m3 * scene.fluid.gravity_m_s2 * scene.column.height_m;
+        crate::pressure::PressureSettings {
+            arrival_threshold: self.arrival_fraction * rho_g_h * unit.factor(scene),
+            peak_window: self.peak_window,
+            filter_width: self.filter_width,
+            plateau: self.plateau,
+        }
+    }
 }
 
 /// The part of a reference series that is valid, in the reference's units.
@@ -146,25 +180,35 @@ pub enum TimeUnit {
     SqrtLOver2g,
     /// tau = t sqrt(g/L).
     SqrtLOverG,
+    /// t sqrt(g/H), H the column height.
+    SqrtHOverG,
 }
 
 impl TimeUnit {
     const ALLOWED: &'static str =
-        "\"s\", \"sqrt(L/2g)\" (T = t sqrt(2g/L)), \"sqrt(L/g)\" (tau = t sqrt(g/L))";
+        "\"s\", \"sqrt(L/2g)\" (T = t sqrt(2g/L)), \"sqrt(L/g)\" (tau = t sqrt(g/L)), \"sqrt(H/g)\" (t sqrt(g/H), H = column height)";
     fn parse(s: &str) -> Option<TimeUnit> {
         match s {
             "s" => Some(TimeUnit::Seconds),
             "sqrt(L/2g)" => Some(TimeUnit::SqrtLOver2g),
             "sqrt(L/g)" => Some(TimeUnit::SqrtLOverG),
+            "sqrt(H/g)" => Some(TimeUnit::SqrtHOverG),
             _ => None,
         }
     }
-    /// Multiply seconds by this to get the unit.
-    pub fn factor(self, l: f64, g: f64) -> f64 {
+    /// Multiply seconds by this to get the unit (L the scene's column
+    /// width, H its height).
+    pub fn factor(self, scene: &Scene) -> f64 {
+        let (l, h, g) = (
+            scene.column.width_m,
+            scene.column.height_m,
+            scene.fluid.gravity_m_s2,
+        );
         match self {
             TimeUnit::Seconds => 1.0,
             TimeUnit::SqrtLOver2g => (2.0 * g / l).sqrt(),
             TimeUnit::SqrtLOverG => (g / l).sqrt(),
+            TimeUnit::SqrtHOverG => (g / h).sqrt(),
         }
     }
     pub fn label(self) -> &'static str {
@@ -172,11 +216,12 @@ impl TimeUnit {
             TimeUnit::Seconds => "t (s)",
             TimeUnit::SqrtLOver2g => "T = t sqrt(2g/L)",
             TimeUnit::SqrtLOverG => "tau = t sqrt(g/L)",
+            TimeUnit::SqrtHOverG => "t sqrt(g/H)",
         }
     }
 }
 
-/// Unit of a reference's value column (a length).
+/// Unit of a reference's value column: a length or a pressure.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ValueUnit {
     Metres,
@@ -184,24 +229,38 @@ pub enum ValueUnit {
     L,
     /// value / (2L).
     TwoL,
+    /// Pascal.
+    Pascal,
+    /// p / (rho g H), H the column height.
+    RhoGH,
 }
 
 impl ValueUnit {
-    const ALLOWED: &'static str = "\"m\", \"L\" (value / L), \"2L\" (value / 2L)";
+    const ALLOWED: &'static str = "\"m\", \"L\" (value / L), \"2L\" (value / 2L) for a length probe (`..._m`); \"Pa\", \"rho g H\" (p / (rho g H), H = column height) for a pressure probe (`..._pa`)";
     fn parse(s: &str) -> Option<ValueUnit> {
         match s {
             "m" => Some(ValueUnit::Metres),
             "L" => Some(ValueUnit::L),
             "2L" => Some(ValueUnit::TwoL),
+            "Pa" => Some(ValueUnit::Pascal),
+            "rho g H" => Some(ValueUnit::RhoGH),
             _ => None,
         }
     }
-    /// Multiply metres by this to get the unit.
-    pub fn factor(self, l: f64) -> f64 {
+    /// A pressure (else a length).
+    pub fn is_pressure(self) -> bool {
+        matches!(self, ValueUnit::Pascal | ValueUnit::RhoGH)
+    }
+    /// Multiply the SI value (m, or Pa) by this to get the unit.
+    pub fn factor(self, scene: &Scene) -> f64 {
+        let l = scene.column.width_m;
         match self {
-            ValueUnit::Metres => 1.0,
+            ValueUnit::Metres | ValueUnit::Pascal => 1.0,
             ValueUnit::L => 1.0 / l,
             ValueUnit::TwoL => 1.0 / (2.0 * l),
+            ValueUnit::RhoGH => {
+                1.0 / (scene.fluid.density_kg_m3 * scene.fluid.gravity_m_s2 * scene.column.height_m)
+            }
         }
     }
     pub fn label(self) -> &'static str {
@@ -209,6 +268,8 @@ impl ValueUnit {
             ValueUnit::Metres => "m",
             ValueUnit::L => "/ L",
             ValueUnit::TwoL => "/ 2L",
+            ValueUnit::Pascal => "Pa",
+            ValueUnit::RhoGH => "p / (rho g H)",
         }
     }
 }
@@ -248,29 +309,57 @@ pub struct Reference {
     pub role: Role,
     pub window: Window,
     pub note: String,
+    /// How a pressure reference is scored (pressure units only).
+    pub pressure: Option<PressureSpec>,
     pub comments: Vec<String>,
     pub t: Vec<f64>,
     pub v: Vec<f64>,
 }
 
 impl Reference {
-    /// Reference points inside the valid window for a scene (tank length, L).
-    pub fn window_points(&self, scene: &Scene) -> (Vec<f64>, Vec<f64>) {
-        let l = scene.column.width_m;
+    /// Whether the point at reference time `t` is fixed by the initial
+    /// condition: at or before the model's t = 0 (the reference time in s
+    /// at most the scene's time shift), the model's value is its initial
+    /// state, which matches such a point by construction, not a prediction.
+    pub fn fixed_by_initial_condition(&self, t: f64, scene: &Scene) -> bool {
+        t / self.time_unit.factor(scene) <= scene.numerics.time_shift_s + 1e-12
+    }
+
+    /// Whether (t, v) is inside the declared window (tank length, L).
+    fn in_window(&self, t: f64, v: f64, scene: &Scene) -> bool {
         let w = &self.window;
-        let wall = scene.tank.length_m * self.value_unit.factor(l);
+        let wall = scene.tank.length_m * self.value_unit.factor(scene);
+        w.t_min.is_none_or(|a| t >= a)
+            && w.t_max.is_none_or(|b| t <= b)
+            && w.value_min.is_none_or(|a| v >= a)
+            && w.value_max.is_none_or(|b| v <= b)
+            && (!w.below_right_wall || v < wall)
+    }
+
+    /// Reference points inside the valid window for a scene, less the
+    /// points fixed by the initial condition: the points scored.
+    pub fn window_points(&self, scene: &Scene) -> (Vec<f64>, Vec<f64>) {
         self.t
             .iter()
             .zip(&self.v)
             .filter(|(t, v)| {
-                w.t_min.is_none_or(|a| **t >= a)
-                    && w.t_max.is_none_or(|b| **t <= b)
-                    && w.value_min.is_none_or(|a| **v >= a)
-                    && w.value_max.is_none_or(|b| **v <= b)
-                    && (!w.below_right_wall || **v < wall)
+                self.in_window(**t, **v, scene) && !self.fixed_by_initial_condition(**t, scene)
             })
             .map(|(t, v)| (*t, *v))
             .unzip()
+    }
+
+    /// The points inside the window that the initial-condition rule leaves
+    /// out, as (t, v).
+    pub fn initial_condition_points(&self, scene: &Scene) -> Vec<(f64, f64)> {
+        self.t
+            .iter()
+            .zip(&self.v)
+            .filter(|(t, v)| {
+                self.in_window(**t, **v, scene) && self.fixed_by_initial_condition(**t, scene)
+            })
+            .map(|(t, v)| (*t, *v))
+            .collect()
     }
 }
 
@@ -697,6 +786,82 @@ impl Study {
                             ),
                         ));
                     }
+                    // A pressure unit for a pressure probe, a length unit
+                    // for a length probe; the pressure measures with a
+                    // pressure unit only, and always with one.
+                    let probe_is_pressure = rp.name.get_ref().ends_with("_pa");
+                    if let Some(u) = vu {
+                        if u.is_pressure() != probe_is_pressure {
+                            errs.push(err(
+                                rr.value_unit.span(),
+                                &rf("value_unit"),
+                                format!(
+                                    "'{}' is a {} unit, but probe '{}' records a {}; allowed: {}",
+                                    rr.value_unit.get_ref(),
+                                    if u.is_pressure() {
+                                        "pressure"
+                                    } else {
+                                        "length"
+                                    },
+                                    rp.name.get_ref(),
+                                    if probe_is_pressure {
+                                        "pressure (Pa)"
+                                    } else {
+                                        "length (m)"
+                                    },
+                                    ValueUnit::ALLOWED
+                                ),
+                            ));
+                        }
+                        if u.is_pressure() && rr.window.below_right_wall {
+                            errs.push(err(
+                                rr.value_unit.span(),
+                                &rf("window.below_right_wall"),
+                                "applies to a length (a front position), not to a pressure".into(),
+                            ));
+                        }
+                        match (&rr.pressure, u.is_pressure()) {
+                            (None, true) => errs.push(err(
+                                rr.value_unit.span(),
+                                &rf("pressure"),
+                                "is missing: a pressure reference is scored by impact measures (its MRE is undefined, the signal crosses zero); give pressure = { arrival_fraction = 0.5, peak_window = 0.5, filter_width = 0.1, plateau = [3.5, 5.5] } (times in the reference's time unit)".into(),
+                            )),
+                            (Some(ps), false) => errs.push(err(
+                                ps.span(),
+                                &rf("pressure"),
+                                format!(
+                                    "is for a pressure reference; value unit '{}' is a length",
+                                    rr.value_unit.get_ref()
+                                ),
+                            )),
+                            (Some(ps), true) => {
+                                let ps_span = ps.span();
+                                let ps = ps.get_ref();
+                                let mut bad = |field: &str, msg: String| {
+                                    errs.push(err(
+                                        ps_span.clone(),
+                                        &rf(&format!("pressure.{field}")),
+                                        msg,
+                                    ))
+                                };
+                                let pos = |x: f64| x.is_finite() && x > 0.0;
+                                if !pos(ps.arrival_fraction) {
+                                    bad("arrival_fraction", format!("is {}; allowed: > 0 (a fraction of rho g H)", ps.arrival_fraction));
+                                }
+                                if !pos(ps.peak_window) {
+                                    bad("peak_window", format!("is {}; allowed: > 0", ps.peak_window));
+                                }
+                                if !pos(ps.filter_width) {
+                                    bad("filter_width", format!("is {}; allowed: > 0", ps.filter_width));
+                                }
+                                let [a, b] = ps.plateau;
+                                if !(a.is_finite() && b.is_finite() && a < b) {
+                                    bad("plateau", format!("is [{a}, {b}]; allowed: [start, end] with start < end"));
+                                }
+                            }
+                            (None, false) => {}
+                        }
+                    }
                     let role = match rr.role.get_ref().as_str() {
                         "primary" => Some(Role::Primary),
                         "secondary" => Some(Role::Secondary),
@@ -712,8 +877,11 @@ impl Study {
                     };
                     let path = dir.join(rr.file.get_ref());
                     let series = RefTable::load(&path).and_then(|t| {
-                        let (ts, vs) =
-                            t.series(rr.time_column.get_ref(), rr.value_column.get_ref())?;
+                        let (ts, vs) = t.series_with(
+                            rr.time_column.get_ref(),
+                            rr.value_column.get_ref(),
+                            vu.is_some_and(ValueUnit::is_pressure),
+                        )?;
                         Ok((t, ts, vs))
                     });
                     let (table, ts, vs) = match series {
@@ -743,6 +911,7 @@ impl Study {
                             role,
                             window: rr.window.clone(),
                             note: rr.note.clone(),
+                            pressure: rr.pressure.as_ref().map(|p| p.get_ref().clone()),
                             comments: table.comments,
                             t: ts,
                             v: vs,
@@ -894,8 +1063,157 @@ window = { below_right_wall = true }
         assert_eq!(t.last().copied(), Some(4.2));
         // Cruchaga: the 0.3 s reading is at the wall (0.42 m) and is excluded
         let c = &s.experiments[1].probes[0].references[0];
+        // and its t = 0 reading is the initial column, fixed by construction
         let (t, _) = c.window_points(&s.experiments[1].scene);
-        assert_eq!(t, [0.0, 0.1, 0.2]);
+        assert_eq!(t, [0.1, 0.2]);
+        assert_eq!(
+            c.initial_condition_points(&s.experiments[1].scene),
+            [(0.0, 0.114)]
+        );
+    }
+
+    #[test]
+    fn points_fixed_by_the_initial_condition_are_left_out() {
+        let root = repo();
+        let s = Study::load(&root.join("studies/convergence.toml"), &root).unwrap();
+        let exp = &s.experiments[0];
+        let ko = exp.probes[0].primary().unwrap();
+        // Koshizuka & Oka: 9 points, (T = 0, Z = 1) is the initial column
+        assert_eq!(ko.t.len(), 9);
+        let (t, z) = ko.window_points(&exp.scene);
+        assert_eq!(t.len(), 8);
+        assert!(t.iter().all(|t| *t > 0.0) && z[0] > 1.0, "{t:?}");
+        assert_eq!(ko.initial_condition_points(&exp.scene), [(0.0, 1.0)]);
+        // The rule follows the model's time origin: with a time shift of
+        // 0.05 s (T = 0.58), the point at T = 0.381 is before the model's
+        // start too, and the one at T = 0.769 is not.
+        let mut shifted = exp.scene.clone();
+        shifted.numerics.time_shift_s = 0.05;
+        let (t, _) = ko.window_points(&shifted);
+        assert_eq!(t.len(), 7);
+        assert_eq!(t[0], 0.769);
+        // Martin & Moyce's front starts at T = 0.41: nothing left out
+        let mm = &exp.probes[0].references[2];
+        assert!(mm.initial_condition_points(&exp.scene).is_empty());
+    }
+
+    #[test]
+    fn the_validation_study_scores_pressure_in_its_own_units() {
+        let root = repo();
+        let s = Study::load(&root.join("studies/validation.toml"), &root).unwrap();
+        let exp = &s.experiments[0];
+        let r = exp.probes[0].primary().unwrap();
+        assert_eq!(r.time_unit, TimeUnit::SqrtHOverG);
+        assert_eq!(r.value_unit, ValueUnit::RhoGH);
+        // H = 0.3 m, g = 9.81: t sqrt(g/H) = 7 at 1.2241 s, the scene's end
+        let ft = r.time_unit.factor(&exp.scene);
+        assert!((ft - (9.81f64 / 0.3).sqrt()).abs() < 1e-12);
+        assert!((exp.scene.end_time_s * ft - 7.0).abs() < 1e-3);
+        // p / (rho g H) with rho g H = 1000 * 9.81 * 0.3 = 2943 Pa
+        assert!((1.0 / r.value_unit.factor(&exp.scene) - 2943.0).abs() < 1e-9);
+        // repeated times of the digitised impact front are kept
+        assert_eq!(r.t.len(), 61);
+        assert!(r.t.windows(2).any(|w| w[0] == w[1]));
+        let set = r
+            .pressure
+            .as_ref()
+            .unwrap()
+            .settings(r.value_unit, &exp.scene);
+        assert_eq!(set.arrival_threshold, 0.5);
+        assert_eq!(set.plateau, [3.5, 5.5]);
+        // a threshold in Pa is the same fraction of rho g H
+        let pa = r
+            .pressure
+            .as_ref()
+            .unwrap()
+            .settings(ValueUnit::Pascal, &exp.scene);
+        assert!((pa.arrival_threshold - 0.5 * 2943.0).abs() < 1e-9);
+    }
+
+    const PRESSURE: &str = r#"
+name = "t"
+spacings_m = [0.006]
+kernels = ["cubic"]
+
+[[experiment]]
+key = "lob"
+title = "x"
+scene = "scenes/lobovsky_2014_h300.toml"
+
+[[experiment.probe]]
+name = "pressure_s1_y0.003_pa"
+label = "p"
+
+[[experiment.probe.reference]]
+name = "lob"
+file = "../reference_data/lobovsky_2014_h300_sensor1.csv"
+time_column = "t_sqrt_g_over_H"
+time_unit = "sqrt(H/g)"
+value_column = "p_over_rho_g_H"
+value_unit = "rho g H"
+role = "primary"
+pressure = { arrival_fraction = 0.5, peak_window = 0.5, filter_width = 0.1, plateau = [3.5, 5.5] }
+"#;
+
+    #[test]
+    fn pressure_units_and_measures_are_checked() {
+        assert!(parse(PRESSURE).is_ok());
+        // a length unit for a pressure probe
+        let e = one_error(&PRESSURE.replace("value_unit = \"rho g H\"", "value_unit = \"L\""));
+        assert_eq!(
+            e.field.as_deref(),
+            Some("experiment[0].probe[0].reference[0].value_unit"),
+            "{e}"
+        );
+        assert!(e.message.contains("records a pressure"), "{e}");
+        // a pressure unit for a length probe
+        let e = one_error(&GOOD.replace("value_unit = \"L\"", "value_unit = \"Pa\""));
+        assert!(e.message.contains("records a length"), "{e}");
+        // the measures are required, and checked
+        let e = one_error(&PRESSURE.replace(
+            "pressure = { arrival_fraction = 0.5, peak_window = 0.5, filter_width = 0.1, plateau = [3.5, 5.5] }",
+            "",
+        ));
+        assert_eq!(
+            e.field.as_deref(),
+            Some("experiment[0].probe[0].reference[0].pressure"),
+            "{e}"
+        );
+        assert!(e.message.contains("MRE is undefined"), "{e}");
+        let e = one_error(&PRESSURE.replace("plateau = [3.5, 5.5]", "plateau = [5.5, 3.5]"));
+        assert_eq!(
+            e.field.as_deref(),
+            Some("experiment[0].probe[0].reference[0].pressure.plateau"),
+            "{e}"
+        );
+        assert_eq!(e.line, Some(23), "{e}");
+        let e = one_error(&PRESSURE.replace("filter_width = 0.1", "filter_width = 0.0"));
+        assert!(
+            e.field
+                .as_deref()
+                .unwrap()
+                .ends_with("pressure.filter_width"),
+            "{e}"
+        );
+        let e = one_error(&PRESSURE.replace("filter_width = 0.1", "filter_wdth = 0.1"));
+        assert!(e.message.contains("filter_wdth"), "{e}");
+        // a length reference may not repeat a time; the message says who may
+        let e = one_error(
+            &GOOD
+                .replace(
+                    "koshizuka_oka_1996_front_exp.csv",
+                    "lobovsky_2014_h300_sensor1.csv",
+                )
+                .replace("time_column = \"T\"", "time_column = \"t_sqrt_g_over_H\"")
+                .replace("value_column = \"Z\"", "value_column = \"p_over_rho_g_H\""),
+        );
+        assert!(
+            e.message.contains("only a pressure reference may repeat"),
+            "{e}"
+        );
+        // the new time unit is listed among the allowed ones
+        let e = one_error(&GOOD.replace("time_unit = \"sqrt(L/2g)\"", "time_unit = \"T\""));
+        assert!(e.message.contains("sqrt(H/g)"), "{e}");
     }
 
     #[test]

@@ -241,7 +241,9 @@ fn synthetic_study_end_to_end() {
                 && r.reference == "koshizuka_oka_exp"
         })
         .unwrap();
-    assert_eq!(row.n_points, 9);
+    // 8 of the 9 points: (T = 0, Z = 1) is fixed by the initial condition
+    // and left out
+    assert_eq!(row.n_points, 8);
     assert!(
         (row.mre_pct - 2.0e3 * 0.006 * 0.006 * 100.0).abs() < 1e-6,
         "{row:?}"
@@ -268,6 +270,10 @@ fn synthetic_study_end_to_end() {
         "synthetic NaN",
         "(15.13)",
         "Koshizuka & Oka (1996) NSE 123:421",
+        // the initial-condition rule, the point it drops and the points used
+        "Reference points that the initial condition fixes are left out",
+        "`koshizuka_oka_exp` drops (T = 0, Z = 1)",
+        ", n = 8",
     ] {
         assert!(readme.contains(s), "README lacks {s:?}");
     }

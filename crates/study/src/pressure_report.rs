@@ -1,0 +1,395 @@
+//! The report's wall-pressure section: for every probe scored against a
+//! pressure reference, the impact measures of every case beside the
+//! reference's own, the figure of the signals (raw thin, filtered thick)
+//! and the model's convergence to itself for the peak, the arrival and the
+//! plateau mean.
+
+use crate::analysis::{model_in_reference_units, ResultRow};
+use crate::case::Case;
+use crate::convergence::{gci, in_asymptotic_range, Gci, GciFailure};
+use crate::plots::{self, color, Line, Marker, Panel, Points};
+use crate::pressure::{filtered_grid, PressureMeasures};
+use crate::report::ReportInput;
+use crate::spec::{Experiment, ProbeSpec, Reference, Study};
+use isph_solver::KernelKind;
+use std::fmt::Write as _;
+use std::path::Path;
+
+fn f(v: f64, prec: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.prec$}")
+    } else {
+        "–".into()
+    }
+}
+
+/// Variants in the order of the study's cases (the sweep's own order).
+fn variants(cases: &[Case]) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for c in cases {
+        if !v.contains(&c.variant) {
+            v.push(c.variant.clone());
+        }
+    }
+    v
+}
+
+fn variant_label(v: &str) -> String {
+    if v.is_empty() {
+        "as in the scene".into()
+    } else {
+        v.to_string()
+    }
+}
+
+/// Every (experiment index, probe, reference) scored with pressure measures.
+pub fn pressure_references(study: &Study) -> Vec<(usize, &ProbeSpec, &Reference)> {
+    let mut out = Vec::new();
+    for (ei, e) in study.experiments.iter().enumerate() {
+        for p in &e.probes {
+            for r in p.scored() {
+                if r.pressure.is_some() {
+                    out.push((ei, p, r));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn row<'a>(
+    rows: &'a [ResultRow],
+    exp: &Experiment,
+    variant: &str,
+    kernel: KernelKind,
+    dr: f64,
+    probe: &str,
+    reference: &str,
+) -> Option<&'a ResultRow> {
+    rows.iter().find(|r| {
+        r.experiment == exp.key
+            && r.variant == variant
+            && r.kernel == kernel.name()
+            && (r.spacing_m - dr).abs() < 1e-12
+            && r.probe == probe
+            && r.reference == reference
+    })
+}
+
+/// The quantities whose convergence to itself is reported.
+const QUANTITIES: [(&str, fn(&PressureMeasures) -> f64); 5] = [
+    ("first peak, raw", |m| m.peak_raw),
+    ("first peak, filtered", |m| m.peak_filtered),
+    ("arrival time", |m| m.arrival_t),
+    ("plateau mean", |m| m.plateau_mean),
+    ("noise RMS", |m| m.noise_rms),
+];
+
+fn gci_cells(g: &Result<Gci, GciFailure>, tol: f64, band: (f64, f64)) -> [String; 5] {
+    match g {
+        Ok(g) => {
+            let asym = in_asymptotic_range(g.asymptotic_ratio, tol)
+                && g.order >= band.0
+                && g.order <= band.1;
+            [
+                f(g.order, 2),
+                f(g.extrapolated, 3),
+                f(g.gci_fine * 100.0, 1),
+                f(g.asymptotic_ratio, 3),
+                if asym {
+                    "in the asymptotic range".into()
+                } else {
+                    "not in the asymptotic range".into()
+                },
+            ]
+        }
+        Err(e) => [
+            e.to_string(),
+            "–".into(),
+            "–".into(),
+            "–".into(),
+            "no order".into(),
+        ],
+    }
+}
+
+/// Append the wall-pressure sections; figures go to `fig_dir`.
+pub fn section(
+    input: &ReportInput,
+    fig_dir: &Path,
+    md: &mut String,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let study = input.study;
+    let refs = pressure_references(study);
+    if refs.is_empty() {
+        return Ok(());
+    }
+    let mut spacings: Vec<f64> = input.cases.iter().map(|c| c.spacing_m).collect();
+    spacings.sort_by(|a, b| b.total_cmp(a));
+    spacings.dedup();
+    let vars = variants(input.cases);
+    let tol = study.convergence.asymptotic_tolerance;
+    let band = (
+        study.convergence.order_band[0],
+        study.convergence.order_band[1],
+    );
+    let case = |ei: usize, v: &str, k: KernelKind, dr: f64| {
+        input.cases.iter().find(|c| {
+            c.experiment == ei
+                && c.variant == v
+                && c.kernel == k
+                && (c.spacing_m - dr).abs() < 1e-12
+        })
+    };
+    for (ei, probe, r) in refs {
+        let exp = &study.experiments[ei];
+        let spec = r.pressure.as_ref().expect("filtered above");
+        let scene = &exp.scene;
+        let set = spec.settings(r.value_unit, scene);
+        let h = scene.column.height_m;
+        let rho_g_h = scene.fluid.density_kg_m3 * scene.fluid.gravity_m_s2 * h;
+        let (tu, vu) = (r.time_unit.label(), r.value_unit.label());
+        let (wt, _) = r.window_points(scene);
+        let _ = writeln!(
+            md,
+            "## Wall pressure: {}, {} against `{}`\n",
+            exp.title, probe.label, r.name
+        );
+        let _ = writeln!(md, "Probe `{}`; reference `{}` ({}), times in {tu}, pressures in {vu} (rho g H = {rho_g_h:.1} Pa with H = {h} m, the column height). The model's time is not shifted: t = 0 is the gate's removal in both.{}\n", probe.name, r.display_file, r.role.name(), if r.note.is_empty() { String::new() } else { format!(" {}.", r.note) });
+        let _ = writeln!(
+            md,
+            "Measures, with the settings declared in `{}` (times in {tu}):\n",
+            study.display_path()
+        );
+        let _ = writeln!(md, "- **arrival**: the first time the signal exceeds {} rho g H ({} in {vu}), interpolated linearly between the samples that bracket the crossing;", spec.arrival_fraction, f(set.arrival_threshold, 4));
+        let _ = writeln!(
+            md,
+            "- **first peak, raw**: the largest sample within {} after the arrival, and its time;",
+            spec.peak_window
+        );
+        let _ = writeln!(md, "- **first peak, filtered**: the same after a centred moving average of width {} (the mean of the piecewise-linear signal over the window, clipped at the ends of the record), applied alike to the model at every spacing and to the reference; searched from half a width before the arrival to half a width after the peak window, since the filter spreads the peak that much;", spec.filter_width);
+        let _ = writeln!(
+            md,
+            "- **plateau mean**: the time mean of the raw signal over [{}, {}];",
+            spec.plateau[0], spec.plateau[1]
+        );
+        let _ = writeln!(md, "- **NRMSE %** (METHOD.md eq. 21): the filtered model against the filtered reference at the reference's times inside its window ({} points), over the range of the filtered reference;", wt.len());
+        let _ = writeln!(md, "- **noise**: the RMS of raw minus filtered over the signal's own samples from its arrival to the end of the reference's window (t = {}); the reference's is that of the digitised curve at its own points.\n", f(wt.last().copied().unwrap_or(f64::NAN), 3));
+        if !spec.why.is_empty() {
+            let _ = writeln!(md, "Why these settings: {}\n", spec.why);
+        }
+        let _ = writeln!(md, "The **MRE is not given** for this signal: the pressure is zero before the impact and the reference itself reads 0.000 to 0.02 there (at t = {} it is {}), so a relative error divides by zero or by digitisation noise. Its cells in `results.csv` are empty.\n",
+            r.t.iter().zip(&r.v).find(|(_, v)| **v == 0.0).map_or("–".into(), |(t, _)| t.to_string()),
+            r.t.iter().zip(&r.v).find(|(_, v)| **v == 0.0).map_or("–".into(), |(_, v)| format!("{v}")));
+
+        // ---- the table
+        let _ = writeln!(md, "| scheme / variant | kernel | dr (m) | H/dr | arrival | first peak raw (at t) | first peak filtered (at t) | plateau mean | NRMSE % filtered (points) | noise RMS | wall time (s) |\n|---|---|---|---|---|---|---|---|---|---|---|");
+        // The reference's own numbers, once.
+        let refm = input
+            .rows
+            .iter()
+            .filter(|x| x.experiment == exp.key && x.probe == probe.name && x.reference == r.name)
+            .find_map(|x| x.pressure.map(|p| p.1));
+        if let Some(m) = refm {
+            let _ = writeln!(md, "| **measured** (`{}`) | – | – | – | **{}** | **{}** ({}) | **{}** ({}) | **{}** | – | {} | – |", r.name, f(m.arrival_t, 3), f(m.peak_raw, 3), f(m.peak_raw_t, 3), f(m.peak_filtered, 3), f(m.peak_filtered_t, 3), f(m.plateau_mean, 3), f(m.noise_rms, 3));
+        }
+        for v in &vars {
+            for k in &study.kernels {
+                for dr in &spacings {
+                    let Some(x) = row(input.rows, exp, v, *k, *dr, &probe.name, &r.name) else {
+                        continue;
+                    };
+                    let mark = if x.status == "complete" { "" } else { " †" };
+                    match &x.pressure {
+                        Some((m, _)) => {
+                            let _ = writeln!(md, "| {} | {} | {dr} | {:.0} | {} | {} ({}) | {} ({}) | {} | {} ({}) | {} | {:.0}{mark} |", variant_label(v), k.name(), h / dr, f(m.arrival_t, 3), f(m.peak_raw, 3), f(m.peak_raw_t, 3), f(m.peak_filtered, 3), f(m.peak_filtered_t, 3), f(m.plateau_mean, 3), f(x.nrmse_pct, 1), x.n_points, f(m.noise_rms, 3), x.wall_s);
+                        }
+                        None => {
+                            let _ = writeln!(
+                                md,
+                                "| {} | {} | {dr} | {:.0} | {} | | | | | | |",
+                                variant_label(v),
+                                k.name(),
+                                h / dr,
+                                x.status
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        let _ = writeln!(md, "\n† the case ended before its end time (see Failed cases); measured over the part it reached.\n");
+
+        // ---- figures: one per variant and kernel, full record and impact
+        for (vi, v) in vars.iter().enumerate() {
+            for k in &study.kernels {
+                let mut full = Panel {
+                    title: format!(
+                        "{}: {}, {} kernel{}",
+                        exp.key,
+                        probe.label,
+                        k.name(),
+                        if v.is_empty() {
+                            String::new()
+                        } else {
+                            format!(", {v}")
+                        }
+                    ),
+                    x_desc: tu.into(),
+                    y_desc: vu.into(),
+                    ..Default::default()
+                };
+                for (ci, dr) in spacings.iter().enumerate() {
+                    let Some(d) = case(ei, v, *k, *dr).and_then(|c| input.data.get(&c.id)) else {
+                        continue;
+                    };
+                    let Some((mt, mv)) = model_in_reference_units(d, &probe.name, r, scene) else {
+                        continue;
+                    };
+                    let (ft, fv) = filtered_grid(&mt, &mv, set.filter_width);
+                    full.lines.push(Line {
+                        label: format!("dr = {dr} m, raw"),
+                        pts: mt.iter().copied().zip(mv.iter().copied()).collect(),
+                        color: color(ci),
+                        width: 1,
+                    });
+                    full.lines.push(Line {
+                        label: format!("dr = {dr} m, filtered (width {})", spec.filter_width),
+                        pts: ft.into_iter().zip(fv).collect(),
+                        color: color(ci),
+                        width: 3,
+                    });
+                }
+                if full.lines.is_empty() {
+                    continue;
+                }
+                let (rft, rfv) = filtered_grid(&r.t, &r.v, set.filter_width);
+                full.lines.push(Line {
+                    label: format!("{} filtered alike", r.name),
+                    pts: rft.into_iter().zip(rfv).collect(),
+                    color: plotters::style::RGBColor(0, 0, 0),
+                    width: 3,
+                });
+                full.points.push(Points {
+                    label: format!("{} (measured points)", r.name),
+                    pts: r.t.iter().copied().zip(r.v.iter().copied()).collect(),
+                    color: plotters::style::RGBColor(0, 0, 0),
+                    marker: Marker::Circle,
+                });
+                let ymax = r.v.iter().copied().fold(0.0f64, f64::max);
+                let t_end = r.t.last().copied().unwrap_or(1.0);
+                full.x_range = Some((0.0, t_end * 1.02));
+                full.y_range = Some((-0.5, (ymax * 1.6).max(1.0)));
+                let mut zoom = full.clone();
+                let ta = refm.map_or(2.4, |m| m.arrival_t);
+                zoom.title = format!("the impact, {} to {}", f(ta - 0.4, 1), f(ta + 1.1, 1));
+                zoom.x_range = Some((ta - 0.4, ta + 1.1));
+                let vtag = if v.is_empty() {
+                    String::new()
+                } else {
+                    format!("_v{vi}")
+                };
+                let name = format!("pressure_{}_{}_{}{vtag}.png", exp.key, r.name, k.name());
+                plots::line_panels(&fig_dir.join(&name), &[full, zoom], (900, 560))?;
+                let _ = writeln!(md, "![pressure](figures/{name})\n\n*{} against {tu}, {} kernel, {}: every spacing raw (thin) and filtered (thick, moving average of width {}); black dots the measured points of `{}`, the thick black line the same filtered alike. Right: the impact.*\n", vu, k.name(), variant_label(v), spec.filter_width, r.name);
+            }
+        }
+
+        // ---- convergence to itself
+        let _ = writeln!(md, "### {}: the model against itself\n\nThe measures at the three finest spacings of each kernel, solved for the observed order and Roache's GCI as in the Convergence section (Celik et al. 2008, Fs = 1.25; asymptotic when the ratio is within {tol} of 1 and the order inside {} .. {}). No reference enters: this asks whether refinement settles the number at all.\n", probe.label, band.0, band.1);
+        let _ = writeln!(md, "| scheme / variant | kernel | quantity | by spacing (coarse → fine) | measured | order p | value at dr → 0 (Richardson) | GCI fine % | asymptotic ratio | verdict |\n|---|---|---|---|---|---|---|---|---|---|");
+        let mut sentences = Vec::new();
+        for v in &vars {
+            for k in &study.kernels {
+                let ms: Vec<(f64, PressureMeasures)> = spacings
+                    .iter()
+                    .filter_map(|dr| {
+                        row(input.rows, exp, v, *k, *dr, &probe.name, &r.name)
+                            .and_then(|x| x.pressure.map(|p| (*dr, p.0)))
+                    })
+                    .collect();
+                if ms.len() < 2 {
+                    continue;
+                }
+                for (qi, (qname, q)) in QUANTITIES.iter().enumerate() {
+                    let vals = ms
+                        .iter()
+                        .map(|(dr, m)| format!("{dr}: {}", f(q(m), 3)))
+                        .collect::<Vec<_>>()
+                        .join(", ");
+                    let measured = refm.map_or(f64::NAN, |m| q(&m));
+                    let n = ms.len();
+                    let cells = if n >= 3 {
+                        let (a, b, c) = (&ms[n - 1], &ms[n - 2], &ms[n - 3]);
+                        let g = gci([a.0, b.0, c.0], [q(&a.1), q(&b.1), q(&c.1)]);
+                        let cells = gci_cells(&g, tol, band);
+                        if qi <= 1 {
+                            let trend = match &g {
+                                Ok(g) if cells[4] == "in the asymptotic range" => format!("converges under refinement (observed order {:.2}, Richardson value {:.3}, measured {})", g.order, g.extrapolated, f(measured, 3)),
+                                Ok(g) => format!("changes monotonically with dr (observed order {:.2}) but is not in the asymptotic range (Roache's ratio {:.3}), so its convergence is not shown by these spacings", g.order, g.asymptotic_ratio),
+                                Err(e) => format!("does not converge over these spacings: {e}"),
+                            };
+                            sentences.push(format!(
+                                "{} kernel, {}: the {qname} ({vals}; measured {}) {trend}.",
+                                k.name(),
+                                variant_label(v),
+                                f(measured, 3)
+                            ));
+                        }
+                        cells
+                    } else {
+                        [
+                            "needs 3 spacings".into(),
+                            "–".into(),
+                            "–".into(),
+                            "–".into(),
+                            "–".into(),
+                        ]
+                    };
+                    let _ = writeln!(
+                        md,
+                        "| {} | {} | {qname} | {vals} | {} | {} | {} | {} | {} | {} |",
+                        variant_label(v),
+                        k.name(),
+                        f(measured, 3),
+                        cells[0],
+                        cells[1],
+                        cells[2],
+                        cells[3],
+                        cells[4]
+                    );
+                }
+            }
+        }
+        let _ = writeln!(md);
+        if !sentences.is_empty() {
+            let _ = writeln!(md, "Does the peak pressure converge under refinement?\n");
+            for s in sentences {
+                let _ = writeln!(md, "- {s}");
+            }
+            let _ = writeln!(md);
+        }
+
+        // ---- closing note: finest run of each kernel and variant
+        let finest = spacings.last().copied().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            md,
+            "### {}: the finest runs beside the measurement\n",
+            probe.label
+        );
+        for v in &vars {
+            for k in &study.kernels {
+                if let (Some(x), Some(m)) = (
+                    row(input.rows, exp, v, *k, finest, &probe.name, &r.name),
+                    refm,
+                ) {
+                    if let Some((o, _)) = &x.pressure {
+                        let _ = writeln!(md, "- {} kernel, {}, dr = {finest} m (H/dr = {:.0}): arrival {} (measured {}); first peak raw {} at {} (measured {} at {}), filtered {} at {} (measured, filtered alike, {} at {}); plateau mean {} (measured {}); noise RMS {} (digitised curve {}); NRMSE of the filtered signal {} %.", k.name(), variant_label(v), h / finest, f(o.arrival_t, 3), f(m.arrival_t, 3), f(o.peak_raw, 3), f(o.peak_raw_t, 3), f(m.peak_raw, 3), f(m.peak_raw_t, 3), f(o.peak_filtered, 3), f(o.peak_filtered_t, 3), f(m.peak_filtered, 3), f(m.peak_filtered_t, 3), f(o.plateau_mean, 3), f(m.plateau_mean, 3), f(o.noise_rms, 3), f(m.noise_rms, 3), f(x.nrmse_pct, 1));
+                    }
+                }
+            }
+        }
+        let _ = writeln!(md);
+    }
+    Ok(())
+}
