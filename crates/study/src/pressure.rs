@@ -101,7 +101,7 @@ pub fn moving_average(t: &[f64], v: &[f64], w: f64, x: f64) -> f64 {
 
 /// The filtered signal on a uniform grid of step w / 50 over the record.
 pub fn filtered_grid(t: &[f64], v: &[f64], w: f64) -> (Vec<f64>, Vec<f64>) {
-    if t.len() < 2 || !(w > 0.0) {
+    if t.len() < 2 || w.is_nan() || w <= 0.0 {
         return (Vec::new(), Vec::new());
     }
     let (t0, t1) = (t[0], t[t.len() - 1]);

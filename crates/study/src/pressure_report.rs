@@ -327,6 +327,7 @@ pub fn section(
                             let trend = match &g {
                                 Ok(g) if cells[4] == "in the asymptotic range" => format!("converges under refinement (observed order {:.2}, Richardson value {:.3}, measured {})", g.order, g.extrapolated, f(measured, 3)),
                                 Ok(g) => format!("changes monotonically with dr (observed order {:.2}) but is not in the asymptotic range (Roache's ratio {:.3}), so its convergence is not shown by these spacings", g.order, g.asymptotic_ratio),
+                                Err(GciFailure::Degenerate) if q(&a.1) == q(&b.1) && q(&b.1) == q(&c.1) => "is the same at the three finest spacings: refinement does not change it".to_string(),
                                 Err(e) => format!("does not converge over these spacings: {e}"),
                             };
                             sentences.push(format!(
