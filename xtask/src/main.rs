@@ -1,10 +1,20 @@
 //! `cargo xtask`: the project's tasks. Thin: parse arguments, call isph-study.
 //!
-//!   cargo xtask study <name> [--quick] [--force] [--shard K/N] [--jobs N]
+//!   cargo xtask study <name> [--quick] [--force] [--shard K/N|slurm] [--jobs N]
+//!                     [--threads N] [--report-only | --no-report]
+//!   cargo xtask study <name> --slurm [--array-size N] [--partition P] [--time T]
+//!                     [--cpus-per-task C] [--dry-run]
+//!   cargo xtask source-hash
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
 //!   cargo xtask bench [--quick] [--repetitions N] [--no-profile]
 //!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
 //!   cargo xtask stress [--quick]
+//!
+//! Exit codes: 0 success; 1 a regression (nightly) or a flagged bench; 2 bad
+//! input (study or scene file, arguments, solver source not the binary's);
+//! 3 environment failure (disk full, quota exceeded, read-only or failing
+//! file system, sbatch failing): nothing is wrong with the inputs, and the
+//! same command resumes once the cause is gone.
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -25,15 +35,61 @@ struct RunArgs {
     /// Recompute cases whose folders already exist.
     #[arg(long)]
     force: bool,
-    /// Run only shard K of N (1-based), e.g. 1/2; merge by copying case folders.
-    #[arg(long, value_name = "K/N", value_parser = isph_study::case::parse_shard)]
+    /// Run only shard K of N (1-based), e.g. 1/2; merge by copying case
+    /// folders. `slurm`: SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT.
+    #[arg(long, value_name = "K/N|slurm", value_parser = parse_shard)]
     shard: Option<(usize, usize)>,
     /// Cases run at once (default: the number of CPUs).
     #[arg(long, value_name = "N")]
     jobs: Option<usize>,
+    /// Solver threads per case (default: the CPUs shared among the jobs).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
     /// No progress bars or per-case lines.
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(clap::Args, Clone)]
+struct SlurmArgs {
+    /// Run as a Slurm job array: write reports/<name>/slurm/ (array.sh,
+    /// report.sh, a copy of this binary) and submit both with sbatch.
+    #[arg(long)]
+    slurm: bool,
+    /// Array tasks, one shard of cases each (default: one per case, at most 1000).
+    #[arg(long, value_name = "N", requires = "slurm")]
+    array_size: Option<usize>,
+    /// Slurm partition of the jobs.
+    #[arg(long, value_name = "P", requires = "slurm",
+          value_parser = |s: &str| isph_study::slurm::check_name("partition", s))]
+    partition: Option<String>,
+    /// Time limit of each array task.
+    #[arg(long, value_name = "HH:MM:SS", default_value = "01:00:00", requires = "slurm",
+          value_parser = isph_study::slurm::check_time)]
+    time: String,
+    /// CPUs of each array task (its solver threads).
+    #[arg(long, value_name = "C", default_value_t = 1, requires = "slurm")]
+    cpus_per_task: usize,
+    /// Write and print the scripts; submit nothing.
+    #[arg(long, requires = "slurm")]
+    dry_run: bool,
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    if s == "slurm" {
+        isph_study::slurm::shard_from_env()
+    } else {
+        isph_study::case::parse_shard(s)
+    }
+}
+
+/// Exit code of a study that could not run: 3 when the machine is at fault.
+fn error_code(e: &(dyn std::error::Error + 'static)) -> ExitCode {
+    if isph_study::error::is_environment_failure(e) {
+        ExitCode::from(3)
+    } else {
+        ExitCode::from(2)
+    }
 }
 
 #[derive(Subcommand)]
@@ -47,7 +103,17 @@ enum Task {
         quick: bool,
         #[command(flatten)]
         run: RunArgs,
+        /// Write the report from the case folders present; run no case.
+        #[arg(long, conflicts_with_all = ["no_report", "slurm", "force"])]
+        report_only: bool,
+        /// Run the cases, write no report (a Slurm array task; the report job writes it).
+        #[arg(long)]
+        no_report: bool,
+        #[command(flatten)]
+        slurm: SlurmArgs,
     },
+    /// Print the solver source hash this binary was built from.
+    SourceHash,
     /// The fixed speed bench -> reports/bench/ (exit 1 if flagged against baseline.csv).
     Bench {
         /// One repetition of the dr = 0.008 cases, into reports/bench-quick/.
@@ -104,6 +170,9 @@ fn options(name: String, quick: bool, run: &RunArgs) -> isph_study::StudyOptions
         shard: run.shard,
         jobs: run.jobs.unwrap_or(cpus).max(1),
         progress: !run.quiet,
+        run_cases: true,
+        write_report: true,
+        threads: run.threads,
     }
 }
 
@@ -119,7 +188,20 @@ fn print_outcome(o: &isph_study::StudyOutcome) {
     for f in fails {
         eprintln!("  {}: {:?}", f.label, f.outcome);
     }
-    println!("report: {}", o.report.display());
+    let busy = o.busy();
+    if !busy.is_empty() {
+        eprintln!(
+            "{} case(s) left to another run that claimed them (run again, or --report-only, once it has finished):",
+            busy.len()
+        );
+        for b in busy {
+            eprintln!("  {}: {:?}", b.label, b.outcome);
+        }
+    }
+    match &o.report {
+        Some(r) => println!("report: {}", r.display()),
+        None => println!("report: not written (--no-report)"),
+    }
 }
 
 fn main() -> ExitCode {
@@ -135,20 +217,43 @@ fn main() -> ExitCode {
             name,
             quick: false,
             run,
-        } if name == "efficiency" && !root().join("studies/efficiency.toml").exists() => {
-            efficiency(false, run)
+            report_only,
+            slurm,
+            ..
+        } if name == "efficiency"
+            && !slurm.slurm
+            && !root().join("studies/efficiency.toml").exists() =>
+        {
+            efficiency(report_only, run)
         }
-        Task::Study { name, quick, run } => {
-            match isph_study::run_study(&options(name, quick, &run)) {
+        Task::Study {
+            name,
+            quick,
+            run,
+            report_only,
+            no_report,
+            slurm,
+        } => {
+            let mut opts = options(name, quick, &run);
+            if slurm.slurm {
+                return submit(opts, &slurm);
+            }
+            opts.run_cases = !report_only;
+            opts.write_report = !no_report;
+            match isph_study::run_study(&opts) {
                 Ok(o) => {
                     print_outcome(&o);
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
                     eprintln!("{e}");
-                    ExitCode::from(2)
+                    error_code(e.as_ref())
                 }
             }
+        }
+        Task::SourceHash => {
+            println!("{}", isph_study::case::solver_source_hash());
+            ExitCode::SUCCESS
         }
         Task::Stress { quick } => {
             match isph_tasks::stress::run_stress(
@@ -197,9 +302,58 @@ fn main() -> ExitCode {
                 }
                 Err(e) => {
                     eprintln!("{e}");
-                    ExitCode::from(2)
+                    error_code(e.as_ref())
                 }
             }
+        }
+    }
+}
+
+/// `--slurm`: write the scripts and submit them (or, `--dry-run`, print them).
+fn submit(study: isph_study::StudyOptions, a: &SlurmArgs) -> ExitCode {
+    let binary = match std::env::current_exe() {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("cannot locate this binary to copy for the compute nodes: {e}");
+            return ExitCode::from(3);
+        }
+    };
+    let root = study.root.clone();
+    let opts = isph_study::slurm::SlurmOptions {
+        study,
+        array_size: a.array_size,
+        partition: a.partition.clone(),
+        time: a.time.clone(),
+        cpus_per_task: a.cpus_per_task.max(1),
+        dry_run: a.dry_run,
+        binary,
+    };
+    let plan = match isph_study::slurm::prepare(&opts) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("{e}");
+            return error_code(e.as_ref());
+        }
+    };
+    if a.dry_run {
+        for p in [&plan.array_script, &plan.report_script] {
+            println!("==> {} <==", p.display());
+            println!("{}", std::fs::read_to_string(p).unwrap_or_default());
+        }
+        print!("{}", isph_study::slurm::follow_text(&plan, None, &root));
+        return ExitCode::SUCCESS;
+    }
+    match isph_study::slurm::submit(&plan, &root) {
+        Ok(sub) => {
+            print!(
+                "{}",
+                isph_study::slurm::follow_text(&plan, Some(&sub), &root)
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            error_code(e.as_ref())
         }
     }
 }
@@ -218,7 +372,7 @@ fn efficiency(report_only: bool, run: RunArgs) -> ExitCode {
                 Ok(o) => print_outcome(&o),
                 Err(e) => {
                     eprintln!("{e}");
-                    return ExitCode::from(2);
+                    return error_code(e.as_ref());
                 }
             }
         }

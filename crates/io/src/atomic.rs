@@ -13,10 +13,11 @@ pub fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Write `bytes` to `<path>.tmp` in the same folder, fsync it, rename it
-/// over `path`.
+/// Write `bytes` to `<path>.<pid>.tmp` in the same folder, fsync it, rename
+/// it over `path` (the pid keeps two processes writing one file, e.g. two
+/// runs of one study, off each other's temporary file).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let tmp = with_suffix(path, ".tmp");
+    let tmp = with_suffix(path, &format!(".{}.tmp", std::process::id()));
     let result = (|| {
         let mut file = fs::File::create(&tmp)?;
         file.write_all(bytes)?;

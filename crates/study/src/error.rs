@@ -86,3 +86,59 @@ pub fn line_of(text: &str, offset: usize) -> usize {
         .count()
         + 1
 }
+
+/// A failure of the machine, not of the inputs: a full disk, an exceeded
+/// quota, a read-only or failing file system. `cargo xtask` exits with
+/// code 3 on it (2 is bad input); running the same command again once the
+/// cause is gone resumes (finished case folders are kept).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvironmentError(pub String);
+
+impl fmt::Display for EnvironmentError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for EnvironmentError {}
+
+/// An I/O error that says the machine is at fault (disk full, quota
+/// exceeded, read-only file system, I/O error, stale NFS handle).
+pub fn is_environment_io(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind as K;
+    matches!(
+        e.kind(),
+        K::StorageFull | K::QuotaExceeded | K::ReadOnlyFilesystem | K::StaleNetworkFileHandle
+    ) || matches!(e.raw_os_error(), Some(5 | 28 | 30 | 116 | 122))
+}
+
+/// Whether an error, or any error it wraps, is an environment failure
+/// (errors that reached us only as text are recognised by the OS error
+/// number they quote: 28 no space, 122 quota, 30 read-only, 5 I/O).
+pub fn is_environment_failure(e: &(dyn std::error::Error + 'static)) -> bool {
+    let mut cur: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(err) = cur {
+        if err.is::<EnvironmentError>() {
+            return true;
+        }
+        if let Some(io) = err.downcast_ref::<std::io::Error>() {
+            if is_environment_io(io) {
+                return true;
+            }
+        }
+        let text = err.to_string();
+        if [
+            "(os error 28)",
+            "(os error 122)",
+            "(os error 30)",
+            "(os error 5)",
+        ]
+        .iter()
+        .any(|s| text.contains(s))
+        {
+            return true;
+        }
+        cur = err.source();
+    }
+    false
+}

@@ -7,6 +7,7 @@
 
 pub mod analysis;
 pub mod case;
+pub mod claim;
 pub mod convergence;
 pub mod error;
 pub mod metrics;
@@ -16,6 +17,7 @@ pub mod reference;
 pub mod report;
 pub mod results;
 pub mod runner;
+pub mod slurm;
 pub mod spec;
 pub mod store;
 
@@ -25,7 +27,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-pub use error::{StudyError, StudyErrors};
+pub use error::{EnvironmentError, StudyError, StudyErrors};
 pub use spec::Study;
 
 /// What `cargo xtask study` was asked.
@@ -42,13 +44,43 @@ pub struct StudyOptions {
     pub jobs: usize,
     /// Progress bars / per-case lines on stderr.
     pub progress: bool,
+    /// Run the cases not yet complete (false: `--report-only`, the report
+    /// from the case folders present).
+    pub run_cases: bool,
+    /// Write results.csv/.parquet and README.md (false: `--no-report`, as
+    /// a Slurm array task does; the dependent job writes the report).
+    pub write_report: bool,
+    /// Solver threads per case (default: the CPUs shared among the jobs).
+    pub threads: Option<usize>,
+}
+
+impl StudyOptions {
+    /// Run every case not yet complete and write the report, with the
+    /// machine's CPUs: what `cargo xtask study <name>` does.
+    pub fn new(root: &Path, name: &str) -> StudyOptions {
+        StudyOptions {
+            root: root.to_path_buf(),
+            name: name.to_string(),
+            quick: false,
+            force: false,
+            shard: None,
+            jobs: std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1),
+            progress: true,
+            run_cases: true,
+            write_report: true,
+            threads: None,
+        }
+    }
 }
 
 /// What a study run produced.
 #[derive(Clone, Debug)]
 pub struct StudyOutcome {
     pub out_dir: PathBuf,
-    pub report: PathBuf,
+    /// README.md, when written.
+    pub report: Option<PathBuf>,
     pub rows: Vec<ResultRow>,
     pub cases: Vec<CaseResult>,
     pub planned: usize,
@@ -65,6 +97,14 @@ impl StudyOutcome {
                     Outcome::Failed(_) | Outcome::Ran { fault: Some(_), .. }
                 )
             })
+            .collect()
+    }
+
+    /// Cases left to another run that had claimed them.
+    pub fn busy(&self) -> Vec<&CaseResult> {
+        self.cases
+            .iter()
+            .filter(|c| matches!(c.outcome, Outcome::Busy(_)))
             .collect()
     }
 }
@@ -122,7 +162,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyOutcome, Box<dyn std::error
 /// was built from (a binary run without rebuilding after an edit): case ids
 /// carry the built hash, so the cases would name a solver the checkout no
 /// longer has.
-fn check_solver_hash(root: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
+pub fn check_solver_hash(root: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
     let solver = root.join("crates/solver");
     if !solver.join("src").is_dir() {
         return Ok(()); // not run from a source checkout: nothing to compare
@@ -161,14 +201,59 @@ pub fn run_study_with(
             cases_root.display()
         )
     })?;
-    let results = runner::run_cases(
-        &selected,
-        &cases_root,
-        opts.force,
-        opts.jobs,
-        run,
-        opts.progress,
-    );
+    let results = if opts.run_cases {
+        runner::run_cases(
+            &selected,
+            &cases_root,
+            opts.force,
+            opts.jobs,
+            opts.threads,
+            run,
+            opts.progress,
+        )
+    } else {
+        Vec::new()
+    };
+    // A full disk (or quota, or a failing file system): stop here, naming
+    // the file and the case; what is finished stays and the next run resumes.
+    let env: Vec<&String> = results
+        .iter()
+        .filter_map(|r| match &r.outcome {
+            Outcome::Environment(m) => Some(m),
+            _ => None,
+        })
+        .collect();
+    if !env.is_empty() {
+        let not_started = results
+            .iter()
+            .filter(|r| r.outcome == Outcome::NotStarted)
+            .count();
+        let kept = cases
+            .iter()
+            .filter(|c| store::is_complete(&cases_root, &c.id))
+            .count();
+        return Err(Box::new(EnvironmentError(format!(
+            "environment failure (the machine, not the study's inputs):\n  {}\n\
+             {not_started} further case(s) not started; no report written. Free space (or \
+             quota) under {}, then run the same command again: the {kept} complete case \
+             folder(s) are kept and not recomputed.",
+            env.iter()
+                .map(|s| s.as_str())
+                .collect::<Vec<_>>()
+                .join("\n  "),
+            out_dir.display()
+        ))));
+    }
+    if !opts.write_report {
+        return Ok(StudyOutcome {
+            out_dir,
+            report: None,
+            rows: Vec::new(),
+            cases: results,
+            planned: cases.len(),
+            wall_s: start.elapsed().as_secs_f64(),
+        });
+    }
     let failures: BTreeMap<String, String> = results
         .iter()
         .filter_map(|r| match &r.outcome {
@@ -207,7 +292,7 @@ pub fn run_study_with(
     let report = report::write_report(&ctx, &out_dir)?;
     Ok(StudyOutcome {
         out_dir,
-        report,
+        report: Some(report),
         rows,
         cases: results,
         planned: cases.len(),

@@ -226,7 +226,8 @@ pub fn line_panels(path: &Path, panels: &[Panel], panel_size: (u32, u32)) -> Plo
     for (a, p) in areas.iter().zip(panels) {
         draw_panel(a, p)?;
     }
-    root.present()?;
+    root.present()
+        .map_err(|e| format!("{}: cannot write the figure: {e}", path.display()))?;
     Ok(())
 }
 
@@ -292,7 +293,8 @@ pub fn bar_chart(
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()?;
-    root.present()?;
+    root.present()
+        .map_err(|e| format!("{}: cannot write the figure: {e}", path.display()))?;
     Ok(())
 }
 
@@ -391,7 +393,8 @@ pub fn loglog_scatter(
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()?;
-    root.present()?;
+    root.present()
+        .map_err(|e| format!("{}: cannot write the figure: {e}", path.display()))?;
     Ok(())
 }
 
@@ -519,6 +522,7 @@ pub fn snapshot_panels(
             heat((k as f64 + 0.5) / steps as f64).filled(),
         )
     }))?;
-    root.present()?;
+    root.present()
+        .map_err(|e| format!("{}: cannot write the figure: {e}", path.display()))?;
     Ok(())
 }

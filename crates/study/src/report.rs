@@ -940,6 +940,36 @@ pub fn write_report(
         let _ = writeln!(md);
     }
 
+    // ---- cases no run finished (another shard's, a task that ran out of
+    // time or was killed, a case still running elsewhere)
+    let cases_root = out_dir.join("cases");
+    let missing: Vec<String> = input
+        .cases
+        .iter()
+        .filter(|c| !input.data.contains_key(&c.id) && !input.failures.contains_key(&c.id))
+        .map(|c| {
+            let why = match input.results.iter().find(|r| r.id == c.id).map(|r| &r.outcome) {
+                Some(Outcome::Busy(m)) => format!("left to another run: {m}"),
+                Some(Outcome::NotStarted) => "not started".to_string(),
+                _ => match crate::claim::holder(&cases_root, &c.id) {
+                    Some(h) => format!("running elsewhere now: {}", h.describe()),
+                    None if crate::claim::claim_path(&cases_root, &c.id).exists() => {
+                        "started but not finished: its run ended (killed, out of time, or crashed) and left a stale claim".to_string()
+                    }
+                    None => "no run finished it".to_string(),
+                },
+            };
+            format!("- `{}` ({}): {why}", c.id, c.label())
+        })
+        .collect();
+    if !missing.is_empty() {
+        let _ = writeln!(md, "## Cases not finished\n\n{} of {} planned cases have no case folder in `cases/`: not run by this invocation (another shard's), or their run ended before them (a Slurm task that hit its time limit is killed: the case it was running is lost, the finished ones are kept). Run the same command again, or resubmit the Slurm array, to compute only these; stale claims are taken over.\n", missing.len(), input.cases.len());
+        for m in &missing {
+            let _ = writeln!(md, "{m}");
+        }
+        let _ = writeln!(md);
+    }
+
     for variant in ctx.variants() {
         if !variant.is_empty() {
             let _ = writeln!(md, "# Variant: {variant}\n");
@@ -1002,9 +1032,7 @@ pub fn write_report(
     let _ = writeln!(md, "\n## Reproduce\n\n```sh\ncargo xtask study {}{}        # reuses finished case folders; --force recomputes\ncargo xtask study {} --shard 1/2 # one half of the cases (merge by copying cases/*)\n```\n", study.name, if input.quick { " --quick" } else { "" }, study.name);
 
     let path = out_dir.join("README.md");
-    let tmp = out_dir.join(".README.md.tmp");
-    std::fs::write(&tmp, md)?;
-    std::fs::rename(&tmp, &path)?;
+    isph_io::write_atomic(&path, md.as_bytes())?;
     Ok(path)
 }
 
@@ -1177,7 +1205,17 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
         .filter(|(_, e)| e.paper.cpu.is_some())
         .collect();
     if !cpu_exps.is_empty() {
-        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; up to {} cases ran at a time on this machine's {} logical CPUs, each with {} solver thread(s); any other load on the machine counts too) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours; † marks a case that ended in a fault before its end time. Particles: all kinds, ours (paper).\n", kt.name(), ctx.input.jobs, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), crate::runner::threads_per_case(ctx.input.jobs));
+        let how = if ctx
+            .input
+            .results
+            .iter()
+            .any(|r| matches!(r.outcome, Outcome::Ran { .. }))
+        {
+            format!("up to {} cases ran at a time on this machine's {} logical CPUs, each with {} solver thread(s); any other load on the machine counts too", ctx.input.jobs, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), crate::runner::threads_per_case(ctx.input.jobs))
+        } else {
+            "as recorded by the runs that computed the cases (earlier invocations, other shards or Slurm array tasks: `computed_by` in each case.json); any other load on their machines counts too".to_string()
+        };
+        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; {how}) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours; † marks a case that ended in a fault before its end time. Particles: all kinds, ours (paper).\n", kt.name());
         let _ = write!(md, "| dr (m) |");
         for (_, e) in &cpu_exps {
             let _ = write!(

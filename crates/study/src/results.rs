@@ -52,15 +52,16 @@ pub fn results_frame(rows: &[ResultRow]) -> PolarsResult<DataFrame> {
     ])
 }
 
+/// results.csv and results.parquet, each encoded in memory and written
+/// atomically (isph-io: `<file>.tmp`, fsync, rename; the temporary file is
+/// removed on failure, and the error names the file).
 pub fn write_results(df: &mut DataFrame, dir: &Path) -> Result<(), Box<dyn std::error::Error>> {
-    let csv = dir.join("results.csv");
-    let tmp = dir.join(".results.csv.tmp");
-    CsvWriter::new(std::fs::File::create(&tmp)?).finish(df)?;
-    std::fs::rename(&tmp, &csv)?;
-    let pq = dir.join("results.parquet");
-    let tmp = dir.join(".results.parquet.tmp");
-    ParquetWriter::new(std::fs::File::create(&tmp)?).finish(df)?;
-    std::fs::rename(&tmp, &pq)?;
+    let mut csv = Vec::new();
+    CsvWriter::new(&mut csv).finish(df)?;
+    isph_io::write_atomic(&dir.join("results.csv"), &csv)?;
+    let mut pq = Vec::new();
+    ParquetWriter::new(&mut pq).finish(df)?;
+    isph_io::write_atomic(&dir.join("results.parquet"), &pq)?;
     Ok(())
 }
 

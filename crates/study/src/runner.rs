@@ -3,6 +3,7 @@
 //! stopping the other cases.
 
 use crate::case::Case;
+use crate::claim::{self, Acquired};
 use crate::store;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use isph_solver::{
@@ -27,6 +28,14 @@ pub enum Outcome {
     Ran { wall_s: f64, fault: Option<String> },
     /// Could not run or could not be written; no folder was published.
     Failed(String),
+    /// Could not be written because of the machine (disk full, quota,
+    /// read-only or failing file system): the message names the file.
+    Environment(String),
+    /// Claimed by another run (another array task, another user's run)
+    /// that is computing it now: left to that run.
+    Busy(String),
+    /// Not started: an earlier case hit an environment failure.
+    NotStarted,
 }
 
 #[derive(Clone, Debug)]
@@ -78,12 +87,18 @@ pub fn threads_per_case(jobs: usize) -> usize {
     (cpus / jobs.max(1)).max(1)
 }
 
-/// Run every case not yet complete (all with `force`), `jobs` at a time.
+/// Run every case not yet complete (all with `force`), `jobs` at a time,
+/// each case with `threads` solver threads (default: the CPUs shared among
+/// the jobs). Each case is claimed first (`claim`): a case another live run
+/// has claimed is left to it (`Outcome::Busy`), a case found complete once
+/// claimed is not recomputed. After an environment failure (disk full...)
+/// no further case starts.
 pub fn run_cases(
     cases: &[Case],
     cases_root: &Path,
     force: bool,
     jobs: usize,
+    threads: Option<usize>,
     run: &RunFn<'_>,
     progress: bool,
 ) -> Vec<CaseResult> {
@@ -134,8 +149,49 @@ pub fn run_cases(
     // The solver's threads per case: the CPUs shared among the cases that
     // run at once (the solver's helper threads spin, so more threads than
     // CPUs would only take turns).
-    let threads_per_case = threads_per_case(jobs);
+    let threads_per_case = threads.unwrap_or_else(|| threads_per_case(jobs)).max(1);
+    let beats = claim::Heartbeat::default();
+    let stop_env = std::sync::atomic::AtomicBool::new(false);
+    let say = |case: &Case, text: &str| {
+        let _g = log.lock();
+        if tty {
+            let _ = mp.println(format!("{}: {text}", case.label()));
+        } else if progress {
+            eprintln!("{}: {text}", case.label());
+        }
+    };
+    let result = |case: &Case, outcome: Outcome| CaseResult {
+        id: case.id.clone(),
+        label: case.label(),
+        outcome,
+    };
     let run_one = |case: &&Case| -> CaseResult {
+        if stop_env.load(std::sync::atomic::Ordering::SeqCst) {
+            return result(case, Outcome::NotStarted);
+        }
+        // Claim it; once claimed, another run may have finished it meanwhile.
+        let _claim = match claim::acquire(cases_root, &case.id, &beats) {
+            Ok(Acquired::Mine(c)) => c,
+            Ok(Acquired::HeldBy(info)) => {
+                let d = info.describe();
+                say(case, &format!("skipped: running elsewhere, {d}"));
+                return result(case, Outcome::Busy(d));
+            }
+            Err(e) => {
+                let env = crate::error::is_environment_io(&e);
+                let m = format!("case {} ({}): {e}", case.id, case.label());
+                say(case, &format!("FAILED: {m}"));
+                if env {
+                    stop_env.store(true, std::sync::atomic::Ordering::SeqCst);
+                    return result(case, Outcome::Environment(m));
+                }
+                return result(case, Outcome::Failed(m));
+            }
+        };
+        if !force && store::is_complete(cases_root, &case.id) {
+            say(case, "complete (finished by another run meanwhile)");
+            return result(case, Outcome::Cached);
+        }
         let bar = mp.insert_before(
             &overall,
             ProgressBar::new((case.end_time_s * 1000.0).round() as u64),
@@ -182,6 +238,14 @@ pub fn run_cases(
                         wall_s,
                         fault: out.fault.as_ref().map(|f| f.to_string()),
                     },
+                    Err(e) if crate::error::is_environment_io(&e) => {
+                        stop_env.store(true, std::sync::atomic::Ordering::SeqCst);
+                        Outcome::Environment(format!(
+                            "case {} ({}): could not write the case folder: {e}",
+                            case.id,
+                            case.label()
+                        ))
+                    }
                     Err(e) => Outcome::Failed(format!("could not write the case folder: {e}")),
                 }
             }
@@ -198,25 +262,23 @@ pub fn run_cases(
                 wall_s,
                 fault: Some(f),
             } => format!("FAULT after {wall_s:.1} s: {f}"),
-            Outcome::Failed(m) => format!("FAILED: {m}"),
+            Outcome::Failed(m) | Outcome::Environment(m) => format!("FAILED: {m}"),
             Outcome::Cached => "cached".into(),
+            Outcome::Busy(m) => format!("skipped: {m}"),
+            Outcome::NotStarted => "not started".into(),
         };
-        {
-            let _g = log.lock();
-            if tty {
-                let _ = mp.println(format!("{}: {text}", case.label()));
-            } else if progress {
-                eprintln!("{}: {text}", case.label());
-            }
-        }
-        CaseResult {
-            id: case.id.clone(),
-            label: case.label(),
-            outcome,
-        }
+        say(case, &text);
+        result(case, outcome)
     };
-    // `jobs` cases at a time, each with its own threads (see `fan_out`).
-    let ran = isph_solver::team::fan_out(&order, jobs, threads_per_case, run_one);
+    // `jobs` cases at a time, each with its own threads (see `fan_out`);
+    // meanwhile a thread touches the claims held.
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let ran = std::thread::scope(|s| {
+        s.spawn(|| beats.run(&stop));
+        let ran = isph_solver::team::fan_out(&order, jobs, threads_per_case, run_one);
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        ran
+    });
     overall.finish_and_clear();
     results.extend(ran);
     results

@@ -26,6 +26,10 @@ pub struct CaseRecord {
     pub wall_s: f64,
     /// Seconds since 1970 when the case finished.
     pub finished_unix_s: u64,
+    /// Which run computed it: "<task> on <host> (pid <pid>)", e.g.
+    /// "slurm task 12_3 (job 15) on node7 (pid 4242)" or "plain run on ...".
+    #[serde(default)]
+    pub computed_by: String,
     /// The canonical configuration the id is hashed from.
     pub config: serde_json::Value,
 }
@@ -102,13 +106,25 @@ pub fn publish_case(
         fault: out.fault.as_ref().map(|f| f.to_string()),
         wall_s,
         finished_unix_s: stamp.as_secs(),
+        computed_by: format!(
+            "{} on {} (pid {})",
+            crate::claim::this_task(),
+            crate::claim::hostname(),
+            std::process::id()
+        ),
         config: serde_json::from_str(&case.config_json).expect("valid JSON"),
     };
-    let io_err = |e: isph_io::OutputError| io::Error::other(e.to_string());
+    // keep the kind (a full disk stays a full disk) and the text (the file)
+    let io_err = |e: isph_io::OutputError| io::Error::new(e.source.kind(), e.to_string());
     isph_io::publish_dir(&final_dir, |dir: &Path| -> Result<(), PublishError> {
         isph_io::write_run_dir(dir, out).map_err(io_err)?;
         let snap_dir = dir.join("snapshots");
-        std::fs::create_dir_all(&snap_dir)?;
+        std::fs::create_dir_all(&snap_dir).map_err(|e| {
+            io::Error::new(
+                e.kind(),
+                format!("{}: cannot create folder: {e}", snap_dir.display()),
+            )
+        })?;
         for snap in snapshots {
             isph_io::run_dir::write_snapshot(&snap_dir, snap).map_err(io_err)?;
         }
@@ -116,7 +132,12 @@ pub fn publish_case(
         isph_io::write_atomic(&dir.join("case.json"), json.as_bytes()).map_err(io_err)?;
         Ok(())
     })
-    .map_err(|e| e.0)?;
+    .map_err(|e| {
+        // Not kept for inspection: on a full disk the space matters more,
+        // and the case is computed again by the next run.
+        let _ = std::fs::remove_dir_all(isph_io::atomic::with_suffix(&final_dir, ".partial"));
+        e.0
+    })?;
     Ok(final_dir)
 }
 
@@ -131,20 +152,26 @@ impl From<io::Error> for PublishError {
 
 impl From<isph_io::OutputError> for PublishError {
     fn from(e: isph_io::OutputError) -> Self {
-        PublishError(io::Error::other(e.to_string()))
+        PublishError(io::Error::new(e.source.kind(), e.to_string()))
     }
 }
 
 /// Remove `.partial` / `.old` folders left by interrupted runs (isph-io
-/// also removes a stale `.partial` when it re-creates one).
+/// also removes a stale `.partial` when it re-creates one), except those of
+/// cases another live run has claimed (it is writing them now).
 pub fn clean_stale(cases_root: &Path) {
     let Ok(rd) = std::fs::read_dir(cases_root) else {
         return;
     };
     for e in rd.flatten() {
         let name = e.file_name().to_string_lossy().to_string();
-        if name.ends_with(".partial") || name.ends_with(".old") {
-            let _ = std::fs::remove_dir_all(e.path());
+        let id = name
+            .strip_suffix(".partial")
+            .or_else(|| name.strip_suffix(".old"));
+        if let Some(id) = id {
+            if crate::claim::holder(cases_root, id).is_none() {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
         }
     }
 }

@@ -192,6 +192,9 @@ fn synthetic_study_end_to_end() {
         shard: None,
         jobs: 2,
         progress: false,
+        run_cases: true,
+        write_report: true,
+        threads: None,
     };
     let out = isph_study::run_study_with(&opts, &synthetic).unwrap();
     assert_eq!(out.planned, 24);
@@ -337,6 +340,9 @@ fn a_bad_study_fails_before_any_case_runs() {
         shard: None,
         jobs: 1,
         progress: false,
+        run_cases: true,
+        write_report: true,
+        threads: None,
     };
     let ran = std::sync::atomic::AtomicUsize::new(0);
     let counting = |s: &Scene, r: &RunSettings, o: &mut dyn Observer| {
@@ -364,6 +370,100 @@ fn a_bad_study_fails_before_any_case_runs() {
     assert!(
         err.contains("no such study 'nope'") && err.contains("synthetic"),
         "{err}"
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Shards run as Slurm array tasks do (`--no-report`: cases only), then the
+/// report job (`--report-only`: no case runs) lists the cases no shard
+/// finished, and once the missing shard has run, none.
+#[test]
+fn shards_without_report_then_report_only_lists_unfinished_cases() {
+    let root = setup("report-only");
+    let ran = std::sync::atomic::AtomicUsize::new(0);
+    let counting = |s: &Scene, r: &RunSettings, o: &mut dyn Observer| {
+        ran.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        synthetic(s, r, o)
+    };
+    let base = StudyOptions {
+        quick: true,
+        jobs: 2,
+        progress: false,
+        ..StudyOptions::new(&root, "synthetic")
+    };
+    let dir = root.join("reports/synthetic-quick");
+    // shard 1/2, no report
+    let task = StudyOptions {
+        shard: Some((1, 2)),
+        write_report: false,
+        ..base.clone()
+    };
+    let o = isph_study::run_study_with(&task, &counting).unwrap();
+    assert!(o.report.is_none());
+    assert!(!dir.join("README.md").exists() && !dir.join("results.csv").exists());
+    let first = ran.load(std::sync::atomic::Ordering::SeqCst);
+    assert_eq!(first, o.planned / 2, "shard 1/2 ran half the cases");
+    // the report job: no case runs; the other shard's cases are listed
+    let report = StudyOptions {
+        run_cases: false,
+        ..base.clone()
+    };
+    let r = isph_study::run_study_with(&report, &counting).unwrap();
+    assert_eq!(ran.load(std::sync::atomic::Ordering::SeqCst), first);
+    assert!(r.cases.is_empty());
+    let md = std::fs::read_to_string(r.report.unwrap()).unwrap();
+    let listed = md
+        .split("## Cases not finished")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no 'Cases not finished' section:\n{md}"))
+        .lines()
+        .skip_while(|l| !l.starts_with("- `"))
+        .take_while(|l| l.starts_with("- `"))
+        .count();
+    // the synthetic solver panics on quintic at 0.008 (no folder): such a
+    // case of shard 1 is missing too
+    let failed_in_first = o
+        .cases
+        .iter()
+        .filter(|c| matches!(c.outcome, Outcome::Failed(_)))
+        .count();
+    let missing = o.planned - (first - failed_in_first);
+    assert_eq!(listed, missing, "{md}");
+    assert!(
+        md.contains(&format!(
+            "{missing} of {} planned cases have no case folder",
+            o.planned
+        )),
+        "{md}"
+    );
+    assert!(md.contains("no run finished it"), "{md}");
+    // shard 2 runs; now only the two panicking cases are missing
+    let task2 = StudyOptions {
+        shard: Some((2, 2)),
+        write_report: false,
+        ..base.clone()
+    };
+    isph_study::run_study_with(&task2, &counting).unwrap();
+    assert_eq!(
+        ran.load(std::sync::atomic::Ordering::SeqCst),
+        o.planned,
+        "every case ran exactly once over the two shards"
+    );
+    let r = isph_study::run_study_with(&report, &counting).unwrap();
+    let md = std::fs::read_to_string(r.report.unwrap()).unwrap();
+    let rest = md
+        .split("## Cases not finished")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no 'Cases not finished' section:\n{md}"));
+    let listed: Vec<&str> = rest
+        .lines()
+        .skip_while(|l| !l.starts_with("- `"))
+        .take_while(|l| l.starts_with("- `"))
+        .collect();
+    assert_eq!(listed.len(), 2, "{listed:?}");
+    assert!(
+        listed.iter().all(|l| l.contains("quintic dr=0.008")),
+        "{listed:?}"
     );
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -147,8 +147,12 @@ fn a_killed_study_resumes_without_recomputing_and_leaves_nothing_half_written() 
     let (done, other) = case_folders(&cases);
     assert!(!done.is_empty() && done.len() < CASES, "{done:?}");
     for other_name in &other {
-        // Only the case that was running may be left, as `<id>.partial`.
-        assert!(other_name.ends_with(".partial"), "unexpected {other_name}");
+        // Only the case that was running may be left, as `<id>.partial`,
+        // with its claim `<id>.claim` (stale: its process is dead).
+        assert!(
+            other_name.ends_with(".partial") || other_name.ends_with(".claim"),
+            "unexpected {other_name}"
+        );
     }
     let before: BTreeMap<String, _> = done
         .iter()
@@ -190,7 +194,10 @@ fn a_killed_study_resumes_without_recomputing_and_leaves_nothing_half_written() 
     for p in common::walk(&root.join("reports")) {
         let name = p.to_string_lossy();
         assert!(
-            !(name.ends_with(".partial") || name.ends_with(".tmp") || name.ends_with(".old")),
+            !(name.ends_with(".partial")
+                || name.ends_with(".tmp")
+                || name.ends_with(".old")
+                || name.contains(".claim")),
             "half-written or stale: {name}"
         );
     }

@@ -1,0 +1,179 @@
+#!/usr/bin/env bash
+# The quick convergence study on a real (single-node) Slurm cluster, called
+# by .ci/run after the plain quick study (whose results.csv it compares
+# against). Needs root; installs slurm-wlm and munge when missing.
+#
+# 1. Start munged, slurmctld and slurmd (.ci/slurm_cluster.sh); stop them on
+#    exit, whatever happens.
+# 2. Set the plain run's results.csv aside, remove the case folders, and run
+#    `cargo xtask study convergence --quick --slurm`: an array of one task
+#    per case and the dependent report job. Wait for both.
+# 3. Every task ended with exit code 0; the merged results.csv equals the
+#    plain one in every column but the wall time; no claim, .partial or
+#    .tmp is left.
+# 4. Submit again: every task finds its case complete and computes nothing
+#    (no "done in" in its log, case folders untouched); the report is
+#    written again.
+# 5. A task past its time limit (a small study in a temp copy of the
+#    layout: two short cases, then two long ones, one task, a 1-minute
+#    limit): Slurm ends it (TIMEOUT); the short cases are kept, the report
+#    job lists the long ones under "Cases not finished".
+set -euo pipefail
+cd "$(dirname "$0")/.."
+# shellcheck source=.ci/slurm_cluster.sh
+source .ci/slurm_cluster.sh
+trap slurm_down EXIT
+
+study=convergence
+out=reports/$study-quick
+plain=${1:-$out/results.csv}
+[ -s "$plain" ] || { echo "slurm test: no plain results.csv at $plain (run the quick study first)"; exit 1; }
+
+fail() { echo "slurm test: FAILED: $*" >&2; exit 1; }
+
+# Wait until jobs have left the queue (up to $2 s).
+wait_jobs() {
+    local ids=$1 secs=$2
+    for _ in $(seq "$secs"); do
+        [ -z "$(squeue -h -j "$ids" 2>/dev/null)" ] && return 0
+        sleep 1
+    done
+    squeue
+    fail "jobs $ids still queued after $secs s"
+}
+
+# "<state> <exit code>" of every task of a job, one line each.
+job_states() {
+    scontrol -o show job "$1" | sed -nE 's/.*JobState=([A-Z_]+).* ExitCode=([0-9:]+).*/\1 \2/p'
+}
+
+# results.csv without the wall-time column, rows sorted.
+numbers() {
+    awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "wall_s") w = i }
+             { s = ""; for (i = 1; i <= NF; i++) if (i != w) s = s (s == "" ? "" : ",") $i; print s }' "$1" \
+        | { read -r header; echo "$header"; sort; }
+}
+
+# Submit with the given extra arguments; sets array_id and report_id.
+submit() {
+    local text
+    text=$(cargo xtask study "$study" --quick --slurm "$@")
+    echo "$text"
+    array_id=$(echo "$text" | sed -nE 's/^submitted: array job ([0-9]+).*/\1/p')
+    report_id=$(echo "$text" | sed -nE 's/.*report job ([0-9]+).*/\1/p')
+    [ -n "$array_id" ] && [ -n "$report_id" ] || fail "no job ids in the output of --slurm"
+}
+
+echo "== slurm: start a single-node cluster"
+slurm_up
+sinfo
+
+work=$SLURM_CI_DIR/work
+mkdir -p "$work"
+cp "$plain" "$work/plain-results.csv"
+
+echo "== slurm: the quick study as a job array (dry run first)"
+cargo xtask study "$study" --quick --slurm --dry-run --time 00:20:00 >"$work/dry-run.txt"
+grep -q '^#SBATCH --array=1-' "$work/dry-run.txt" || fail "dry run printed no array script"
+grep -q 'dry run: nothing submitted' "$work/dry-run.txt" || fail "dry run did not say it submitted nothing"
+[ -z "$(squeue -h)" ] || fail "the dry run submitted something"
+cat "$out/slurm/array.sh"
+
+rm -rf "$out/cases" "$out/results.csv" "$out/README.md"
+start=$(date +%s.%N)
+submit --time 00:20:00
+wait_jobs "$array_id,$report_id" 1800
+end=$(date +%s.%N)
+slurm_s=$(awk -v a="$start" -v b="$end" 'BEGIN { print b - a }')
+tasks=$(job_states "$array_id" | wc -l)
+echo "array $array_id: $tasks tasks; report $report_id; $(printf %.1f "$slurm_s") s from submission to the report"
+bad=$(job_states "$array_id" | grep -vc '^COMPLETED 0:0$' || true)
+[ "$bad" = 0 ] || { job_states "$array_id"; tail -n 20 "$out"/slurm/logs/task-"$array_id"_*.out; fail "$bad array task(s) did not complete with exit 0"; }
+[ "$(job_states "$report_id")" = "COMPLETED 0:0" ] || { cat "$out/slurm/logs/report-$report_id.out"; fail "report job: $(job_states "$report_id")"; }
+computed=$(cat "$out"/slurm/logs/task-"$array_id"_*.out | grep -c ': done in ' || true)
+echo "cases computed by the tasks: $computed"
+
+echo "== slurm: merged results.csv against the plain run's (all columns but wall_s)"
+numbers "$work/plain-results.csv" >"$work/plain.txt"
+numbers "$out/results.csv" >"$work/slurm.txt"
+if ! diff "$work/plain.txt" "$work/slurm.txt" >"$work/diff.txt"; then
+    head -n 20 "$work/diff.txt"
+    fail "results.csv through Slurm differs from the plain run's"
+fi
+rows=$(($(wc -l <"$work/slurm.txt") - 1))
+[ "$rows" -gt 0 ] || fail "results.csv has no rows"
+[ "$computed" -gt 0 ] || fail "no task computed a case"
+grep -q '## Cases not finished' "$out/README.md" && fail "the report lists cases not finished"
+left=$(find "$out/cases" -maxdepth 1 \( -name '*.claim*' -o -name '*.partial' -o -name '*.tmp' -o -name '*.old' \) | wc -l)
+[ "$left" = 0 ] || fail "left in cases/: $(ls "$out/cases")"
+echo "equal: $rows rows, every number but wall_s"
+
+echo "== slurm: a second submission runs nothing"
+find "$out/cases" -name case.json -printf '%p %T@\n' | sort >"$work/stamps-before.txt"
+submit --time 00:20:00
+wait_jobs "$array_id,$report_id" 600
+find "$out/cases" -name case.json -printf '%p %T@\n' | sort >"$work/stamps-after.txt"
+diff -q "$work/stamps-before.txt" "$work/stamps-after.txt" >/dev/null || fail "case folders changed on the second submission"
+again=$(cat "$out"/slurm/logs/task-"$array_id"_*.out | grep -c ': done in ' || true)
+[ "$again" = 0 ] || fail "the second submission computed $again case(s)"
+skipped=$(cat "$out"/slurm/logs/task-"$array_id"_*.out | grep -c '^0 cases to run, 1 already complete' || true)
+[ "$skipped" = "$tasks" ] || fail "expected $tasks tasks to say '0 cases to run, 1 already complete', $skipped did"
+[ "$(job_states "$report_id")" = "COMPLETED 0:0" ] || fail "second report job: $(job_states "$report_id")"
+numbers "$out/results.csv" >"$work/slurm2.txt"
+diff -q "$work/plain.txt" "$work/slurm2.txt" >/dev/null || fail "results.csv changed on the second submission"
+echo "second submission: $tasks tasks, 0 cases computed, case folders untouched"
+
+echo "== slurm: a task past its time limit"
+tl=$SLURM_CI_DIR/timelimit
+mkdir -p "$tl/studies/scenes" "$tl/xtask"
+cp studies/scenes/koshizuka_oka_1996.toml "$tl/studies/scenes/ko.toml"
+cat >"$tl/studies/timelimit.toml" <<'STUDY'
+name = "timelimit"
+description = "a task past its time limit: two short cases, then two of minutes"
+spacings_m = [0.01]
+kernels = ["cubic", "wendland"]
+
+[[experiment]]
+key = "short"
+title = "short cases"
+scene = "scenes/ko.toml"
+end_time_s = 0.35
+
+[[experiment.probe]]
+name = "front_x_m"
+label = "surge front"
+no_reference = "time-limit test: not scored"
+
+[[experiment]]
+key = "long"
+title = "a case longer than the time limit"
+scene = "scenes/ko.toml"
+end_time_s = 60.0
+overrides = { "numerics.cfl" = 0.02 }
+
+[[experiment.probe]]
+name = "front_x_m"
+label = "surge front"
+no_reference = "time-limit test: not scored"
+STUDY
+tl_out=$tl/reports/timelimit
+# the binary cargo built, pointed at the temp layout (cargo run would point it back)
+text=$(CARGO_MANIFEST_DIR=$tl/xtask target/release/xtask study timelimit --slurm --array-size 1 --time 1)
+echo "$text"
+array_id=$(echo "$text" | sed -nE 's/^submitted: array job ([0-9]+).*/\1/p')
+report_id=$(echo "$text" | sed -nE 's/.*report job ([0-9]+).*/\1/p')
+wait_jobs "$array_id,$report_id" 300
+state=$(job_states "$array_id")
+echo "array task: $state"
+[[ "$state" == TIMEOUT* ]] || { cat "$tl_out"/slurm/logs/task-*.out; fail "the task was not ended by its time limit: $state"; }
+grep -q 'DUE TO TIME LIMIT' "$tl_out/slurm/logs/task-${array_id}_1.out" || fail "no time-limit line in the task's log"
+done_tl=$(find "$tl_out/cases" -mindepth 1 -maxdepth 1 -type d ! -name '*.*' | wc -l)
+[ "$done_tl" = 2 ] || fail "expected the 2 short cases kept, found $done_tl case folders"
+[ "$(job_states "$report_id")" = "COMPLETED 0:0" ] || { cat "$tl_out"/slurm/logs/report-*.out; fail "report job after a timeout: $(job_states "$report_id")"; }
+grep -A4 '## Cases not finished' "$tl_out/README.md" || fail "the report does not list the case that ran out of time"
+grep -q '(long cubic dr=0.01)' "$tl_out/README.md" || fail "the long cubic case is not listed as not finished"
+grep -q '(long wendland dr=0.01)' "$tl_out/README.md" || fail "the long wendland case is not listed as not finished"
+grep -q '2 of 4 planned cases have no case folder' "$tl_out/README.md" || fail "the report does not count 2 of 4 cases missing"
+echo "time limit: task $state, the 2 short cases kept, the 2 long ones listed as not finished"
+
+echo "slurm test: passed (quick study through Slurm: $(printf %.1f "$slurm_s") s, $tasks array tasks on $(nproc) CPUs)"

@@ -1,0 +1,589 @@
+//! A study as a Slurm job array (`cargo xtask study <name> --slurm`).
+//!
+//! `reports/<study>/slurm/` receives
+//!
+//! - `bin/xtask-<sha256>`: a copy of the study binary that wrote the scripts
+//!   (a later `cargo build` cannot change what queued tasks run);
+//! - `array.sh`: one array task per shard of the planned cases; a task
+//!   checks that the binary is the one named (sha256) and built from the
+//!   solver source named (`xtask source-hash`), then runs
+//!   `xtask study <name> --shard slurm --no-report`: its shard is
+//!   `SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT`, each case is claimed
+//!   before it runs and finished cases are skipped;
+//! - `report.sh`: the dependent job (`--dependency=afterany:<array>`) that
+//!   writes the report from the case folders present (`--report-only`),
+//!   listing the cases no task finished;
+//! - `logs/`: the jobs' output; `jobs.txt`: one line per submission.
+
+use crate::case::Case;
+use crate::{store, StudyOptions};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Slurm's default MaxArraySize is 1001 (indices 0..=1000).
+pub const MAX_ARRAY_SIZE: usize = 1000;
+
+/// What `--slurm` was asked.
+#[derive(Clone, Debug)]
+pub struct SlurmOptions {
+    /// root, name and quick are used (the rest is the array tasks' business).
+    pub study: StudyOptions,
+    /// Array tasks (default: one per planned case, at most 1000).
+    pub array_size: Option<usize>,
+    pub partition: Option<String>,
+    /// Time limit of each array task (Slurm's format, e.g. 01:00:00).
+    pub time: String,
+    pub cpus_per_task: usize,
+    /// Write and print the scripts, submit nothing.
+    pub dry_run: bool,
+    /// The study binary to run on the compute nodes (this one).
+    pub binary: PathBuf,
+}
+
+/// The scripts written for one submission.
+#[derive(Clone, Debug)]
+pub struct SlurmPlan {
+    pub dir: PathBuf,
+    pub array_script: PathBuf,
+    pub report_script: PathBuf,
+    pub binary: PathBuf,
+    pub binary_sha256: String,
+    pub source_hash: String,
+    pub array_size: usize,
+    pub planned: usize,
+    pub complete: usize,
+    pub logs: PathBuf,
+}
+
+/// Job ids of a submission.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Submitted {
+    pub array_job: String,
+    pub report_job: String,
+}
+
+/// The shard of this array task: `SLURM_ARRAY_TASK_ID` of
+/// `SLURM_ARRAY_TASK_COUNT`, for an array numbered 1..=N (as `array.sh`).
+pub fn shard_from_env() -> Result<(usize, usize), String> {
+    shard_from(|k| std::env::var(k).ok())
+}
+
+fn shard_from(var: impl Fn(&str) -> Option<String>) -> Result<(usize, usize), String> {
+    let get = |k: &str| -> Result<usize, String> {
+        let v = var(k).ok_or_else(|| {
+            format!(
+                "--shard slurm: {k} is not set (this is not a Slurm array task; use --shard K/N)"
+            )
+        })?;
+        v.trim()
+            .parse()
+            .map_err(|_| format!("--shard slurm: {k}='{v}' is not a whole number"))
+    };
+    let (k, n) = (get("SLURM_ARRAY_TASK_ID")?, get("SLURM_ARRAY_TASK_COUNT")?);
+    for (name, want) in [("SLURM_ARRAY_TASK_MIN", 1), ("SLURM_ARRAY_TASK_MAX", n)] {
+        if var(name).is_some() {
+            let v = get(name)?;
+            if v != want {
+                return Err(format!(
+                    "--shard slurm: {name} is {v}, but the shard of a task is TASK_ID/TASK_COUNT, \
+                     so the array must be numbered 1-{n} (as array.sh is); to run only some \
+                     cases again, resubmit the whole array: finished cases are skipped"
+                ));
+            }
+        }
+    }
+    if k == 0 || k > n {
+        return Err(format!(
+            "--shard slurm: SLURM_ARRAY_TASK_ID {k} is outside 1..={n} (SLURM_ARRAY_TASK_COUNT)"
+        ));
+    }
+    Ok((k, n))
+}
+
+/// Slurm's time formats: minutes, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS.
+pub fn check_time(s: &str) -> Result<String, String> {
+    let bad = || {
+        format!("--time '{s}': expected a Slurm time limit, e.g. 01:30:00 (HH:MM:SS), 90 (minutes) or 1-12:00:00 (D-HH:MM:SS)")
+    };
+    let (days, rest) = match s.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, s),
+    };
+    let parts: Vec<&str> = rest.split(':').collect();
+    let num = |p: &str| !p.is_empty() && p.len() <= 4 && p.bytes().all(|b| b.is_ascii_digit());
+    if days.is_some_and(|d| !num(d)) || parts.len() > 3 || !parts.iter().all(|p| num(p)) {
+        return Err(bad());
+    }
+    Ok(s.to_string())
+}
+
+/// A partition name (no spaces or quotes: it goes into the script).
+pub fn check_name(what: &str, s: &str) -> Result<String, String> {
+    if s.is_empty()
+        || !s
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"-_.,".contains(&b))
+    {
+        return Err(format!(
+            "--{what} '{s}': expected letters, digits and - _ . , only"
+        ));
+    }
+    Ok(s.to_string())
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Single-quoted for bash.
+fn sh(p: &Path) -> String {
+    format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
+}
+
+fn env_err(path: &Path, what: &str, e: impl std::fmt::Display) -> crate::EnvironmentError {
+    crate::EnvironmentError(format!("{}: {what}: {e}", path.display()))
+}
+
+/// The common head of both scripts: which binary, which source, and the
+/// checks that refuse another.
+fn checks(study: &str, plan: &SlurmPlan, root: &Path, resubmit: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "set -euo pipefail\n");
+    let _ = writeln!(
+        s,
+        "# ---- site set-up: load what your site needs here (the binary needs only the C"
+    );
+    let _ = writeln!(
+        s,
+        "# library of the machine it was built on; no cargo, no Rust), e.g."
+    );
+    let _ = writeln!(s, "# module load gcc");
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "# ---- generated: what runs (regenerate with the command below rather than edit)"
+    );
+    let _ = writeln!(
+        s,
+        "ROOT={}   # the checkout: studies/, reference_data/, reports/",
+        sh(root)
+    );
+    let _ = writeln!(s, "BIN={}", sh(&plan.binary));
+    let _ = writeln!(s, "BIN_SHA256={}", plan.binary_sha256);
+    let _ = writeln!(
+        s,
+        "SOURCE_HASH={}   # isph_solver::source hash the binary was built from",
+        plan.source_hash
+    );
+    let _ = writeln!(s, "STUDY={study}");
+    let _ = writeln!(s, "RESUBMIT={}", sh(Path::new(resubmit)));
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "# Refuse to run another binary, or one built from another solver source (exit 3,"
+    );
+    let _ = writeln!(s, "# an environment failure: nothing was run).");
+    let _ = writeln!(s, "if [ ! -x \"$BIN\" ]; then");
+    let _ = writeln!(s, "    echo \"error: $BIN: the study binary is missing; resubmit with: $RESUBMIT\" >&2; exit 3");
+    let _ = writeln!(s, "fi");
+    let _ = writeln!(s, "got=$(sha256sum \"$BIN\" | cut -d' ' -f1)");
+    let _ = writeln!(s, "if [ \"$got\" != \"$BIN_SHA256\" ]; then");
+    let _ = writeln!(s, "    echo \"error: $BIN: sha256 $got, but this script was written for $BIN_SHA256; resubmit with: $RESUBMIT\" >&2; exit 3");
+    let _ = writeln!(s, "fi");
+    let _ = writeln!(s, "got=$(\"$BIN\" source-hash)");
+    let _ = writeln!(s, "if [ \"$got\" != \"$SOURCE_HASH\" ]; then");
+    let _ = writeln!(s, "    echo \"error: $BIN was built from solver source $got, not $SOURCE_HASH; resubmit with: $RESUBMIT\" >&2; exit 3");
+    let _ = writeln!(s, "fi");
+    let _ = writeln!(
+        s,
+        "# xtask finds the checkout through CARGO_MANIFEST_DIR (<checkout>/xtask), which"
+    );
+    let _ = writeln!(s, "# cargo sets; no cargo runs here, so set it.");
+    let _ = writeln!(s, "export CARGO_MANIFEST_DIR=\"$ROOT/xtask\"");
+    let _ = writeln!(s, "cd \"$ROOT\"");
+    s
+}
+
+/// Write `reports/<study>/slurm/` (binary copy, array.sh, report.sh, logs/).
+pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Error>> {
+    let so = &opts.study;
+    crate::check_solver_hash(&so.root)?;
+    let study = crate::load_study(&so.root, &so.name)?;
+    let cases: Vec<Case> = crate::case::plan(&study, so.quick)?;
+    let out_dir = crate::output_dir(&so.root, &study.name, so.quick);
+    let cases_root = out_dir.join("cases");
+    let complete = cases
+        .iter()
+        .filter(|c| store::is_complete(&cases_root, &c.id))
+        .count();
+    let array_size = opts
+        .array_size
+        .unwrap_or(cases.len())
+        .clamp(1, cases.len().clamp(1, MAX_ARRAY_SIZE));
+    let dir = out_dir.join("slurm");
+    let logs = dir.join("logs");
+    for d in [&cases_root, &logs, &dir.join("bin")] {
+        std::fs::create_dir_all(d).map_err(|e| env_err(d, "cannot create folder", e))?;
+    }
+    // The binary, copied under its sha256 (atomically: copy, then rename).
+    let bytes = std::fs::read(&opts.binary).map_err(|e| env_err(&opts.binary, "cannot read", e))?;
+    let sha = sha256_hex(&bytes);
+    let bin = dir.join("bin").join(format!("xtask-{}", &sha[..16]));
+    if !bin.is_file() || sha256_hex(&std::fs::read(&bin).unwrap_or_default()) != sha {
+        let tmp = isph_io::atomic::with_suffix(&bin, &format!(".{}.tmp", std::process::id()));
+        std::fs::copy(&opts.binary, &tmp)
+            .and_then(|_| std::fs::rename(&tmp, &bin))
+            .map_err(|e| {
+                let _ = std::fs::remove_file(&tmp);
+                env_err(&bin, "cannot copy the study binary", e)
+            })?;
+    }
+    let quick = if so.quick { " --quick" } else { "" };
+    let mut resubmit = format!("cargo xtask study {}{quick} --slurm", study.name);
+    if let Some(n) = opts.array_size {
+        let _ = write!(resubmit, " --array-size {n}");
+    }
+    if let Some(p) = &opts.partition {
+        let _ = write!(resubmit, " --partition {p}");
+    }
+    let _ = write!(
+        resubmit,
+        " --time {} --cpus-per-task {}",
+        opts.time, opts.cpus_per_task
+    );
+    let mut plan = SlurmPlan {
+        array_script: dir.join("array.sh"),
+        report_script: dir.join("report.sh"),
+        dir: dir.clone(),
+        binary: bin,
+        binary_sha256: sha,
+        source_hash: crate::case::solver_source_hash().to_string(),
+        array_size,
+        planned: cases.len(),
+        complete,
+        logs: logs.clone(),
+    };
+    let tag = format!("{}{}", study.name, if so.quick { "-quick" } else { "" });
+    let partition = opts
+        .partition
+        .as_ref()
+        .map(|p| format!("#SBATCH --partition={p}\n"))
+        .unwrap_or_default();
+    let site =
+        "# Site-specific lines: uncomment and adapt (a second '#' disables an #SBATCH line).\n\
+                ##SBATCH --account=<your project account>\n\
+                ##SBATCH --qos=<qos>\n\
+                ##SBATCH --mem-per-cpu=2G\n";
+
+    // ---- array.sh
+    let mut a = String::new();
+    let _ = writeln!(a, "#!/bin/bash");
+    let _ = writeln!(
+        a,
+        "# Study `{}`{}: {} cases in {} array tasks, one shard each (task K runs every",
+        study.name,
+        if so.quick { " (quick)" } else { "" },
+        cases.len(),
+        array_size
+    );
+    let _ = writeln!(
+        a,
+        "# {array_size}-th case from the K-th, in plan order). Written by `{resubmit}`,"
+    );
+    let _ = writeln!(
+        a,
+        "# which submits it with `sbatch --parsable {}`.",
+        plan.array_script.display()
+    );
+    let _ = writeln!(a, "#");
+    let _ = writeln!(
+        a,
+        "# Each task runs the study binary named below (no cargo on the compute nodes)."
+    );
+    let _ = writeln!(
+        a,
+        "# Case folders in {}/ are the unit of work:",
+        cases_root.display()
+    );
+    let _ = writeln!(
+        a,
+        "# a case is claimed (<id>.claim) before it runs, written as <id>.partial and"
+    );
+    let _ = writeln!(
+        a,
+        "# renamed when complete; finished cases are skipped, so resubmitting this array"
+    );
+    let _ = writeln!(
+        a,
+        "# after a failure (time limit, node crash, full disk) computes only what is missing."
+    );
+    let _ = writeln!(
+        a,
+        "# A task killed at its time limit loses the case it was running, nothing else."
+    );
+    let _ = writeln!(
+        a,
+        "# Exit codes: 0 done, 2 bad input, 3 environment failure (disk full, quota,"
+    );
+    let _ = writeln!(a, "# wrong binary).");
+    let _ = writeln!(a, "#SBATCH --job-name=isph-{tag}");
+    let _ = writeln!(a, "#SBATCH --array=1-{array_size}");
+    let _ = writeln!(a, "#SBATCH --ntasks=1");
+    let _ = writeln!(a, "#SBATCH --cpus-per-task={}", opts.cpus_per_task);
+    let _ = writeln!(a, "#SBATCH --time={}", opts.time);
+    let _ = write!(a, "{partition}");
+    let _ = writeln!(a, "#SBATCH --output={}/task-%A_%a.out", logs.display());
+    let _ = write!(a, "{site}");
+    let _ = writeln!(a);
+    a.push_str(&checks(&study.name, &plan, &so.root, &resubmit));
+    let _ = writeln!(a);
+    let _ = writeln!(a, "echo \"isph study $STUDY: array task ${{SLURM_ARRAY_TASK_ID}} of ${{SLURM_ARRAY_TASK_COUNT}}, job ${{SLURM_JOB_ID}}, on $(hostname), $(date -u '+%F %T') UTC\"");
+    let _ = writeln!(
+        a,
+        "# --shard slurm: this task's shard is SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT."
+    );
+    let _ = writeln!(
+        a,
+        "# --no-report: the report job writes the report once every task has ended."
+    );
+    let _ = writeln!(a, "exec \"$BIN\" study \"$STUDY\"{quick} --shard slurm --jobs 1 --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --no-report");
+
+    // ---- report.sh
+    let mut r = String::new();
+    let _ = writeln!(r, "#!/bin/bash");
+    let _ = writeln!(
+        r,
+        "# The report of study `{}`{}, once every task of its array has ended",
+        study.name,
+        if so.quick { " (quick)" } else { "" }
+    );
+    let _ = writeln!(
+        r,
+        "# (submitted with --dependency=afterany:<array job>, so it runs after failed or"
+    );
+    let _ = writeln!(
+        r,
+        "# timed-out tasks too): results.csv/.parquet, figures and README.md in"
+    );
+    let _ = writeln!(
+        r,
+        "# {}/, from the case folders present. Cases no task finished are",
+        out_dir.display()
+    );
+    let _ = writeln!(
+        r,
+        "# listed under \"Cases not finished\"; no case is run here."
+    );
+    let _ = writeln!(r, "#SBATCH --job-name=isph-{tag}-report");
+    let _ = writeln!(r, "#SBATCH --ntasks=1");
+    let _ = writeln!(r, "#SBATCH --cpus-per-task=1");
+    let _ = writeln!(r, "#SBATCH --time=00:30:00");
+    let _ = write!(r, "{partition}");
+    let _ = writeln!(r, "#SBATCH --output={}/report-%j.out", logs.display());
+    let _ = write!(r, "{site}");
+    let _ = writeln!(r);
+    r.push_str(&checks(&study.name, &plan, &so.root, &resubmit));
+    let _ = writeln!(r);
+    let _ = writeln!(
+        r,
+        "exec \"$BIN\" study \"$STUDY\"{quick} --report-only --jobs 1"
+    );
+
+    for (path, text) in [(&plan.array_script, &a), (&plan.report_script, &r)] {
+        isph_io::write_atomic(path, text.as_bytes())?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755));
+        }
+    }
+    plan.dir = dir;
+    Ok(plan)
+}
+
+fn sbatch(args: &[&str], root: &Path) -> Result<String, crate::EnvironmentError> {
+    let out = Command::new("sbatch")
+        .arg("--parsable")
+        .args(args)
+        .current_dir(root)
+        .output()
+        .map_err(|e| {
+            crate::EnvironmentError(format!(
+                "cannot run sbatch: {e} (is Slurm installed here? --dry-run writes the scripts only)"
+            ))
+        })?;
+    if !out.status.success() {
+        return Err(crate::EnvironmentError(format!(
+            "sbatch {} failed ({}): {}",
+            args.join(" "),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    // "<id>" or "<id>;<cluster>"
+    let text = String::from_utf8_lossy(&out.stdout);
+    let id = text.trim().split(';').next().unwrap_or("").to_string();
+    if id.is_empty() || !id.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(crate::EnvironmentError(format!(
+            "sbatch {}: no job id in its output '{}'",
+            args.join(" "),
+            text.trim()
+        )));
+    }
+    Ok(id)
+}
+
+/// Submit the array, then the report job after it; one line is appended
+/// to `jobs.txt`.
+pub fn submit(plan: &SlurmPlan, root: &Path) -> Result<Submitted, Box<dyn std::error::Error>> {
+    let array = plan.array_script.display().to_string();
+    let array_job = sbatch(&[&array], root)?;
+    let dep = format!("--dependency=afterany:{array_job}");
+    let report = plan.report_script.display().to_string();
+    let report_job = sbatch(&[&dep, &report], root)?;
+    let line = format!(
+        "{} UTC  array {array_job} ({} tasks)  report {report_job}  binary {}  source {}\n",
+        crate::claim::utc(
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap_or_default()
+                .as_secs()
+        ),
+        plan.array_size,
+        plan.binary.display(),
+        plan.source_hash
+    );
+    let jobs = plan.dir.join("jobs.txt");
+    let mut text = std::fs::read_to_string(&jobs).unwrap_or_default();
+    text.push_str(&line);
+    isph_io::write_atomic(&jobs, text.as_bytes())?;
+    Ok(Submitted {
+        array_job,
+        report_job,
+    })
+}
+
+/// How to follow a submission (or what a dry run would submit).
+pub fn follow_text(plan: &SlurmPlan, sub: Option<&Submitted>, root: &Path) -> String {
+    let rel = |p: &Path| p.strip_prefix(root).unwrap_or(p).display().to_string();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} cases planned, {} complete already (skipped by the tasks); {} array tasks",
+        plan.planned, plan.complete, plan.array_size
+    );
+    let _ = writeln!(
+        s,
+        "scripts: {}  {}",
+        rel(&plan.array_script),
+        rel(&plan.report_script)
+    );
+    let _ = writeln!(
+        s,
+        "binary:  {} (sha256 {}, solver source {})",
+        rel(&plan.binary),
+        &plan.binary_sha256[..16],
+        plan.source_hash
+    );
+    match sub {
+        Some(j) => {
+            let _ = writeln!(
+                s,
+                "submitted: array job {} ({} tasks), report job {} (runs after the array: afterany)",
+                j.array_job, plan.array_size, j.report_job
+            );
+            let _ = writeln!(s, "follow:  squeue -j {},{}", j.array_job, j.report_job);
+            let _ = writeln!(
+                s,
+                "logs:    {}/task-{}_<K>.out, {}/report-{}.out",
+                rel(&plan.logs),
+                j.array_job,
+                rel(&plan.logs),
+                j.report_job
+            );
+            let _ = writeln!(
+                s,
+                "report:  {} once job {} has ended",
+                rel(&plan.dir.parent().unwrap_or(&plan.dir).join("README.md")),
+                j.report_job
+            );
+            let _ = writeln!(s, "cancel:  scancel {} {}", j.array_job, j.report_job);
+        }
+        None => {
+            let _ = writeln!(s, "dry run: nothing submitted; to submit by hand:");
+            let _ = writeln!(s, "  id=$(sbatch --parsable {})", rel(&plan.array_script));
+            let _ = writeln!(
+                s,
+                "  sbatch --dependency=afterany:$id {}",
+                rel(&plan.report_script)
+            );
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    fn env(v: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
+        let m: BTreeMap<String, String> = v
+            .iter()
+            .map(|(k, x)| (k.to_string(), x.to_string()))
+            .collect();
+        move |k| m.get(k).cloned()
+    }
+
+    #[test]
+    fn the_shard_of_an_array_task() {
+        let ok = env(&[
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_COUNT", "12"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_MAX", "12"),
+        ]);
+        assert_eq!(shard_from(ok), Ok((3, 12)));
+        let e = shard_from(env(&[])).unwrap_err();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID is not set"), "{e}");
+        // an array resubmitted as --array=3,7 would shard wrongly: refused
+        let e = shard_from(env(&[
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+            ("SLURM_ARRAY_TASK_MIN", "3"),
+            ("SLURM_ARRAY_TASK_MAX", "7"),
+        ]))
+        .unwrap_err();
+        assert!(e.contains("SLURM_ARRAY_TASK_MIN is 3"), "{e}");
+        let e = shard_from(env(&[
+            ("SLURM_ARRAY_TASK_ID", "x"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+        ]))
+        .unwrap_err();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID='x'"), "{e}");
+    }
+
+    #[test]
+    fn time_limits_and_names() {
+        for t in ["01:00:00", "90", "30:00", "1-12", "1-12:00", "2-00:00:00"] {
+            assert_eq!(check_time(t).as_deref(), Ok(t), "{t}");
+        }
+        for t in ["", "1h", "01:00:00:00", "a-01", "01::00", "1 0"] {
+            assert!(check_time(t).is_err(), "{t}");
+        }
+        assert!(check_name("partition", "cpu_long").is_ok());
+        assert!(check_name("partition", "a b").is_err());
+        assert!(check_name("partition", "x\n#SBATCH --y").is_err());
+    }
+
+    #[test]
+    fn quoting_for_bash() {
+        assert_eq!(sh(Path::new("/a b/c")), "'/a b/c'");
+        assert_eq!(sh(Path::new("/it's")), r"'/it'\''s'");
+    }
+}
