@@ -63,7 +63,7 @@ cat "$d/err.txt"
 [ "$code" = 3 ] || fail "exit code $code on a full disk, expected 3"
 grep -q 'No space left on device' "$d/err.txt" || fail "the error does not say the disk is full"
 grep -q "$mnt/reports/full/cases/" "$d/err.txt" || fail "the error does not name the file"
-grep -qE 'case ko-(cubic|wendland)-100-[0-9a-f]{16}' "$d/err.txt" || fail "the error does not name the case"
+grep -qE 'case koshizuka_oka_1996-(cubic|wendland)-100-[0-9a-f]{16}' "$d/err.txt" || fail "the error does not name the case"
 grep -q 'run the same command again' "$d/err.txt" || fail "the error does not say how to resume"
 left=$(find "$mnt/reports" \( -name '*.partial' -o -name '*.tmp' -o -name '*.claim*' -o -name '*.old' \) | wc -l)
 [ "$left" = 0 ] || fail "left behind: $(find "$mnt/reports" \( -name '*.partial' -o -name '*.tmp' -o -name '*.claim*' \))"

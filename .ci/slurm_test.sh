@@ -148,8 +148,9 @@ no_reference = "time-limit test: not scored"
 key = "long"
 title = "a case longer than the time limit"
 scene = "scenes/ko.toml"
-end_time_s = 60.0
-overrides = { "numerics.cfl" = 0.02 }
+# about 3 minutes on one core (to 100 s of flow, at half the CFL number)
+end_time_s = 100.0
+overrides = { "numerics.cfl" = 0.1 }
 
 [[experiment.probe]]
 name = "front_x_m"
