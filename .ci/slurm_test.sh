@@ -172,8 +172,9 @@ done_tl=$(find "$tl_out/cases" -mindepth 1 -maxdepth 1 -type d ! -name '*.*' | w
 [ "$done_tl" = 2 ] || fail "expected the 2 short cases kept, found $done_tl case folders"
 [ "$(job_states "$report_id")" = "COMPLETED 0:0" ] || { cat "$tl_out"/slurm/logs/report-*.out; fail "report job after a timeout: $(job_states "$report_id")"; }
 grep -A4 '## Cases not finished' "$tl_out/README.md" || fail "the report does not list the case that ran out of time"
-grep -q '(long cubic dr=0.01)' "$tl_out/README.md" || fail "the long cubic case is not listed as not finished"
-grep -q '(long wendland dr=0.01)' "$tl_out/README.md" || fail "the long wendland case is not listed as not finished"
+for k in cubic wendland; do
+    grep -qF "(long $k dr=0.01 [numerics.cfl=0.1])" "$tl_out/README.md" || fail "the long $k case is not listed as not finished"
+done
 grep -q '2 of 4 planned cases have no case folder' "$tl_out/README.md" || fail "the report does not count 2 of 4 cases missing"
 echo "time limit: task $state, the 2 short cases kept, the 2 long ones listed as not finished"
 
