@@ -79,6 +79,18 @@ grep -q 'dry run: nothing submitted' "$work/dry-run.txt" || fail "dry run did no
 [ -z "$(squeue -h)" ] || fail "the dry run submitted something"
 cat "$out/slurm/array.sh"
 
+echo "== slurm: a script refuses another binary, or one of another solver source (exit 3, nothing run)"
+for what in BIN_SHA256 SOURCE_HASH; do
+    sed "s/^$what=.*/$what=0123456789abcdef/" "$out/slurm/array.sh" >"$work/wrong.sh"
+    code=0
+    SLURM_ARRAY_TASK_ID=1 SLURM_ARRAY_TASK_COUNT=1 SLURM_JOB_ID=0 bash "$work/wrong.sh" >"$work/wrong.out" 2>&1 || code=$?
+    [ "$code" = 3 ] || { cat "$work/wrong.out"; fail "a wrong $what: exit $code, expected 3"; }
+    grep -q '0123456789abcdef; resubmit with: cargo xtask study convergence --quick --slurm' "$work/wrong.out" \
+        || { cat "$work/wrong.out"; fail "a wrong $what: the refusal does not say why and how to resubmit"; }
+    grep -q 'already complete' "$work/wrong.out" && fail "a wrong $what: the study ran anyway"
+    echo "wrong $what refused: $(cat "$work/wrong.out")"
+done
+
 rm -rf "$out/cases" "$out/results.csv" "$out/README.md"
 start=$(date +%s.%N)
 submit --time 00:20:00
