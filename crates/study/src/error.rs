@@ -142,3 +142,36 @@ pub fn is_environment_failure(e: &(dyn std::error::Error + 'static)) -> bool {
     }
     false
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn full_disk_and_quota_are_environment_failures_bad_input_is_not() {
+        let full = std::io::Error::from_raw_os_error(28);
+        assert!(is_environment_io(&full));
+        assert!(is_environment_io(&std::io::Error::from_raw_os_error(122)));
+        // wrapped with the file's name, as the case writer does: kind kept
+        let named = std::io::Error::new(full.kind(), format!("a/b.csv: cannot write: {full}"));
+        assert!(is_environment_io(&named));
+        // an isph-io output error names the file and keeps the source
+        let out = isph_io::OutputError::new(
+            Path::new("reports/x/results.csv"),
+            "cannot write",
+            std::io::Error::from_raw_os_error(28),
+        );
+        assert!(is_environment_failure(&out));
+        let boxed: Box<dyn std::error::Error> = Box::new(out);
+        assert!(is_environment_failure(boxed.as_ref()));
+        assert!(is_environment_failure(&EnvironmentError("x".into())));
+        // not the machine: a missing file, a bad study, a plain message
+        assert!(!is_environment_io(&std::io::Error::from_raw_os_error(2)));
+        assert!(!is_environment_failure(&StudyError::new(
+            Path::new("studies/x.toml"),
+            "no such study"
+        )));
+        let text: Box<dyn std::error::Error> = "reports: Not a directory (os error 20)".into();
+        assert!(!is_environment_failure(text.as_ref()));
+    }
+}
