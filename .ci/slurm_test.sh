@@ -188,6 +188,8 @@ for k in cubic wendland; do
     grep -qF "(long $k dr=0.01 [numerics.cfl=0.1])" "$tl_out/README.md" || fail "the long $k case is not listed as not finished"
 done
 grep -q '2 of 4 planned cases have no case folder' "$tl_out/README.md" || fail "the report does not count 2 of 4 cases missing"
+grep -qF "left a stale claim (claimed by slurm task ${array_id}_1 (job " "$tl_out/README.md" \
+    || fail "the report does not name the task that ran out of time"
 echo "time limit: task $state, the 2 short cases kept, the 2 long ones listed as not finished"
 
 echo "slurm test: passed (quick study through Slurm: $(printf %.1f "$slurm_s") s, $tasks array tasks on $(nproc) CPUs)"

@@ -204,6 +204,12 @@ pub fn holder(cases_root: &Path, id: &str) -> Option<ClaimInfo> {
     }))
 }
 
+/// What a case's claim file says (held or stale), if there is one.
+pub fn read(cases_root: &Path, id: &str) -> Option<ClaimInfo> {
+    let text = std::fs::read_to_string(claim_path(cases_root, id)).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
 /// The claim files present (held or stale), by case id.
 pub fn claims_present(cases_root: &Path) -> Vec<(String, Option<ClaimInfo>)> {
     let mut v = Vec::new();

@@ -954,7 +954,12 @@ pub fn write_report(
                 _ => match crate::claim::holder(&cases_root, &c.id) {
                     Some(h) => format!("running elsewhere now: {}", h.describe()),
                     None if crate::claim::claim_path(&cases_root, &c.id).exists() => {
-                        "started but not finished: its run ended (killed, out of time, or crashed) and left a stale claim".to_string()
+                        format!(
+                            "started but not finished: its run ended (killed, out of time, or crashed) and left a stale claim{}",
+                            crate::claim::read(&cases_root, &c.id)
+                                .map(|i| format!(" ({})", i.describe()))
+                                .unwrap_or_default()
+                        )
                     }
                     None => "no run finished it".to_string(),
                 },
