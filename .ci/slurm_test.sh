@@ -16,8 +16,9 @@
 #    written again.
 # 5. A task past its time limit (a small study in a temp copy of the
 #    layout: two short cases, then two long ones, one task, a 1-minute
-#    limit): Slurm ends it (TIMEOUT); the short cases are kept, the report
-#    job lists the long ones under "Cases not finished".
+#    limit): Slurm ends it (TIMEOUT); at SIGTERM the task releases the claim
+#    of the case it was running and names it; the short cases are kept, the
+#    report job lists the long ones under "Cases not finished".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # shellcheck source=.ci/slurm_cluster.sh
@@ -188,8 +189,10 @@ for k in cubic wendland; do
     grep -qF "(long $k dr=0.01 [numerics.cfl=0.1])" "$tl_out/README.md" || fail "the long $k case is not listed as not finished"
 done
 grep -q '2 of 4 planned cases have no case folder' "$tl_out/README.md" || fail "the report does not count 2 of 4 cases missing"
-grep -qF "left a stale claim (claimed by slurm task ${array_id}_1 (job " "$tl_out/README.md" \
-    || fail "the report does not name the task that ran out of time"
+# Slurm's SIGTERM: the task releases the claim of the case it was running
+grep -q 'SIGTERM (a Slurm time limit or scancel, or kill): 1 running case(s) lost, their claims released: koshizuka_oka_1996-cubic-100-' \
+    "$tl_out/slurm/logs/task-${array_id}_1.out" || fail "the task did not say which case it lost at SIGTERM"
+[ -z "$(find "$tl_out/cases" -name '*.claim*')" ] || fail "a claim is left after SIGTERM: $(ls "$tl_out/cases")"
 echo "time limit: task $state, the 2 short cases kept, the 2 long ones listed as not finished"
 
 echo "slurm test: passed (quick study through Slurm: $(printf %.1f "$slurm_s") s, $tasks array tasks on $(nproc) CPUs)"

@@ -16,6 +16,10 @@
 //! Taking over renames the stale file to a name private to the taker (only
 //! one taker's rename succeeds), checks that the file renamed is the one it
 //! judged stale, and then creates a fresh claim with `create_new` again.
+//!
+//! A run ended by SIGTERM (a Slurm time limit sends it before SIGKILL)
+//! removes its claims first ([`release_on_sigterm`]), so they need not go
+//! stale; SIGKILL, a crash or a lost node leave them to go stale.
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
@@ -228,6 +232,53 @@ pub fn claims_present(cases_root: &Path) -> Vec<(String, Option<ClaimInfo>)> {
     v
 }
 
+/// Every claim this process holds (claim file -> its text), for the SIGTERM
+/// watcher.
+static HELD: Mutex<std::collections::BTreeMap<PathBuf, String>> =
+    Mutex::new(std::collections::BTreeMap::new());
+
+fn held() -> std::sync::MutexGuard<'static, std::collections::BTreeMap<PathBuf, String>> {
+    HELD.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// On SIGTERM (a Slurm time limit or `scancel`, a plain `kill`): release
+/// the claims this process holds, say which running cases are lost, and
+/// exit with 143 (128 + 15), as the default action would end the process.
+/// A later run, on any host, then takes those cases at once instead of
+/// waiting for the claims to go stale. Installed once, by the runner.
+pub fn release_on_sigterm() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let flag = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        if signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&flag)).is_err() {
+            return; // the default action stays: claims go stale instead
+        }
+        std::thread::spawn(move || loop {
+            std::thread::sleep(Duration::from_millis(100));
+            if flag.load(std::sync::atomic::Ordering::SeqCst) {
+                let mut lost = Vec::new();
+                for (path, text) in held().iter() {
+                    if std::fs::read_to_string(path).is_ok_and(|t| &t == text) {
+                        let _ = std::fs::remove_file(path);
+                    }
+                    lost.push(
+                        path.file_name()
+                            .map(|n| n.to_string_lossy().trim_end_matches(".claim").to_string())
+                            .unwrap_or_default(),
+                    );
+                }
+                eprintln!(
+                    "SIGTERM (a Slurm time limit or scancel, or kill): {} running case(s) lost, their claims released{}{}",
+                    lost.len(),
+                    if lost.is_empty() { "" } else { ": " },
+                    lost.join(", ")
+                );
+                std::process::exit(143);
+            }
+        });
+    });
+}
+
 /// A claim this process holds; removed on drop (if still ours).
 #[derive(Debug)]
 pub struct Claim {
@@ -239,6 +290,7 @@ pub struct Claim {
 impl Drop for Claim {
     fn drop(&mut self) {
         self.beats.forget(&self.path);
+        held().remove(&self.path);
         if std::fs::read_to_string(&self.path).is_ok_and(|t| t == self.text) {
             let _ = std::fs::remove_file(&self.path);
         }
@@ -322,6 +374,7 @@ pub fn acquire(cases_root: &Path, id: &str, beats: &Heartbeat) -> io::Result<Acq
                     return Err(named(e, "write"));
                 }
                 beats.add(&path);
+                held().insert(path.clone(), text.clone());
                 return Ok(Acquired::Mine(Claim {
                     path,
                     text,

@@ -151,6 +151,7 @@ pub fn run_cases(
     // CPUs would only take turns).
     let threads_per_case = threads.unwrap_or_else(|| threads_per_case(jobs)).max(1);
     let beats = claim::Heartbeat::default();
+    claim::release_on_sigterm();
     let stop_env = std::sync::atomic::AtomicBool::new(false);
     let say = |case: &Case, text: &str| {
         let _g = log.lock();
