@@ -208,6 +208,42 @@ pub fn holder(cases_root: &Path, id: &str) -> Option<ClaimInfo> {
     }))
 }
 
+/// Remove the stale claims under `cases_root` (a run killed between
+/// publishing a case and removing its claim leaves one on a complete case,
+/// which no later run would claim again), each as a take-over would: moved
+/// aside, checked to be the file judged stale, then removed.
+pub fn remove_stale(cases_root: &Path) {
+    let Ok(rd) = std::fs::read_dir(cases_root) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(id) = name.strip_suffix(".claim") else {
+            continue;
+        };
+        let path = e.path();
+        let (Ok(text), Ok(meta)) = (std::fs::read_to_string(&path), std::fs::metadata(&path))
+        else {
+            continue;
+        };
+        let info: Option<ClaimInfo> = serde_json::from_str(&text).ok();
+        if stale_reason(info.as_ref(), age_s(&meta)).is_none() {
+            continue;
+        }
+        let aside = cases_root.join(format!(
+            "{id}.claim.stale-{}-{}",
+            hostname(),
+            std::process::id()
+        ));
+        if std::fs::rename(&path, &aside).is_ok() {
+            if std::fs::read_to_string(&aside).is_ok_and(|t| t != text) {
+                let _ = std::fs::hard_link(&aside, &path); // a fresh one: put it back
+            }
+            let _ = std::fs::remove_file(&aside);
+        }
+    }
+}
+
 /// What a case's claim file says (held or stale), if there is one.
 pub fn read(cases_root: &Path, id: &str) -> Option<ClaimInfo> {
     let text = std::fs::read_to_string(claim_path(cases_root, id)).ok()?;
@@ -516,6 +552,18 @@ mod tests {
             acquire(&d, "b", &beats).unwrap(),
             Acquired::Mine(_)
         ));
+        // remove_stale: a dead process's claim goes, a live one stays.
+        std::fs::write(claim_path(&d, "c"), serde_json::to_string(&info).unwrap()).unwrap();
+        let Acquired::Mine(live) = acquire(&d, "e", &beats).unwrap() else {
+            panic!("claim refused")
+        };
+        remove_stale(&d);
+        assert!(
+            !claim_path(&d, "c").exists(),
+            "a dead process's claim stayed"
+        );
+        assert!(claim_path(&d, "e").exists(), "a live claim was removed");
+        drop(live);
         // No file moved aside is left behind.
         let left: Vec<String> = std::fs::read_dir(&d)
             .unwrap()

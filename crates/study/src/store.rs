@@ -156,10 +156,12 @@ impl From<isph_io::OutputError> for PublishError {
     }
 }
 
-/// Remove `.partial` / `.old` folders left by interrupted runs (isph-io
-/// also removes a stale `.partial` when it re-creates one), except those of
-/// cases another live run has claimed (it is writing them now).
+/// Remove stale claims, and `.partial` / `.old` folders left by interrupted
+/// runs (isph-io also removes a stale `.partial` when it re-creates one),
+/// except those of cases another live run has claimed (it is writing them
+/// now).
 pub fn clean_stale(cases_root: &Path) {
+    crate::claim::remove_stale(cases_root);
     let Ok(rd) = std::fs::read_dir(cases_root) else {
         return;
     };
