@@ -146,6 +146,9 @@ fn synthetic_pressure_study_end_to_end() {
         shard: None,
         jobs: 2,
         progress: false,
+        run_cases: true,
+        write_report: true,
+        threads: None,
     };
     let out = isph_study::run_study_with(&opts, &synthetic).unwrap();
     assert_eq!(out.planned, 6);
