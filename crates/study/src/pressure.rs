@@ -31,7 +31,7 @@ pub struct PressureMeasures {
     pub peak_filtered: f64,
     pub peak_filtered_t: f64,
     pub plateau_mean: f64,
-    /// RMS of raw minus filtered over the samples from the arrival on.
+    /// RMS of raw minus filtered over the samples after the peak window.
     pub noise_rms: f64,
 }
 
@@ -132,8 +132,9 @@ fn max_in(t: &[f64], v: &[f64], lo: f64, hi: f64) -> Option<(f64, f64)> {
 /// peak_window]; the filtered one the largest value of the filtered signal
 /// (on its grid) in [arrival - w/2, arrival + peak_window + w/2], since the
 /// filter spreads the peak by half its width each way; the noise is the RMS
-/// of raw minus filtered at the signal's own samples from the arrival to
-/// `noise_end` (the end of the scored window).
+/// of raw minus filtered at the signal's own samples after the impact, from
+/// the end of the peak window (arrival + peak_window) to `noise_end` (the
+/// end of the scored window).
 pub fn measures(t: &[f64], v: &[f64], s: &PressureSettings, noise_end: f64) -> PressureMeasures {
     let nan = f64::NAN;
     let w = s.filter_width;
@@ -156,7 +157,7 @@ pub fn measures(t: &[f64], v: &[f64], s: &PressureSettings, noise_end: f64) -> P
     let d: Vec<f64> = t
         .iter()
         .zip(v)
-        .filter(|(x, _)| **x >= ta && **x <= noise_end)
+        .filter(|(x, _)| **x >= ta + s.peak_window && **x <= noise_end)
         .map(|(x, y)| y - moving_average(t, v, w, *x))
         .collect();
     let noise_rms = if d.is_empty() {
@@ -294,10 +295,14 @@ mod tests {
         assert!((m.peak_filtered_t - 76.0 / 35.0).abs() <= 0.002, "{m:?}");
         // the plateau mean over [3, 4]: 1, the alternating noise averages out
         assert!((m.plateau_mean - 1.0).abs() < 1e-3, "{m:?}");
-        // the noise adds to what the filter takes off the clean kinks
+        // noise, from the end of the peak window (2.0167 + 0.5) to 5: the
+        // +/- 0.1 alternation, filtered to ~0, on every sample; the clean
+        // signal is flat there (its last kink, at 2.5, is 0.017 before the
+        // window, within half a filter width, so it leaves a trace)
+        assert!((m.noise_rms - 0.1).abs() < 2e-3, "{m:?}");
         let (tc, vc) = synthetic(false);
         let clean = measures(&tc, &vc, &s, 5.0);
-        assert!(clean.noise_rms < m.noise_rms, "{clean:?} {m:?}");
+        assert!(clean.noise_rms < 0.01, "{clean:?}");
         assert_eq!(clean.peak_raw, m.peak_raw);
     }
 

@@ -174,7 +174,7 @@ pub fn section(
             spec.plateau[0], spec.plateau[1]
         );
         let _ = writeln!(md, "- **NRMSE %** (METHOD.md eq. 21): the filtered model against the filtered reference at the reference's times inside its window ({} points), over the range of the filtered reference;", wt.len());
-        let _ = writeln!(md, "- **noise**: the RMS of raw minus filtered over the signal's own samples from its arrival to the end of the reference's window (t = {}); the reference's is that of the digitised curve at its own points.\n", f(wt.last().copied().unwrap_or(f64::NAN), 3));
+        let _ = writeln!(md, "- **noise**: the RMS of raw minus filtered over the signal's own samples after the impact, from the end of the peak window (arrival + {}) to the end of the reference's window (t = {}); the reference's is that of the digitised curve at its own points.\n", spec.peak_window, f(wt.last().copied().unwrap_or(f64::NAN), 3));
         if !spec.why.is_empty() {
             let _ = writeln!(md, "Why these settings: {}\n", spec.why);
         }
@@ -283,7 +283,15 @@ pub fn section(
                 let mut zoom = full.clone();
                 let ta = refm.map_or(2.4, |m| m.arrival_t);
                 zoom.title = format!("the impact, {} to {}", f(ta - 0.4, 1), f(ta + 1.1, 1));
-                zoom.x_range = Some((ta - 0.4, ta + 1.1));
+                let (za, zb) = (ta - 0.4, ta + 1.1);
+                zoom.x_range = Some((za, zb));
+                // plotters does not clip: keep what is inside the zoom
+                for l in &mut zoom.lines {
+                    l.pts.retain(|p| p.0 >= za && p.0 <= zb);
+                }
+                for p in &mut zoom.points {
+                    p.pts.retain(|q| q.0 >= za && q.0 <= zb);
+                }
                 let vtag = if v.is_empty() {
                     String::new()
                 } else {
@@ -291,7 +299,7 @@ pub fn section(
                 };
                 let name = format!("pressure_{}_{}_{}{vtag}.png", exp.key, r.name, k.name());
                 plots::line_panels(&fig_dir.join(&name), &[full, zoom], (900, 560))?;
-                let _ = writeln!(md, "![pressure](figures/{name})\n\n*{} against {tu}, {} kernel, {}: every spacing raw (thin) and filtered (thick, moving average of width {}); black dots the measured points of `{}`, the thick black line the same filtered alike. Right: the impact.*\n", vu, k.name(), variant_label(v), spec.filter_width, r.name);
+                let _ = writeln!(md, "![pressure](figures/{name})\n\n*{} against {tu}, {} kernel, {}: every spacing raw (thin) and filtered (thick, moving average of width {}); black dots the measured points of `{}`, the thick black line the same filtered alike. Right: the impact. The axis stops at 1.6 times the measured peak: raw spikes above it are cut off in the figure (the table has their values).*\n", vu, k.name(), variant_label(v), spec.filter_width, r.name);
             }
         }
 
@@ -372,18 +380,20 @@ pub fn section(
         }
 
         // ---- closing note: finest run of each kernel and variant
-        let finest = spacings.last().copied().unwrap_or(f64::NAN);
         let _ = writeln!(
             md,
-            "### {}: the finest runs beside the measurement\n",
-            probe.label
+            "### {}: the finest runs beside the measurement\n\nThe finest spacing with a result, per kernel and variant (the finest planned: {} m).\n",
+            probe.label,
+            spacings.last().copied().unwrap_or(f64::NAN)
         );
         for v in &vars {
             for k in &study.kernels {
-                if let (Some(x), Some(m)) = (
-                    row(input.rows, exp, v, *k, finest, &probe.name, &r.name),
-                    refm,
-                ) {
+                let finest_row = spacings.iter().rev().find_map(|dr| {
+                    row(input.rows, exp, v, *k, *dr, &probe.name, &r.name)
+                        .filter(|x| x.pressure.is_some())
+                        .map(|x| (*dr, x))
+                });
+                if let (Some((finest, x)), Some(m)) = (finest_row, refm) {
                     if let Some((o, _)) = &x.pressure {
                         let _ = writeln!(md, "- {} kernel, {}, dr = {finest} m (H/dr = {:.0}): arrival {} (measured {}); first peak raw {} at {} (measured {} at {}), filtered {} at {} (measured, filtered alike, {} at {}); plateau mean {} (measured {}); noise RMS {} (digitised curve {}); NRMSE of the filtered signal {} %.", k.name(), variant_label(v), h / finest, f(o.arrival_t, 3), f(m.arrival_t, 3), f(o.peak_raw, 3), f(o.peak_raw_t, 3), f(m.peak_raw, 3), f(m.peak_raw_t, 3), f(o.peak_filtered, 3), f(o.peak_filtered_t, 3), f(m.peak_filtered, 3), f(m.peak_filtered_t, 3), f(o.plateau_mean, 3), f(m.plateau_mean, 3), f(o.noise_rms, 3), f(m.noise_rms, 3), f(x.nrmse_pct, 1));
                     }

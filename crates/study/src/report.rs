@@ -1108,7 +1108,7 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
                 (!pts.is_empty()).then(|| {
                     let n = wt.len() + pts.len();
                     format!(
-                        "`{}` drops {} ({} of its {n} points in the window; {} remain), so, all else equal, our MRE over it is {n}/{} of the MRE that counts the point (the point's error is zero)",
+                        "`{}` drops {} ({} of its {n} points in the window; {} remain), so our MRE over it is up to {n}/{} times the MRE that counts the point (exactly that if the point's own error, a fraction of a particle spacing, were zero)",
                         r.name,
                         pts.iter()
                             .map(|(t, v)| format!("({} = {t}, {} = {v})", r.time_column, r.value_column))

@@ -219,5 +219,8 @@ fn synthetic_pressure_study_end_to_end() {
         ));
         assert!(p.is_file() && std::fs::metadata(&p).unwrap().len() > 1000);
     }
-    std::fs::remove_dir_all(&root).unwrap();
+    // ISPH_KEEP_TEST_OUTPUT=1 keeps the synthetic report to look at.
+    if std::env::var_os("ISPH_KEEP_TEST_OUTPUT").is_none() {
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }
