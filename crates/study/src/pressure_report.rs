@@ -316,8 +316,25 @@ pub fn section(
                             .and_then(|x| x.pressure.map(|p| (*dr, p.0)))
                     })
                     .collect();
-                if ms.len() < 2 {
-                    continue;
+                if ms.len() < 3 {
+                    let _ = writeln!(
+                        md,
+                        "| {} | {} | every measure | {} of {} spacings complete | | needs 3 spacings | – | – | – | no estimate |",
+                        variant_label(v),
+                        k.name(),
+                        ms.len(),
+                        spacings.len()
+                    );
+                    sentences.push(format!(
+                        "{} kernel, {}: only {} of {} spacings complete, so no convergence estimate yet.",
+                        k.name(),
+                        variant_label(v),
+                        ms.len(),
+                        spacings.len()
+                    ));
+                    if ms.len() < 2 {
+                        continue;
+                    }
                 }
                 for (qi, (qname, q)) in QUANTITIES.iter().enumerate() {
                     let vals = ms
