@@ -1223,7 +1223,9 @@ pressure = { arrival_fraction = 0.5, peak_window = 0.5, filter_width = 0.1, plat
         for e in std::fs::read_dir(root.join("studies")).unwrap().flatten() {
             let p = e.path();
             let stem = p.file_stem().unwrap().to_string_lossy().to_string();
-            if p.extension().is_some_and(|x| x == "toml") && stem != "nightly_thresholds" {
+            if p.extension().is_some_and(|x| x == "toml")
+                && !crate::NOT_STUDIES.contains(&stem.as_str())
+            {
                 let s = Study::load(&p, &root).unwrap_or_else(|e| panic!("{e}"));
                 assert_eq!(
                     s.name,
