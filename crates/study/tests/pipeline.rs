@@ -176,7 +176,17 @@ fn setup(tag: &str) -> PathBuf {
             "\"../reference_data/",
             &format!("\"{}/reference_data/", repo.display()),
         )
-        .replace("name = \"convergence\"", "name = \"synthetic\"");
+        .replace("name = \"convergence\"", "name = \"synthetic\"")
+        // One scheme: the synthetic solver ignores it, and the counts below
+        // are of one variant.
+        .replace(
+            "[overrides]\n\"numerics.scheme\" = [\"paper\", \"stabilised\"]\n",
+            "",
+        );
+    assert!(
+        !text.contains("\"numerics.scheme\" = ["),
+        "the override sweep was not removed"
+    );
     std::fs::write(root.join("studies/synthetic.toml"), text).unwrap();
     root
 }

@@ -136,7 +136,16 @@ fn synthetic_pressure_study_end_to_end() {
             "\"../reference_data/",
             &format!("\"{}/reference_data/", repo.display()),
         )
-        .replace("name = \"validation\"", "name = \"synthetic\"");
+        .replace("name = \"validation\"", "name = \"synthetic\"")
+        // One scheme: the synthetic solver ignores it.
+        .replace(
+            "[overrides]\n\"numerics.scheme\" = [\"paper\", \"stabilised\"]\n",
+            "",
+        );
+    assert!(
+        !text.contains("\"numerics.scheme\" = ["),
+        "the override sweep was not removed"
+    );
     std::fs::write(root.join("studies/synthetic.toml"), text).unwrap();
     let opts = StudyOptions {
         root: root.clone(),
