@@ -77,7 +77,10 @@ fn row<'a>(
 }
 
 /// The quantities whose convergence to itself is reported.
-const QUANTITIES: [(&str, fn(&PressureMeasures) -> f64); 5] = [
+/// A measure's name and how to read it from the measures.
+type Quantity = (&'static str, fn(&PressureMeasures) -> f64);
+
+const QUANTITIES: [Quantity; 5] = [
     ("first peak, raw", |m| m.peak_raw),
     ("first peak, filtered", |m| m.peak_filtered),
     ("arrival time", |m| m.arrival_t),

@@ -572,6 +572,24 @@ fn asym_sentence(ratio: f64, order: f64, tol: f64, band: (f64, f64)) -> String {
     }
 }
 
+/// A variant's label in a table cell ("default" for none).
+fn variant_label(v: &str) -> String {
+    if v.is_empty() {
+        "default".into()
+    } else {
+        format!("`{v}`")
+    }
+}
+
+/// " (variant)" after an experiment's key, or nothing.
+fn variant_suffix(v: &str) -> String {
+    if v.is_empty() {
+        String::new()
+    } else {
+        format!(" ({v})")
+    }
+}
+
 fn convergence_section(
     ctx: &Ctx,
     md: &mut String,
@@ -588,7 +606,7 @@ fn convergence_section(
     if let Some(o) = ctx.paper.get("reported_convergence_order") {
         let _ = writeln!(md, "The paper reports n = {} in its text and {} in its conclusion ({}); ln(56.7/17.7)/ln(8/3) = {:.2}.\n", o.get("text").map(|v| v.to_string()).unwrap_or_default(), o.get("conclusion").map(|v| v.to_string()).unwrap_or_default(), o.get("from").and_then(|v| v.as_str()).unwrap_or(""), (56.7f64 / 17.7).ln() / (8.0f64 / 3.0).ln());
     }
-    let _ = writeln!(md, "| experiment | kernel | probe | reference | measure | E by spacing (coarse → fine) | pairwise orders | slope (R²) | GCI p (3 finest) | p (3 coarsest) | E at dr → 0 (Richardson) | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| experiment | variant | kernel | probe | reference | measure | E by spacing (coarse → fine) | pairwise orders | slope (R²) | GCI p (3 finest) | p (3 coarsest) | E at dr → 0 (Richardson) | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut sentences = Vec::new();
     for e in ec {
         let es = e
@@ -628,13 +646,22 @@ fn convergence_section(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {es} | {pw} | {slope} | {p} | {pc} | {ext} | {gf} | {ar} |",
-            e.experiment, e.kernel, e.probe, e.reference, e.metric
+            "| {} | {} | {} | {} | {} | {} | {es} | {pw} | {slope} | {p} | {pc} | {ext} | {gf} | {ar} |",
+            e.experiment,
+            variant_label(&e.variant),
+            e.kernel,
+            e.probe,
+            e.reference,
+            e.metric
         );
         if e.metric == "mre_pct" {
             let head = format!(
-                "{} {} {} against {}",
-                e.experiment, e.kernel, e.probe, e.reference
+                "{}{} {} {} against {}",
+                e.experiment,
+                variant_suffix(&e.variant),
+                e.kernel,
+                e.probe,
+                e.reference
             );
             let s = match &e.gci {
                 Some(Ok(g)) => {
@@ -667,7 +694,7 @@ fn convergence_section(
         let _ = writeln!(md, "- {s}");
     }
     let _ = writeln!(md, "\n### The model against itself\n\nEach spacing against the finest run of the same kernel, on the common sample grid up to the end of the probe's reference window (or of the run): RMS difference over the finest run's range, %. This is free of experimental error and tells whether the solver converges at all. *Order (3 finest)* comes from the RMS differences of successive solutions; *Richardson* is the resulting estimate of the finest run's own discretisation error (% of range); the last columns are the GCI of the probe's time mean over the window.\n");
-    let _ = writeln!(md, "| experiment | kernel | probe | window end (s) | difference to finest, by spacing | slope (R²) | order (3 finest) | Richardson error of finest % | time-mean GCI p | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| experiment | variant | kernel | probe | window end (s) | difference to finest, by spacing | slope (R²) | order (3 finest) | Richardson error of finest % | time-mean GCI p | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut sent = Vec::new();
     for s in sc {
         let d = s
@@ -695,8 +722,9 @@ fn convergence_section(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {d} | {slope} | {o3} | {} | {gp} | {gf} | {ar} |",
+            "| {} | {} | {} | {} | {} | {d} | {slope} | {o3} | {} | {gp} | {gf} | {ar} |",
             s.experiment,
+            variant_label(&s.variant),
             s.kernel,
             s.probe,
             f(s.t_end_s, 3),
@@ -704,8 +732,9 @@ fn convergence_section(
         );
         if let Some(Ok(g)) = &s.mean_gci {
             sent.push(format!(
-                "{} {} {} (time mean): p = {:.2}, {}.",
+                "{}{} {} {} (time mean): p = {:.2}, {}.",
                 s.experiment,
+                variant_suffix(&s.variant),
                 s.kernel,
                 s.probe,
                 g.order,
