@@ -243,8 +243,8 @@ fn plot_reference(r: &Reference, exp: &Experiment) -> (Pts, Pts) {
     let s = &exp.scene;
     let l = s.column.width_m;
     let g = s.fluid.gravity_m_s2;
-    let ft = r.time_unit.factor(l, g);
-    let fv = r.value_unit.factor(l);
+    let ft = r.time_unit.factor(s);
+    let fv = r.value_unit.factor(s);
     let k = (2.0 * g / l).sqrt();
     let conv = |t: f64, v: f64| (t / ft * k, v / fv / l);
     let (wt, wv) = r.window_points(s);
@@ -572,6 +572,24 @@ fn asym_sentence(ratio: f64, order: f64, tol: f64, band: (f64, f64)) -> String {
     }
 }
 
+/// A variant's label in a table cell ("default" for none).
+fn variant_label(v: &str) -> String {
+    if v.is_empty() {
+        "default".into()
+    } else {
+        format!("`{v}`")
+    }
+}
+
+/// " (variant)" after an experiment's key, or nothing.
+fn variant_suffix(v: &str) -> String {
+    if v.is_empty() {
+        String::new()
+    } else {
+        format!(" ({v})")
+    }
+}
+
 fn convergence_section(
     ctx: &Ctx,
     md: &mut String,
@@ -588,7 +606,7 @@ fn convergence_section(
     if let Some(o) = ctx.paper.get("reported_convergence_order") {
         let _ = writeln!(md, "The paper reports n = {} in its text and {} in its conclusion ({}); ln(56.7/17.7)/ln(8/3) = {:.2}.\n", o.get("text").map(|v| v.to_string()).unwrap_or_default(), o.get("conclusion").map(|v| v.to_string()).unwrap_or_default(), o.get("from").and_then(|v| v.as_str()).unwrap_or(""), (56.7f64 / 17.7).ln() / (8.0f64 / 3.0).ln());
     }
-    let _ = writeln!(md, "| experiment | kernel | probe | reference | measure | E by spacing (coarse → fine) | pairwise orders | slope (R²) | GCI p (3 finest) | p (3 coarsest) | E at dr → 0 (Richardson) | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| experiment | variant | kernel | probe | reference | measure | E by spacing (coarse → fine) | pairwise orders | slope (R²) | GCI p (3 finest) | p (3 coarsest) | E at dr → 0 (Richardson) | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut sentences = Vec::new();
     for e in ec {
         let es = e
@@ -628,13 +646,22 @@ fn convergence_section(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {es} | {pw} | {slope} | {p} | {pc} | {ext} | {gf} | {ar} |",
-            e.experiment, e.kernel, e.probe, e.reference, e.metric
+            "| {} | {} | {} | {} | {} | {} | {es} | {pw} | {slope} | {p} | {pc} | {ext} | {gf} | {ar} |",
+            e.experiment,
+            variant_label(&e.variant),
+            e.kernel,
+            e.probe,
+            e.reference,
+            e.metric
         );
         if e.metric == "mre_pct" {
             let head = format!(
-                "{} {} {} against {}",
-                e.experiment, e.kernel, e.probe, e.reference
+                "{}{} {} {} against {}",
+                e.experiment,
+                variant_suffix(&e.variant),
+                e.kernel,
+                e.probe,
+                e.reference
             );
             let s = match &e.gci {
                 Some(Ok(g)) => {
@@ -667,7 +694,7 @@ fn convergence_section(
         let _ = writeln!(md, "- {s}");
     }
     let _ = writeln!(md, "\n### The model against itself\n\nEach spacing against the finest run of the same kernel, on the common sample grid up to the end of the probe's reference window (or of the run): RMS difference over the finest run's range, %. This is free of experimental error and tells whether the solver converges at all. *Order (3 finest)* comes from the RMS differences of successive solutions; *Richardson* is the resulting estimate of the finest run's own discretisation error (% of range); the last columns are the GCI of the probe's time mean over the window.\n");
-    let _ = writeln!(md, "| experiment | kernel | probe | window end (s) | difference to finest, by spacing | slope (R²) | order (3 finest) | Richardson error of finest % | time-mean GCI p | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| experiment | variant | kernel | probe | window end (s) | difference to finest, by spacing | slope (R²) | order (3 finest) | Richardson error of finest % | time-mean GCI p | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut sent = Vec::new();
     for s in sc {
         let d = s
@@ -695,8 +722,9 @@ fn convergence_section(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {d} | {slope} | {o3} | {} | {gp} | {gf} | {ar} |",
+            "| {} | {} | {} | {} | {} | {d} | {slope} | {o3} | {} | {gp} | {gf} | {ar} |",
             s.experiment,
+            variant_label(&s.variant),
             s.kernel,
             s.probe,
             f(s.t_end_s, 3),
@@ -704,8 +732,9 @@ fn convergence_section(
         );
         if let Some(Ok(g)) = &s.mean_gci {
             sent.push(format!(
-                "{} {} {} (time mean): p = {:.2}, {}.",
+                "{}{} {} {} (time mean): p = {:.2}, {}.",
                 s.experiment,
+                variant_suffix(&s.variant),
                 s.kernel,
                 s.probe,
                 g.order,
@@ -940,6 +969,41 @@ pub fn write_report(
         let _ = writeln!(md);
     }
 
+    // ---- cases no run finished (another shard's, a task that ran out of
+    // time or was killed, a case still running elsewhere)
+    let cases_root = out_dir.join("cases");
+    let missing: Vec<String> = input
+        .cases
+        .iter()
+        .filter(|c| !input.data.contains_key(&c.id) && !input.failures.contains_key(&c.id))
+        .map(|c| {
+            let why = match input.results.iter().find(|r| r.id == c.id).map(|r| &r.outcome) {
+                Some(Outcome::Busy(m)) => format!("left to another run: {m}"),
+                Some(Outcome::NotStarted) => "not started".to_string(),
+                _ => match crate::claim::holder(&cases_root, &c.id) {
+                    Some(h) => format!("running elsewhere now: {}", h.describe()),
+                    None if crate::claim::claim_path(&cases_root, &c.id).exists() => {
+                        format!(
+                            "started but not finished: its run ended (killed, out of time, or crashed) and left a stale claim{}",
+                            crate::claim::read(&cases_root, &c.id)
+                                .map(|i| format!(" ({})", i.describe()))
+                                .unwrap_or_default()
+                        )
+                    }
+                    None => "no run finished it".to_string(),
+                },
+            };
+            format!("- `{}` ({}): {why}", c.id, c.label())
+        })
+        .collect();
+    if !missing.is_empty() {
+        let _ = writeln!(md, "## Cases not finished\n\n{} of {} planned cases have no case folder in `cases/`: not run by this invocation (another shard's), or their run ended before them (a Slurm task that hit its time limit is killed: the case it was running is lost, the finished ones are kept). Run the same command again, or resubmit the Slurm array, to compute only these; stale claims are taken over.\n", missing.len(), input.cases.len());
+        for m in &missing {
+            let _ = writeln!(md, "{m}");
+        }
+        let _ = writeln!(md);
+    }
+
     for variant in ctx.variants() {
         if !variant.is_empty() {
             let _ = writeln!(md, "# Variant: {variant}\n");
@@ -949,6 +1013,16 @@ pub fn write_report(
     let ec = analysis::error_convergences(input.rows);
     let sc = analysis::self_convergences(study, input.cases, input.data);
     convergence_section(&ctx, &mut md, &ec, &sc);
+    {
+        let fig_dir = out_dir.join("figures");
+        std::fs::create_dir_all(&fig_dir).map_err(|e| {
+            format!(
+                "{}: cannot create the figures folder: {e}",
+                fig_dir.display()
+            )
+        })?;
+        crate::pressure_report::section(input, &fig_dir, &mut md)?;
+    }
 
     let _ = writeln!(
         md,
@@ -969,7 +1043,10 @@ pub fn write_report(
     }
 
     // ---- references
-    let _ = writeln!(md, "## References and their provenance\n");
+    let _ = writeln!(
+        md,
+        "## References and their provenance\n\n{INITIAL_CONDITION_RULE}\n"
+    );
     for e in &study.experiments {
         for p in &e.probes {
             if p.references.is_empty() {
@@ -985,11 +1062,13 @@ pub fn write_report(
             }
             for r in &p.references {
                 let (wt, _) = r.window_points(&e.scene);
-                let _ = writeln!(md, "\n### {} — {} {} (`{}`)\n\nRole: **{}**{}. Columns `{}` ({}) and `{}` ({}). Window: {} ({} of {} points inside).{}\n",
+                let fixed = r.initial_condition_points(&e.scene);
+                let _ = writeln!(md, "\n### {} — {} {} (`{}`)\n\nRole: **{}**{}. Columns `{}` ({}) and `{}` ({}). Window: {} ({} of {} points inside{}).{}\n",
                     r.name, e.key, p.label, r.display_file, r.role.name(),
                     if r.role == Role::Peer { " — another model's result, plotted only, never used as an error reference" } else { "" },
                     r.time_column, r.time_unit.label(), r.value_column, r.value_unit.label(),
                     if r.window.why.is_empty() { "every point".to_string() } else { r.window.why.clone() }, wt.len(), r.t.len(),
+                    if fixed.is_empty() { String::new() } else { format!("; {} left out as fixed by the initial condition: {}", fixed.len(), fixed.iter().map(|(t, v)| format!("({t}, {v})")).collect::<Vec<_>>().join(", ")) },
                     if r.note.is_empty() { String::new() } else { format!(" {}.", r.note) });
                 let _ = writeln!(md, "```text");
                 for c in &r.comments {
@@ -1002,11 +1081,12 @@ pub fn write_report(
     let _ = writeln!(md, "\n## Reproduce\n\n```sh\ncargo xtask study {}{}        # reuses finished case folders; --force recomputes\ncargo xtask study {} --shard 1/2 # one half of the cases (merge by copying cases/*)\n```\n", study.name, if input.quick { " --quick" } else { "" }, study.name);
 
     let path = out_dir.join("README.md");
-    let tmp = out_dir.join(".README.md.tmp");
-    std::fs::write(&tmp, md)?;
-    std::fs::rename(&tmp, &path)?;
+    isph_io::write_atomic(&path, md.as_bytes())?;
     Ok(path)
 }
+
+/// The scoring rule for reference points fixed by the initial condition.
+pub const INITIAL_CONDITION_RULE: &str = "Reference points that the initial condition fixes are left out of every error: a point at or before the model's t = 0 (reference time, in s, at most the scene's time shift) is matched by the model's initial state by construction, not predicted, and counting it would lower every MRE by one point's share.";
 
 fn cell(ours: Option<&ResultRow>, metric: &str, paper: Option<f64>) -> String {
     let v = ours.map(|r| {
@@ -1022,8 +1102,9 @@ fn cell(ours: Option<&ResultRow>, metric: &str, paper: Option<f64>) -> String {
     } else {
         ""
     };
+    let n = ours.map_or(0, |r| r.n_points);
     match v {
-        Some(v) if v.is_finite() => format!("**{v:.2}**{mark} ({p})"),
+        Some(v) if v.is_finite() => format!("**{v:.2}**{mark} ({p}), n = {n}"),
         Some(_) => format!("no result ({p})"),
         None => format!("not run ({p})"),
     }
@@ -1079,6 +1160,35 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
                     );
                 }
             }
+        }
+        let fixed: Vec<String> = paper_rows
+            .iter()
+            .filter_map(|p| p.primary())
+            .filter_map(|r| {
+                let pts = r.initial_condition_points(&exp.scene);
+                let (wt, _) = r.window_points(&exp.scene);
+                (!pts.is_empty()).then(|| {
+                    let n = wt.len() + pts.len();
+                    format!(
+                        "`{}` drops {} ({} of its {n} points in the window; {} remain), so our MRE over it is up to {n}/{} times the MRE that counts the point (exactly that if the point's own error, a fraction of a particle spacing, were zero)",
+                        r.name,
+                        pts.iter()
+                            .map(|(t, v)| format!("({} = {t}, {} = {v})", r.time_column, r.value_column))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        pts.len(),
+                        wt.len(),
+                        wt.len()
+                    )
+                })
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "\n{INITIAL_CONDITION_RULE} n = the reference points used in the cell."
+        );
+        if !fixed.is_empty() {
+            let _ = writeln!(md, " Here {}. The paper does not say whether it counted such points: if it did, its numbers are that much lower than ours for the same model error, and the comparison of a cell with the paper's moves by that factor.", fixed.join("; "));
         }
         let _ = write!(md, "\n| dr (m) |");
         for p in &paper_rows {
@@ -1177,7 +1287,17 @@ fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
         .filter(|(_, e)| e.paper.cpu.is_some())
         .collect();
     if !cpu_exps.is_empty() {
-        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; up to {} cases ran at a time on this machine's {} logical CPUs, each with {} solver thread(s); any other load on the machine counts too) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours; † marks a case that ended in a fault before its end time. Particles: all kinds, ours (paper).\n", kt.name(), ctx.input.jobs, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), crate::runner::threads_per_case(ctx.input.jobs));
+        let how = if ctx
+            .input
+            .results
+            .iter()
+            .any(|r| matches!(r.outcome, Outcome::Ran { .. }))
+        {
+            format!("up to {} cases ran at a time on this machine's {} logical CPUs, each with {} solver thread(s); any other load on the machine counts too", ctx.input.jobs, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), crate::runner::threads_per_case(ctx.input.jobs))
+        } else {
+            "as recorded by the runs that computed the cases (earlier invocations, other shards or Slurm array tasks: `computed_by` in each case.json); any other load on their machines counts too".to_string()
+        };
+        let _ = writeln!(md, "## Table 3: run time ({} kernel)\n\nOur wall time per case (s; {how}) beside the paper's CPU seconds on a dual-core 3.06 GHz PC; ratio = paper / ours; † marks a case that ended in a fault before its end time. Particles: all kinds, ours (paper).\n", kt.name());
         let _ = write!(md, "| dr (m) |");
         for (_, e) in &cpu_exps {
             let _ = write!(
