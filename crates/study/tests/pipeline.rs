@@ -293,12 +293,14 @@ fn synthetic_study_end_to_end() {
     // observed order 2 of the synthetic error, from the GCI of the cubic front MRE
     let ec = readme
         .lines()
-        .find(|l| l.starts_with("| exp1 | cubic | front_x_m | koshizuka_oka_exp | mre_pct"))
+        .find(|l| {
+            l.starts_with("| exp1 | default | cubic | front_x_m | koshizuka_oka_exp | mre_pct")
+        })
         .expect("convergence row");
     let cells: Vec<&str> = ec.split('|').map(str::trim).collect();
-    assert_eq!(cells[9], "2.00", "order from the three finest: {ec}");
-    assert_eq!(cells[10], "2.00", "order from the three coarsest: {ec}");
-    assert_eq!(cells[11], "0.00", "Richardson: E -> 0 as dr -> 0: {ec}");
+    assert_eq!(cells[10], "2.00", "order from the three finest: {ec}");
+    assert_eq!(cells[11], "2.00", "order from the three coarsest: {ec}");
+    assert_eq!(cells[12], "0.00", "Richardson: E -> 0 as dr -> 0: {ec}");
     // results.csv: one row per (experiment, kernel, spacing, probe, reference)
     let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();
     assert_eq!(csv.lines().count() - 1, out.rows.len());
