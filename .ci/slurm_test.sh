@@ -161,9 +161,11 @@ no_reference = "time-limit test: not scored"
 key = "long"
 title = "a case longer than the time limit"
 scene = "scenes/ko.toml"
-# about 3 minutes on one core (to 100 s of flow, at half the CFL number)
+# to 100 s of flow with dt <= 0.4 ms: about 250,000 steps, over 2 minutes on
+# one core (at CFL 0.1 alone it finished in 59.7 s on a quiet machine, inside
+# the 1-minute limit)
 end_time_s = 100.0
-overrides = { "numerics.cfl" = 0.1 }
+overrides = { "numerics.dt_max_s" = 0.0004 }
 
 [[experiment.probe]]
 name = "front_x_m"
@@ -186,7 +188,7 @@ done_tl=$(find "$tl_out/cases" -mindepth 1 -maxdepth 1 -type d ! -name '*.*' | w
 [ "$(job_states "$report_id")" = "COMPLETED 0:0" ] || { cat "$tl_out"/slurm/logs/report-*.out; fail "report job after a timeout: $(job_states "$report_id")"; }
 grep -A4 '## Cases not finished' "$tl_out/README.md" || fail "the report does not list the case that ran out of time"
 for k in cubic wendland; do
-    grep -qF "(long $k dr=0.01 [numerics.cfl=0.1])" "$tl_out/README.md" || fail "the long $k case is not listed as not finished"
+    grep -qF "(long $k dr=0.01 [numerics.dt_max_s=0.0004])" "$tl_out/README.md" || fail "the long $k case is not listed as not finished"
 done
 grep -q '2 of 4 planned cases have no case folder' "$tl_out/README.md" || fail "the report does not count 2 of 4 cases missing"
 # Slurm's SIGTERM: the task releases the claim of the case it was running
