@@ -6,6 +6,7 @@
 // Structure-of-arrays loops index several arrays by particle at once.
 #![allow(clippy::needless_range_loop)]
 
+pub mod amg;
 pub mod geometry;
 pub mod kernel;
 pub mod linear_solver;

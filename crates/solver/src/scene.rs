@@ -218,10 +218,12 @@ pub struct Numerics {
     pub ppe_tolerance: f64,
     #[serde(default = "d_maxit")]
     pub ppe_max_iterations: usize,
-    /// Preconditioner of the PPE's BiCGSTAB: "ssor" (Eisenstat's SSOR,
-    /// the default) or "jacobi".
+    /// Preconditioner of the PPE's BiCGSTAB: "ssor" (Eisenstat's SSOR),
+    /// "jacobi", "amg" (aggregation multigrid) or "auto" (SSOR on small
+    /// systems, AMG on large ones); unset: the preset's ("ssor" for the
+    /// paper preset, "auto" for the stabilised one).
     #[serde(default)]
-    pub ppe_preconditioner: PpePreconditioner,
+    pub ppe_preconditioner: Option<PpePreconditioner>,
     /// SSOR relaxation factor, 0 < omega < 2.
     #[serde(default = "d_omega")]
     pub ppe_ssor_omega: f64,
@@ -375,6 +377,12 @@ pub enum PpePreconditioner {
     #[default]
     Ssor,
     Jacobi,
+    /// Aggregation AMG, W-cycle with one Gauss-Seidel sweep each way
+    /// (`amg`): iterations nearly independent of dr.
+    Amg,
+    /// SSOR below `amg::AUTO_AMG_UNKNOWNS` unknowns, AMG from there (a
+    /// function of the system's size only).
+    Auto,
 }
 
 impl Default for Numerics {
@@ -389,7 +397,7 @@ impl Default for Numerics {
             dt_min_s: d_dt_min(),
             ppe_tolerance: d_tol(),
             ppe_max_iterations: d_maxit(),
-            ppe_preconditioner: PpePreconditioner::default(),
+            ppe_preconditioner: None,
             ppe_ssor_omega: d_omega(),
             time_shift_s: 0.0,
             wall_reflection: true,

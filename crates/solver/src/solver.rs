@@ -13,6 +13,7 @@
 //! 5. corrector (eq. 6, 13, 15-16): u^{n+1} = u* - dt (grad p / rho*),
 //!    r^{n+1} = r^n + (u^n + u^{n+1}) dt / 2; checks, outflow and the gate.
 
+use crate::amg::AmgBiCgStab;
 use crate::geometry;
 use crate::kernel::{CubicSpline, Kernel, KernelKind, QuarticSpline, QuinticSpline, WendlandC2};
 use crate::linear_solver::{BiCgStab, SsorBiCgStab};
@@ -86,6 +87,7 @@ struct PressureSolve {
     ppe: PressurePoisson,
     krylov: BiCgStab,
     ssor: SsorBiCgStab,
+    amg: AmgBiCgStab,
     /// Per-particle source of the step (`scheme::ppe_source`).
     source: Vec<f64>,
 }
@@ -487,7 +489,14 @@ impl<K: Kernel> Simulation<K> {
         let warm_start = self.keep_system.then(|| pp.ppe.solution.clone());
         let n = &self.scene.numerics;
         let (rhs, x) = (&pp.ppe.rhs, &mut pp.ppe.solution);
-        let report = match n.ppe_preconditioner {
+        let preconditioner = match self.scheme.ppe_preconditioner {
+            PpePreconditioner::Auto if a.rows() >= crate::amg::AUTO_AMG_UNKNOWNS => {
+                PpePreconditioner::Amg
+            }
+            PpePreconditioner::Auto => PpePreconditioner::Ssor,
+            chosen => chosen,
+        };
+        let report = match preconditioner {
             PpePreconditioner::Ssor => pp.ssor.solve(
                 &self.team,
                 &a,
@@ -500,6 +509,11 @@ impl<K: Kernel> Simulation<K> {
             PpePreconditioner::Jacobi => {
                 pp.krylov
                     .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
+            }
+            PpePreconditioner::Amg | PpePreconditioner::Auto => {
+                pp.amg.setup(&a);
+                pp.amg
+                    .solve(&self.team, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
             }
         };
         let unknowns = a.rows();

@@ -15,6 +15,7 @@ use std::sync::OnceLock;
 /// Every file hashed, in the order `source_hash_on_disk` sorts them.
 const FILES: &[(&str, &[u8])] = &[
     ("Cargo.toml", include_bytes!("../Cargo.toml")),
+    ("src/amg.rs", include_bytes!("amg.rs")),
     ("src/geometry.rs", include_bytes!("geometry.rs")),
     ("src/kernel.rs", include_bytes!("kernel.rs")),
     ("src/lib.rs", include_bytes!("lib.rs")),

@@ -17,7 +17,8 @@ pub mod shifting;
 pub mod viscosity;
 
 use crate::scene::{
-    FreeSurfaceKind, Numerics, PpeSourceKind, PressureGradientKind, SchemePreset, ShiftingKind,
+    FreeSurfaceKind, Numerics, PpePreconditioner, PpeSourceKind, PressureGradientKind,
+    SchemePreset, ShiftingKind,
 };
 use serde::{Deserialize, Serialize};
 
@@ -86,6 +87,10 @@ pub struct Scheme {
     /// p <- max(p, 0) after the solve (`boundary::clamp_negative_pressure`).
     #[serde(default)]
     pub clamp_negative_pressure: bool,
+    /// The PPE's preconditioner (`linear_solver`, `amg`): numerics, not
+    /// physics; every choice solves to the same tolerance.
+    #[serde(default)]
+    pub ppe_preconditioner: PpePreconditioner,
 }
 
 impl Default for Scheme {
@@ -134,6 +139,13 @@ impl Scheme {
                 .unwrap_or(PressureGradientKind::Symmetric),
             kernel_correction: n.kernel_correction.unwrap_or(false),
             clamp_negative_pressure: n.clamp_negative_pressure.unwrap_or(false),
+            // The paper preset keeps the solver its results were made with;
+            // the stabilised one takes AMG where it is faster.
+            ppe_preconditioner: n.ppe_preconditioner.unwrap_or(if stabilised {
+                PpePreconditioner::Auto
+            } else {
+                PpePreconditioner::Ssor
+            }),
             shifting: match shifting {
                 ShiftingKind::None => Shifting::None,
                 ShiftingKind::Fickian => Shifting::Fickian {

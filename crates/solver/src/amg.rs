@@ -1,0 +1,940 @@
+//! Aggregation algebraic multigrid (AMG) as the preconditioner of the PPE's
+//! BiCGSTAB: the iteration count then depends little on the resolution,
+//! where SSOR's doubles with each halving of dr.
+//!
+//! - Coarsening: double pairwise aggregation (Notay 2010, "An
+//!   aggregation-based algebraic multigrid method", ETNA 37:123): each pass
+//!   pairs a row with its strongest negative coupling (-a_ij >= beta
+//!   max_k -a_ik, beta = 0.25), two passes make aggregates of about four
+//!   rows. Piecewise-constant prolongation P (unsmoothed aggregation), so the
+//!   Galerkin product A_c = P^T A P is a sum of entries over aggregate pairs,
+//!   O(nnz), cheap enough to rebuild every step.
+//! - Cycle: a V- or W-cycle (the W-cycle stands in for Notay's K-cycle,
+//!   which unsmoothed aggregation needs to be scalable), Gauss-Seidel
+//!   smoothing, forward before and backward after the coarse correction, so
+//!   that the cycle is a fixed linear operator BiCGSTAB can be preconditioned
+//!   with; the coarsest system (at most `COARSEST` rows) by dense LU.
+//! - Determinism: the set-up is sequential and the fine level's smoothing
+//!   runs in blocks of rows whose size depends on n only (Gauss-Seidel
+//!   inside a block, Jacobi between blocks), so results do not depend on the
+//!   thread count.
+//!
+//! The PPE matrix is an M-matrix up to the dummy particles' couplings
+//! (positive diagonal, non-positive off-diagonals, weakly diagonally
+//! dominant, strictly near the free surface), for which aggregation keeps
+//! every coarse diagonal positive; a row whose diagonal is not positive is
+//! left unsmoothed rather than divided by.
+
+use crate::linear_solver::SolveReport;
+use crate::team::Team;
+use nalgebra::DMatrix;
+use sprs::CsMat;
+
+/// Strength threshold of the pairwise aggregation (Notay 2010 uses 0.25).
+const STRONG: f64 = 0.25;
+/// Systems of at most this many rows are solved directly.
+const COARSEST: usize = 48;
+/// A level that shrinks by less than this factor ends the hierarchy.
+const MIN_COARSENING: f64 = 1.5;
+/// Rows per smoothing block of an n-row level: the SSOR path's blocks (one
+/// below 3,000 rows, else an even number of at least 1,500), a function of
+/// n alone, so that results do not depend on the thread count.
+fn smooth_block(n: usize) -> usize {
+    crate::linear_solver::ssor_block_len(n)
+}
+
+const UNSET: u32 = u32::MAX;
+
+/// From this many unknowns `ppe_preconditioner = "auto"` takes AMG instead
+/// of SSOR: about where the two cost the same per solve on experiment 1
+/// (`examples/ppe_preconditioners.rs`, reports/solver/ppe_solver_compare.md).
+pub const AUTO_AMG_UNKNOWNS: usize = 4000;
+
+/// A compressed sparse row matrix owned by the hierarchy, rows sorted by
+/// column.
+#[derive(Default, Clone)]
+struct Csr {
+    indptr: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+    /// 1 / a_ii, or 0 where a_ii <= 0 (left unsmoothed).
+    inv_diag: Vec<f64>,
+    /// Row i's entries with columns in its smoothing block are
+    /// block_lo[i] .. block_hi[i] (sorted rows: one range).
+    block_lo: Vec<usize>,
+    block_hi: Vec<usize>,
+    /// Position of row i's diagonal entry (or of its first column above i).
+    diag_pos: Vec<usize>,
+    /// Rows per smoothing block (`smooth_block`).
+    block: usize,
+}
+
+impl Csr {
+    fn rows(&self) -> usize {
+        self.indptr.len().saturating_sub(1)
+    }
+
+    /// The inverse diagonal and each row's in-block range.
+    fn prepare(&mut self) {
+        let n = self.rows();
+        self.inv_diag.clear();
+        self.inv_diag.resize(n, 0.0);
+        self.block_lo.clear();
+        self.block_hi.clear();
+        self.diag_pos.clear();
+        self.block = smooth_block(n);
+        for i in 0..n {
+            let (s, e) = (self.indptr[i], self.indptr[i + 1]);
+            let row = &self.col[s..e];
+            debug_assert!(row.windows(2).all(|w| w[0] < w[1]), "sorted rows");
+            match row.binary_search(&(i as u32)) {
+                Ok(k) => {
+                    if self.val[s + k] > 0.0 {
+                        self.inv_diag[i] = 1.0 / self.val[s + k];
+                    }
+                    self.diag_pos.push(s + k);
+                }
+                Err(k) => self.diag_pos.push(s + k),
+            }
+            let first = (i / self.block * self.block) as u32;
+            let last = first.saturating_add(self.block as u32);
+            self.block_lo.push(s + row.partition_point(|&c| c < first));
+            self.block_hi.push(s + row.partition_point(|&c| c < last));
+        }
+    }
+
+    /// sum over k in s..e of val[k] x[col[k] - offset], with two
+    /// accumulators so that the additions do not wait on one another.
+    ///
+    /// # Safety
+    /// s..e lies in the matrix's entries and every col[k] - offset indexes x.
+    #[inline(always)]
+    unsafe fn row_sum(&self, s: usize, e: usize, x: &[f64], offset: usize) -> f64 {
+        let (mut a0, mut a1) = (0.0, 0.0);
+        let mut k = s;
+        while k + 1 < e {
+            a0 += *self.val.get_unchecked(k)
+                * *x.get_unchecked(*self.col.get_unchecked(k) as usize - offset);
+            a1 += *self.val.get_unchecked(k + 1)
+                * *x.get_unchecked(*self.col.get_unchecked(k + 1) as usize - offset);
+            k += 2;
+        }
+        if k < e {
+            a0 += *self.val.get_unchecked(k)
+                * *x.get_unchecked(*self.col.get_unchecked(k) as usize - offset);
+        }
+        a0 + a1
+    }
+
+    /// y = A x over rows lo..lo + y.len().
+    #[inline]
+    fn product_rows(&self, x: &[f64], y: &mut [f64], lo: usize) {
+        assert!(lo + y.len() <= self.rows() && x.len() >= self.rows());
+        for (li, yi) in y.iter_mut().enumerate() {
+            let i = lo + li;
+            // SAFETY: indptr is non-decreasing and bounded by nnz, and
+            // every column is below rows() <= x.len() (built so).
+            *yi = unsafe {
+                self.row_sum(
+                    *self.indptr.get_unchecked(i),
+                    *self.indptr.get_unchecked(i + 1),
+                    x,
+                    0,
+                )
+            };
+        }
+    }
+
+    /// One Gauss-Seidel sweep over the block of rows lo..lo + x_block.len(),
+    /// forward or backward, as x_i += (b_i - sum_j a_ij x_j) / a_ii;
+    /// columns outside the block read `x_outer` (the values at the start
+    /// of the sweep: Jacobi between blocks).
+    #[inline]
+    fn gauss_seidel_block(
+        &self,
+        b: &[f64],
+        x_outer: &[f64],
+        x_block: &mut [f64],
+        lo: usize,
+        forward: bool,
+    ) {
+        let m = x_block.len();
+        assert!(lo + m <= self.rows() && b.len() == self.rows());
+        assert!(m == self.rows() || x_outer.len() == self.rows());
+        let mut sweep_row = |li: usize| {
+            let i = lo + li;
+            // SAFETY: as in `product_rows`; the columns in
+            // block_lo[i] .. block_hi[i] lie in lo .. lo + m (`prepare`), and
+            // the others exist only when there are several blocks, when
+            // x_outer has every row (asserted).
+            unsafe {
+                let d = *self.inv_diag.get_unchecked(i);
+                if d == 0.0 {
+                    return;
+                }
+                let (s, e) = (
+                    *self.indptr.get_unchecked(i),
+                    *self.indptr.get_unchecked(i + 1),
+                );
+                let (bl, bh) = (
+                    *self.block_lo.get_unchecked(i),
+                    *self.block_hi.get_unchecked(i),
+                );
+                let mut acc = *b.get_unchecked(i) - self.row_sum(bl, bh, x_block, lo);
+                if s < bl || bh < e {
+                    acc -= self.row_sum(s, bl, x_outer, 0) + self.row_sum(bh, e, x_outer, 0);
+                }
+                *x_block.get_unchecked_mut(li) += acc * d;
+            }
+        };
+        if forward {
+            (0..m).for_each(&mut sweep_row);
+        } else {
+            (0..m).rev().for_each(&mut sweep_row);
+        }
+    }
+
+    /// The first forward sweep from x = 0 over a block: only the in-block
+    /// columns below the diagonal are non-zero, so x_i = (b_i - sum_{j<i}
+    /// a_ij x_j) / a_ii costs half a sweep.
+    #[inline]
+    fn forward_from_zero_block(&self, b: &[f64], x_block: &mut [f64], lo: usize) {
+        let m = x_block.len();
+        assert!(lo + m <= self.rows() && b.len() == self.rows());
+        for li in 0..m {
+            let i = lo + li;
+            // SAFETY: as in `gauss_seidel_block`; block_lo[i] .. diag_pos[i]
+            // are in-block columns below i.
+            unsafe {
+                let d = *self.inv_diag.get_unchecked(i);
+                let (bl, dp) = (
+                    *self.block_lo.get_unchecked(i),
+                    *self.diag_pos.get_unchecked(i),
+                );
+                let acc = *b.get_unchecked(i) - self.row_sum(bl, dp, x_block, lo);
+                *x_block.get_unchecked_mut(li) = acc * d;
+            }
+        }
+    }
+
+    /// b - A x after `forward_from_zero_block` over every block: the
+    /// in-block lower part is already balanced, so r_i = -(sum over the
+    /// other columns of a_ij x_j), half a product. Rows the smoother skips
+    /// (no positive diagonal) keep x_i = 0 and r_i = b_i.
+    #[inline]
+    fn residual_after_first_sweep(&self, b: &[f64], x: &[f64], r: &mut [f64], lo: usize) {
+        assert!(lo + r.len() <= self.rows() && x.len() == self.rows());
+        for (li, ri) in r.iter_mut().enumerate() {
+            let i = lo + li;
+            // SAFETY: as in `product_rows`.
+            unsafe {
+                let (s, e) = (
+                    *self.indptr.get_unchecked(i),
+                    *self.indptr.get_unchecked(i + 1),
+                );
+                let (bl, dp) = (
+                    *self.block_lo.get_unchecked(i),
+                    *self.diag_pos.get_unchecked(i),
+                );
+                *ri = if *self.inv_diag.get_unchecked(i) == 0.0 {
+                    *b.get_unchecked(i) - self.row_sum(s, e, x, 0)
+                } else {
+                    -(self.row_sum(s, bl, x, 0) + self.row_sum(dp + 1, e, x, 0))
+                };
+            }
+        }
+    }
+}
+
+/// One level of the hierarchy: its matrix, the map of its rows to the next
+/// level's, and the level's vectors.
+#[derive(Default)]
+struct Level {
+    a: Csr,
+    /// Row -> aggregate (the next level's row); empty on the coarsest level.
+    agg: Vec<u32>,
+    b: Vec<f64>,
+    x: Vec<f64>,
+    r: Vec<f64>,
+}
+
+/// The cycle applied as the preconditioner.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Cycle {
+    V,
+    #[default]
+    W,
+}
+
+/// What the hierarchy looks like, for reports.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct HierarchyInfo {
+    pub rows: Vec<usize>,
+    pub nnz: Vec<usize>,
+    /// Sum over levels of nnz / fine nnz (the operator complexity).
+    pub operator_complexity: f64,
+    /// Bytes held by the hierarchy's matrices and vectors.
+    pub bytes: usize,
+}
+
+/// The AMG hierarchy and the BiCGSTAB work vectors; kept between steps so
+/// that the step loop does not allocate once the sizes have settled.
+#[derive(Default)]
+pub struct AmgBiCgStab {
+    levels: Vec<Level>,
+    coarse_lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    pair: Vec<u32>,
+    members: Vec<u32>,
+    member_start: Vec<usize>,
+    marker: Vec<usize>,
+    position: Vec<usize>,
+    sort_buf: Vec<(u32, f64)>,
+    cycle: Cycle,
+    /// Gauss-Seidel sweeps before and after the coarse correction.
+    sweeps: usize,
+    r: Vec<f64>,
+    r_hat: Vec<f64>,
+    p: Vec<f64>,
+    v: Vec<f64>,
+    s: Vec<f64>,
+    t: Vec<f64>,
+    p_hat: Vec<f64>,
+    s_hat: Vec<f64>,
+    /// The block smoother's snapshot of x.
+    scratch: Vec<f64>,
+}
+
+/// Pairwise aggregation of `a` into `agg` (row -> pair index); returns the
+/// number of pairs (singletons included). Rows are visited in order and each
+/// pairs with its unpaired strongest negative coupling (the smallest column
+/// on a tie), so the result is a function of the matrix alone.
+fn pairwise(a: &Csr, agg: &mut Vec<u32>) -> usize {
+    let n = a.rows();
+    agg.clear();
+    agg.resize(n, UNSET);
+    let mut pairs = 0u32;
+    for i in 0..n {
+        if agg[i] != UNSET {
+            continue;
+        }
+        let row = a.indptr[i]..a.indptr[i + 1];
+        let strongest = row
+            .clone()
+            .filter(|&k| a.col[k] as usize != i)
+            .map(|k| -a.val[k])
+            .fold(0.0, f64::max);
+        let mut best: Option<(f64, usize)> = None;
+        if strongest > 0.0 {
+            for k in row {
+                let j = a.col[k] as usize;
+                let w = -a.val[k];
+                if j == i || agg[j] != UNSET || w < STRONG * strongest {
+                    continue;
+                }
+                if best.is_none_or(|(bw, bj)| w > bw || (w == bw && j < bj)) {
+                    best = Some((w, j));
+                }
+            }
+        }
+        agg[i] = pairs;
+        if let Some((_, j)) = best {
+            agg[j] = pairs;
+        }
+        pairs += 1;
+    }
+    pairs as usize
+}
+
+impl AmgBiCgStab {
+    /// A solver applying `cycle` with `sweeps` Gauss-Seidel sweeps before
+    /// and after each coarse correction.
+    pub fn new(cycle: Cycle, sweeps: usize) -> Self {
+        AmgBiCgStab {
+            cycle,
+            sweeps: sweeps.max(1),
+            ..Default::default()
+        }
+    }
+
+    /// Rebuild the hierarchy for `a` (the values and the pattern may both
+    /// have changed since the last call; the buffers are reused).
+    pub fn setup(&mut self, a: &CsMat<f64>) {
+        assert!(a.is_csr() && a.rows() == a.cols());
+        assert!(a.rows() < UNSET as usize, "AMG indexes rows with u32");
+        let n = a.rows();
+        if self.levels.is_empty() {
+            self.levels.push(Level::default());
+        }
+        {
+            let fine = &mut self.levels[0].a;
+            fine.indptr.clear();
+            fine.indptr.extend_from_slice(a.indptr().raw_storage());
+            fine.col.clear();
+            fine.col.extend(a.indices().iter().map(|&c| c as u32));
+            fine.val.clear();
+            fine.val.extend_from_slice(a.data());
+            fine.prepare();
+        }
+        let mut depth = 1;
+        let mut rows = n;
+        while rows > COARSEST {
+            // Two pairwise passes: the first on this level's matrix, the
+            // second on the pairs' matrix; the level's aggregates compose them.
+            let mut half = Csr::default();
+            let mut agg1 = std::mem::take(&mut self.pair);
+            let pairs = pairwise(&self.levels[depth - 1].a, &mut agg1);
+            self.galerkin(depth - 1, &agg1, pairs, &mut half);
+            let mut agg2 = Vec::new();
+            let quads = pairwise(&half, &mut agg2);
+            if self.levels.len() <= depth {
+                self.levels.push(Level::default());
+            }
+            let mut coarse = std::mem::take(&mut self.levels[depth].a);
+            self.galerkin_of(&half, &agg2, quads, &mut coarse);
+            coarse.prepare();
+            self.levels[depth].a = coarse;
+            let level = &mut self.levels[depth - 1];
+            level.agg.clear();
+            level.agg.extend(agg1.iter().map(|&p| agg2[p as usize]));
+            self.pair = agg1;
+            depth += 1;
+            let stalled = (rows as f64) < MIN_COARSENING * quads as f64;
+            rows = quads;
+            if stalled {
+                break;
+            }
+        }
+        self.levels.truncate(depth);
+        self.levels[depth - 1].agg.clear();
+        for level in &mut self.levels {
+            let m = level.a.rows();
+            for v in [&mut level.b, &mut level.x, &mut level.r] {
+                v.clear();
+                v.resize(m, 0.0);
+            }
+        }
+        // The coarsest system, dense.
+        let last = &self.levels[depth - 1].a;
+        let m = last.rows();
+        let mut dense = DMatrix::<f64>::zeros(m, m);
+        for i in 0..m {
+            for k in last.indptr[i]..last.indptr[i + 1] {
+                dense[(i, last.col[k] as usize)] += last.val[k];
+            }
+        }
+        let lu = dense.lu();
+        self.coarse_lu = lu.is_invertible().then_some(lu);
+    }
+
+    /// The Galerkin product of level `l`'s matrix with aggregates `agg`.
+    fn galerkin(&mut self, l: usize, agg: &[u32], nc: usize, out: &mut Csr) {
+        let a = std::mem::take(&mut self.levels[l].a);
+        self.galerkin_of(&a, agg, nc, out);
+        self.levels[l].a = a;
+    }
+
+    /// out = P^T a P with P the piecewise-constant prolongation of `agg`:
+    /// entry (I, J) sums a_ij over i in I, j in J. Rows of out list columns
+    /// in first-met order (deterministic).
+    fn galerkin_of(&mut self, a: &Csr, agg: &[u32], nc: usize, out: &mut Csr) {
+        let n = a.rows();
+        // Rows of each aggregate, by counting sort.
+        self.member_start.clear();
+        self.member_start.resize(nc + 1, 0);
+        for &g in agg {
+            self.member_start[g as usize + 1] += 1;
+        }
+        for g in 0..nc {
+            self.member_start[g + 1] += self.member_start[g];
+        }
+        self.members.clear();
+        self.members.resize(n, 0);
+        self.position.clear();
+        self.position.extend_from_slice(&self.member_start[..nc]);
+        for (i, &g) in agg.iter().enumerate() {
+            let g = g as usize;
+            self.members[self.position[g]] = i as u32;
+            self.position[g] += 1;
+        }
+        self.marker.clear();
+        self.marker.resize(nc, usize::MAX);
+        self.position.clear();
+        self.position.resize(nc, 0);
+        out.indptr.clear();
+        out.col.clear();
+        out.val.clear();
+        out.indptr.push(0);
+        for g in 0..nc {
+            for &i in &self.members[self.member_start[g]..self.member_start[g + 1]] {
+                let i = i as usize;
+                for k in a.indptr[i]..a.indptr[i + 1] {
+                    let cg = agg[a.col[k] as usize] as usize;
+                    if self.marker[cg] != g {
+                        self.marker[cg] = g;
+                        self.position[cg] = out.col.len();
+                        out.col.push(cg as u32);
+                        out.val.push(a.val[k]);
+                    } else {
+                        out.val[self.position[cg]] += a.val[k];
+                    }
+                }
+            }
+            // Sorted columns: the smoother's in-block range is one slice.
+            let row = *out.indptr.last().unwrap()..out.col.len();
+            self.sort_buf.clear();
+            self.sort_buf
+                .extend(row.clone().map(|k| (out.col[k], out.val[k])));
+            self.sort_buf.sort_unstable_by_key(|e| e.0);
+            for (k, (c, v)) in row.zip(&self.sort_buf) {
+                out.col[k] = *c;
+                out.val[k] = *v;
+            }
+            out.indptr.push(out.col.len());
+        }
+    }
+
+    /// Levels, sizes and memory of the current hierarchy.
+    pub fn info(&self) -> HierarchyInfo {
+        let rows: Vec<usize> = self.levels.iter().map(|l| l.a.rows()).collect();
+        let nnz: Vec<usize> = self.levels.iter().map(|l| l.a.col.len()).collect();
+        let fine = nnz.first().copied().unwrap_or(1).max(1) as f64;
+        let bytes = self
+            .levels
+            .iter()
+            .map(|l| {
+                l.a.indptr.len() * 8
+                    + l.a.col.len() * 4
+                    + l.a.val.len() * 8
+                    + l.a.inv_diag.len() * 24
+                    + l.agg.len() * 4
+                    + 3 * l.b.len() * 8
+            })
+            .sum::<usize>()
+            + rows.last().map_or(0, |m| m * m * 8);
+        HierarchyInfo {
+            operator_complexity: nnz.iter().sum::<usize>() as f64 / fine,
+            rows,
+            nnz,
+            bytes,
+        }
+    }
+
+    /// Smooth level `l`'s x towards A x = b: Gauss-Seidel in blocks of
+    /// `smooth_block` rows, on the team.
+    fn smooth(team: &Team, level: &mut Level, forward: bool, scratch: &mut [f64]) {
+        let n = level.a.rows();
+        let block = level.a.block;
+        if n <= block {
+            let (a, b) = (&level.a, &level.b);
+            // One block: x_outer is never read.
+            a.gauss_seidel_block(b, &[], &mut level.x, 0, forward);
+            return;
+        }
+        scratch[..n].copy_from_slice(&level.x);
+        let (a, b, outer) = (&level.a, &level.b, &scratch[..n]);
+        team.chunks_mut(&mut level.x, block, |lo, xb| {
+            a.gauss_seidel_block(b, outer, xb, lo, forward)
+        });
+    }
+
+    /// x = cycle(b) on level `l` and below, from x = 0.
+    fn cycle_at(&mut self, team: &Team, l: usize, scratch: &mut [f64]) {
+        let last = self.levels.len() - 1;
+        if l == last {
+            let level = &mut self.levels[l];
+            match &self.coarse_lu {
+                Some(lu) => {
+                    let rhs = nalgebra::DVector::from_column_slice(&level.b);
+                    let x = lu.solve(&rhs).expect("invertible");
+                    level.x.copy_from_slice(x.as_slice());
+                }
+                None => {
+                    level.x.iter_mut().for_each(|v| *v = 0.0);
+                    for _ in 0..10 {
+                        Self::smooth(team, level, true, scratch);
+                        Self::smooth(team, level, false, scratch);
+                    }
+                }
+            }
+            return;
+        }
+        let visits = match self.cycle {
+            Cycle::V => 1,
+            Cycle::W if l + 1 < last => 2,
+            Cycle::W => 1,
+        };
+        let sweeps = self.sweeps.max(1);
+        {
+            let level = &mut self.levels[l];
+            let (a, b) = (&level.a, &level.b);
+            if level.x.len() > a.block {
+                team.chunks_mut(&mut level.x, a.block, |lo, xb| {
+                    a.forward_from_zero_block(b, xb, lo)
+                });
+            } else {
+                a.forward_from_zero_block(b, &mut level.x, 0);
+            }
+            for _ in 1..sweeps {
+                Self::smooth(team, level, true, scratch);
+            }
+        }
+        for visit in 0..visits {
+            let (fine, coarse) = self.levels.split_at_mut(l + 1);
+            let (fine, coarse) = (&mut fine[l], &mut coarse[0]);
+            let n = fine.a.rows();
+            let (a, x, b) = (&fine.a, &fine.x, &fine.b);
+            // r = b - A x: half a product right after the first sweep.
+            let first = visit == 0 && sweeps == 1;
+            let residual = |lo: usize, rb: &mut [f64]| {
+                if first {
+                    a.residual_after_first_sweep(b, x, rb, lo)
+                } else {
+                    a.product_rows(x, rb, lo);
+                    for (li, r) in rb.iter_mut().enumerate() {
+                        *r = b[lo + li] - *r;
+                    }
+                }
+            };
+            if n > a.block {
+                team.chunks_mut(&mut fine.r, a.block, residual);
+            } else {
+                residual(0, &mut fine.r);
+            }
+            coarse.b.iter_mut().for_each(|v| *v = 0.0);
+            for i in 0..n {
+                coarse.b[fine.agg[i] as usize] += fine.r[i];
+            }
+            self.cycle_at(team, l + 1, scratch);
+            let (fine, coarse) = self.levels.split_at_mut(l + 1);
+            let (fine, coarse) = (&mut fine[l], &coarse[0]);
+            for i in 0..n {
+                fine.x[i] += coarse.x[fine.agg[i] as usize];
+            }
+        }
+        let level = &mut self.levels[l];
+        for _ in 0..sweeps {
+            Self::smooth(team, level, false, scratch);
+        }
+    }
+
+    /// out = M^-1 v, one cycle from zero.
+    fn precondition(&mut self, team: &Team, v: &[f64], out: &mut [f64], scratch: &mut [f64]) {
+        self.levels[0].b.copy_from_slice(v);
+        self.cycle_at(team, 0, scratch);
+        out.copy_from_slice(&self.levels[0].x);
+    }
+
+    /// Solve A x = b (A the matrix of the last `setup`) from the guess in x
+    /// with right-preconditioned BiCGSTAB (van der Vorst 1992), stopping at
+    /// ||b - A x|| <= tol ||b|| or after `max_iter` iterations.
+    pub fn solve(
+        &mut self,
+        team: &Team,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iter: usize,
+    ) -> SolveReport {
+        let n = b.len();
+        assert_eq!(n, self.levels[0].a.rows(), "solve follows setup");
+        let mut r = std::mem::take(&mut self.r);
+        let mut r_hat = std::mem::take(&mut self.r_hat);
+        let mut p = std::mem::take(&mut self.p);
+        let mut v = std::mem::take(&mut self.v);
+        let mut s = std::mem::take(&mut self.s);
+        let mut t = std::mem::take(&mut self.t);
+        let mut p_hat = std::mem::take(&mut self.p_hat);
+        let mut s_hat = std::mem::take(&mut self.s_hat);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        for w in [
+            &mut r,
+            &mut r_hat,
+            &mut p,
+            &mut v,
+            &mut s,
+            &mut t,
+            &mut p_hat,
+            &mut s_hat,
+            &mut scratch,
+        ] {
+            w.clear();
+            w.resize(n, 0.0);
+        }
+        let report = self.iterate(
+            team,
+            b,
+            x,
+            tol,
+            max_iter,
+            [
+                &mut r,
+                &mut r_hat,
+                &mut p,
+                &mut v,
+                &mut s,
+                &mut t,
+                &mut p_hat,
+                &mut s_hat,
+                &mut scratch,
+            ],
+        );
+        (self.r, self.r_hat, self.p, self.v) = (r, r_hat, p, v);
+        (self.s, self.t, self.p_hat, self.s_hat) = (s, t, p_hat, s_hat);
+        self.scratch = scratch;
+        report
+    }
+
+    fn iterate(
+        &mut self,
+        team: &Team,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iter: usize,
+        work: [&mut Vec<f64>; 9],
+    ) -> SolveReport {
+        let [r, r_hat, p, v, s, t, p_hat, s_hat, scratch] = work;
+        let dot = |a: &[f64], b: &[f64]| -> f64 { block_dot(a, b) };
+        let b_norm = dot(b, b).sqrt();
+        if b_norm == 0.0 {
+            x.iter_mut().for_each(|v| *v = 0.0);
+            return SolveReport {
+                iterations: 0,
+                relative_residual: 0.0,
+                converged: true,
+            };
+        }
+        self.product(team, x, t);
+        for i in 0..r.len() {
+            r[i] = b[i] - t[i];
+        }
+        let mut res = dot(r, r).sqrt() / b_norm;
+        if res <= tol {
+            return SolveReport {
+                iterations: 0,
+                relative_residual: res,
+                converged: true,
+            };
+        }
+        r_hat.copy_from_slice(r);
+        let (mut rho_old, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+        let mut report = SolveReport {
+            iterations: max_iter,
+            relative_residual: res,
+            converged: false,
+        };
+        for it in 1..=max_iter {
+            let rho = dot(r_hat, r);
+            if rho == 0.0 || !rho.is_finite() {
+                report = SolveReport {
+                    iterations: it - 1,
+                    relative_residual: res,
+                    converged: false,
+                };
+                break;
+            }
+            let beta = (rho / rho_old) * (alpha / omega);
+            for i in 0..p.len() {
+                p[i] = r[i] + beta * (p[i] - omega * v[i]);
+            }
+            self.precondition(team, p, p_hat, scratch);
+            self.product(team, p_hat, v);
+            alpha = rho / dot(r_hat, v);
+            for i in 0..s.len() {
+                s[i] = r[i] - alpha * v[i];
+            }
+            let s_norm = dot(s, s).sqrt() / b_norm;
+            if s_norm <= tol {
+                for i in 0..x.len() {
+                    x[i] += alpha * p_hat[i];
+                }
+                report = SolveReport {
+                    iterations: it,
+                    relative_residual: s_norm,
+                    converged: true,
+                };
+                break;
+            }
+            self.precondition(team, s, s_hat, scratch);
+            self.product(team, s_hat, t);
+            let tt = dot(t, t);
+            omega = if tt > 0.0 { dot(t, s) / tt } else { 0.0 };
+            for i in 0..x.len() {
+                x[i] += alpha * p_hat[i] + omega * s_hat[i];
+                r[i] = s[i] - omega * t[i];
+            }
+            res = dot(r, r).sqrt() / b_norm;
+            if res <= tol || omega == 0.0 {
+                report = SolveReport {
+                    iterations: it,
+                    relative_residual: res,
+                    converged: res <= tol,
+                };
+                break;
+            }
+            rho_old = rho;
+        }
+        report
+    }
+
+    /// y = A x with the fine level's matrix, rows in fixed blocks on the team.
+    fn product(&self, team: &Team, x: &[f64], y: &mut [f64]) {
+        let a = &self.levels[0].a;
+        team.chunks_mut(y, a.block, |lo, yb| a.product_rows(x, yb, lo));
+    }
+}
+
+/// Sum of x_i y_i in index order (sequential: deterministic).
+#[inline]
+fn block_dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sprs::TriMat;
+
+    /// The 5-point Laplacian on an m x m grid with Dirichlet walls, plus a
+    /// small convection term that makes it unsymmetric.
+    fn poisson(m: usize, convection: f64) -> CsMat<f64> {
+        let n = m * m;
+        let mut t = TriMat::new((n, n));
+        for iy in 0..m {
+            for ix in 0..m {
+                let i = iy * m + ix;
+                t.add_triplet(i, i, 4.0);
+                if ix > 0 {
+                    t.add_triplet(i, i - 1, -1.0 - convection);
+                }
+                if ix + 1 < m {
+                    t.add_triplet(i, i + 1, -1.0 + convection);
+                }
+                if iy > 0 {
+                    t.add_triplet(i, i - m, -1.0);
+                }
+                if iy + 1 < m {
+                    t.add_triplet(i, i + m, -1.0);
+                }
+            }
+        }
+        t.to_csr()
+    }
+
+    fn solve(m: usize, cycle: Cycle, team: &Team) -> (SolveReport, Vec<f64>, Vec<f64>) {
+        let a = poisson(m, 0.2);
+        let n = a.rows();
+        let exact: Vec<f64> = (0..n).map(|i| ((i * 7919) % 101) as f64 / 101.0).collect();
+        let mut b = vec![0.0; n];
+        crate::linear_solver::mat_vec(&a, &exact, &mut b);
+        let mut amg = AmgBiCgStab::new(cycle, 1);
+        amg.setup(&a);
+        let mut x = vec![0.0; n];
+        let report = amg.solve(team, &b, &mut x, 1e-10, 500);
+        (report, x, exact)
+    }
+
+    #[test]
+    fn recovers_a_known_solution_of_an_unsymmetric_poisson_problem() {
+        let team = Team::new(1);
+        for cycle in [Cycle::V, Cycle::W] {
+            let (report, x, exact) = solve(60, cycle, &team);
+            assert!(report.converged, "{cycle:?}: {report:?}");
+            let err = x
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-7, "{cycle:?}: max error {err}");
+        }
+    }
+
+    #[test]
+    fn w_cycle_iterations_barely_grow_under_refinement() {
+        // SSOR's and Jacobi's counts double with each halving of the
+        // spacing; a scalable preconditioner's stay nearly flat.
+        let team = Team::new(1);
+        let coarse = solve(32, Cycle::W, &team).0.iterations;
+        let fine = solve(256, Cycle::W, &team).0.iterations;
+        assert!(
+            fine as f64 <= 1.6 * coarse as f64 + 2.0,
+            "iterations {coarse} at 32^2, {fine} at 256^2"
+        );
+    }
+
+    #[test]
+    fn aggregates_hold_about_four_rows_and_the_galerkin_product_sums_entries() {
+        let a = poisson(64, 0.0);
+        let mut amg = AmgBiCgStab::default();
+        amg.setup(&a);
+        let info = amg.info();
+        let ratio = info.rows[0] as f64 / info.rows[1] as f64;
+        assert!((3.0..=4.0).contains(&ratio), "coarsening ratio {ratio}");
+        // Row sums of P^T A P are sums of A's row sums over the aggregate.
+        let fine = &amg.levels[0];
+        let coarse = &amg.levels[1].a;
+        let mut want = vec![0.0; coarse.rows()];
+        for i in 0..fine.a.rows() {
+            let s: f64 = fine.a.val[fine.a.indptr[i]..fine.a.indptr[i + 1]]
+                .iter()
+                .sum();
+            want[fine.agg[i] as usize] += s;
+        }
+        for (g, w) in want.iter().enumerate() {
+            let got: f64 = coarse.val[coarse.indptr[g]..coarse.indptr[g + 1]]
+                .iter()
+                .sum();
+            assert!((got - w).abs() < 1e-12, "coarse row {g}: {got} vs {w}");
+        }
+    }
+
+    #[test]
+    fn the_half_residual_after_the_first_sweep_is_the_residual() {
+        // Several smoothing blocks, so that out-of-block columns occur.
+        let a = poisson(100, 0.3);
+        let mut amg = AmgBiCgStab::default();
+        amg.setup(&a);
+        let fine = &amg.levels[0].a;
+        let n = fine.rows();
+        let block = fine.block;
+        assert!(n > 2 * block);
+        let b: Vec<f64> = (0..n).map(|i| ((i * 31) % 17) as f64 - 8.0).collect();
+        let mut x = vec![0.0; n];
+        for lo in (0..n).step_by(block) {
+            let hi = (lo + block).min(n);
+            fine.forward_from_zero_block(&b, &mut x[lo..hi], lo);
+        }
+        let mut half = vec![0.0; n];
+        fine.residual_after_first_sweep(&b, &x, &mut half, 0);
+        let mut ax = vec![0.0; n];
+        fine.product_rows(&x, &mut ax, 0);
+        for i in 0..n {
+            let full = b[i] - ax[i];
+            assert!(
+                (half[i] - full).abs() < 1e-12 * (1.0 + b[i].abs()),
+                "row {i}: {} vs {full}",
+                half[i]
+            );
+        }
+        // And the first sweep from zero is a Gauss-Seidel sweep from zero.
+        let mut y = vec![0.0; n];
+        let outer = vec![0.0; n];
+        for lo in (0..n).step_by(block) {
+            let hi = (lo + block).min(n);
+            fine.gauss_seidel_block(&b, &outer, &mut y[lo..hi], lo, true);
+        }
+        assert!(x.iter().zip(&y).all(|(p, q)| (p - q).abs() < 1e-12));
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let one = solve(120, Cycle::W, &Team::new(1));
+        let two = solve(120, Cycle::W, &Team::new(2));
+        assert_eq!(one.0, two.0);
+        assert!(one
+            .1
+            .iter()
+            .zip(&two.1)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+}
