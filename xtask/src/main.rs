@@ -126,6 +126,10 @@ enum Task {
         /// Skip the callgrind profile of a short case.
         #[arg(long)]
         no_profile: bool,
+        /// Instead of the fixed bench: cost against particle count (1k to
+        /// 80k particles, both presets) -> reports/bench/scaling.md.
+        #[arg(long)]
+        scaling: bool,
     },
     /// The efficiency studies (studies/efficiency_*.toml, one case at a time
     /// unless --jobs), then reports/efficiency/.
@@ -310,7 +314,26 @@ fn main() -> ExitCode {
         Task::Bench {
             quick,
             repetitions,
+            scaling: true,
+            ..
+        } => match isph_bench::scaling::run_scaling(&root(), quick, repetitions) {
+            Ok(_) => {
+                println!(
+                    "report: {}",
+                    root().join("reports/bench/scaling.md").display()
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("scaling: {e}");
+                ExitCode::from(2)
+            }
+        },
+        Task::Bench {
+            quick,
+            repetitions,
             no_profile,
+            scaling: false,
         } => {
             let opts = isph_bench::BenchOptions {
                 repetitions,

@@ -493,7 +493,7 @@ fn compare_rows(
         .collect()
 }
 
-fn loadavg() -> String {
+pub(crate) fn loadavg() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .map(|s| s.trim().to_string())
         .unwrap_or_else(|_| "unavailable".into())
@@ -506,13 +506,13 @@ fn load1(s: &str) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-fn cpus() -> usize {
+pub(crate) fn cpus() -> usize {
     std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
 }
 
-fn cpu_model() -> String {
+pub(crate) fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
@@ -526,7 +526,7 @@ fn cpu_model() -> String {
 
 /// Which solver the figures belong to: the source hash the binary was
 /// built from, whether that is the source on disk, and the git state.
-fn solver_provenance(root: &Path) -> String {
+pub(crate) fn solver_provenance(root: &Path) -> String {
     let run = |args: &[&str]| {
         std::process::Command::new("git")
             .args(args)
@@ -562,7 +562,7 @@ fn solver_provenance(root: &Path) -> String {
     )
 }
 
-fn utc_now() -> String {
+pub(crate) fn utc_now() -> String {
     std::process::Command::new("date")
         .args(["-u", "+%Y-%m-%d %H:%M:%S UTC"])
         .output()

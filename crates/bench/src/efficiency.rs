@@ -220,7 +220,7 @@ pub fn fill_self_errors(points: &mut [Point]) {
 
 static FONT: std::sync::Once = std::sync::Once::new();
 
-fn register_fonts() {
+pub(crate) fn register_fonts() {
     FONT.call_once(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, ttf_noto_sans::REGULAR)
             .map_err(|_| "invalid font")

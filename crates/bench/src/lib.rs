@@ -12,6 +12,7 @@ pub mod child;
 pub mod efficiency;
 pub mod profile;
 pub mod reference;
+pub mod scaling;
 pub mod stats;
 
 pub use isph_solver::source::{source_hash_hex as built_solver_hash, source_hash_on_disk};

@@ -496,7 +496,7 @@ cfl = 0.2
             parse_override("gate.kind=instant").unwrap(),
         ];
         let scene = load_scene_with_overrides(&path, &sets).unwrap();
-        assert_eq!(scene.numerics.cfl, 0.3);
+        assert_eq!(scene.numerics.cfl, Some(0.3));
         assert_eq!(scene.probes.gauges_x_m, vec![0.2, 0.4]);
         assert_eq!(scene.fluid.gravity_m_s2, 9.0);
         assert_eq!(scene.gate.kind, isph_solver::scene::GateKind::Instant);

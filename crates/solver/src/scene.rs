@@ -198,9 +198,9 @@ pub struct Numerics {
     /// Free-surface threshold beta of eq. 17 (rho* < beta rho0 gives p = 0).
     #[serde(default = "d_beta")]
     pub free_surface_beta: f64,
-    /// dt <= cfl h / |u|max.
-    #[serde(default = "d_cfl")]
-    pub cfl: f64,
+    /// dt <= cfl h / |u|max; unset: the preset's (`Numerics::cfl_number`).
+    #[serde(default)]
+    pub cfl: Option<f64>,
     /// dt <= viscous_number h^2 / nu.
     #[serde(default = "d_visc")]
     pub viscous_number: f64,
@@ -345,8 +345,21 @@ fn d_h_over_dr() -> f64 {
 fn d_beta() -> f64 {
     0.98
 }
-fn d_cfl() -> f64 {
-    0.2
+/// The paper preset's CFL number (METHOD.md's time-step rule).
+pub const PAPER_CFL: f64 = 0.2;
+/// The stabilised preset's: the surge front of experiment 1 and the
+/// Lobovsky wall pressure do not move beyond their noise from CFL 0.2 to
+/// this (reports/cfl_stabilised, reports/cfl_stabilised_pressure).
+pub const STABILISED_CFL: f64 = 0.4;
+
+impl Numerics {
+    /// The CFL number of the time-step rule: the scene's, else the preset's.
+    pub fn cfl_number(&self) -> f64 {
+        self.cfl.unwrap_or(match self.scheme {
+            SchemePreset::Paper => PAPER_CFL,
+            SchemePreset::Stabilised => STABILISED_CFL,
+        })
+    }
 }
 fn d_visc() -> f64 {
     0.125
@@ -390,7 +403,7 @@ impl Default for Numerics {
         Numerics {
             h_over_dr: d_h_over_dr(),
             free_surface_beta: d_beta(),
-            cfl: d_cfl(),
+            cfl: None,
             viscous_number: d_visc(),
             force_number: d_force(),
             dt_max_s: d_dt_max(),
@@ -650,9 +663,9 @@ impl Scene {
             format!("is {}; allowed: 0.5 < beta < 1", n.free_surface_beta),
         );
         need(
-            n.cfl > 0.0 && n.cfl <= 1.0,
+            n.cfl_number() > 0.0 && n.cfl_number() <= 1.0,
             "numerics.cfl",
-            format!("is {}; allowed: 0 < cfl <= 1", n.cfl),
+            format!("is {}; allowed: 0 < cfl <= 1", n.cfl_number()),
         );
         need(
             n.viscous_number > 0.0 && n.viscous_number <= 1.0,
@@ -806,7 +819,7 @@ mod tests {
     fn bad_values_name_their_field() {
         let mut s = base();
         s.end_time_s = -1.0;
-        s.numerics.cfl = 1.5;
+        s.numerics.cfl = Some(1.5);
         s.probes.gauges_x_m = vec![0.9];
         let errs = s.validate().unwrap_err();
         let fields: Vec<_> = errs.iter().map(|e| e.field.as_str()).collect();

@@ -155,7 +155,7 @@ impl<K: Kernel> Simulation<K> {
         // The skin must cover the relative displacement of a pair within one
         // step (2 cfl h at most); checked before each use of the lists, with
         // a new search where it does not.
-        let skin = (2.2 * scene.numerics.cfl).max(0.5) * h;
+        let skin = (2.2 * scene.numerics.cfl_number()).max(0.5) * h;
         Simulation {
             particles: layout.particles,
             kernel_kind: settings.kernel,
@@ -344,7 +344,7 @@ impl<K: Kernel> Simulation<K> {
         let h = self.c.h;
         let mut dt = n.dt_max_s;
         if umax2 > 0.0 {
-            dt = dt.min(n.cfl * h / umax2.sqrt());
+            dt = dt.min(n.cfl_number() * h / umax2.sqrt());
         }
         if self.c.nu > 0.0 {
             dt = dt.min(n.viscous_number * h * h / self.c.nu);

@@ -1420,7 +1420,7 @@ pressure = { arrival_fraction = 0.5, peak_window = 0.5, filter_width = 0.1, plat
         assert_eq!(cases.len(), 4);
         assert!(cases
             .iter()
-            .any(|c| c.scene.numerics.cfl == 0.3 && c.variant == "numerics.cfl=0.3"));
+            .any(|c| c.scene.numerics.cfl == Some(0.3) && c.variant == "numerics.cfl=0.3"));
     }
 
     #[test]

@@ -1,0 +1,369 @@
+//! How the cost grows with the particle count: experiment 1 from about 1k
+//! to 80k particles, both scheme presets (and the paper preset with the AMG
+//! preconditioner, to show the preconditioner alone), each case in a child
+//! process for its peak memory. Writes `reports/bench/scaling.md`,
+//! `scaling.csv` and `figures/scaling.png`.
+//!
+//!   cargo xtask bench --scaling [--quick]
+
+use crate::child::{run_child, CaseSpec, ChildResult};
+use crate::stats::median;
+use isph_solver::KernelKind;
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// A scheme variant of the table.
+struct Variant {
+    name: &'static str,
+    overrides: &'static [&'static str],
+}
+
+const VARIANTS: [Variant; 3] = [
+    Variant {
+        name: "paper (SSOR)",
+        overrides: &["numerics.scheme=\"paper\""],
+    },
+    Variant {
+        name: "paper (AMG)",
+        overrides: &[
+            "numerics.scheme=\"paper\"",
+            "numerics.ppe_preconditioner=\"amg\"",
+        ],
+    },
+    Variant {
+        name: "stabilised (auto: SSOR < 4000 unknowns <= AMG)",
+        overrides: &["numerics.scheme=\"stabilised\""],
+    },
+];
+
+/// Spacings (m) and end times (s): to t = 0.05 s down to dr = 0.0015 m (the
+/// issue's table), 0.015 s below (the paper preset faults at t = 0.019 s at
+/// dr = 0.00075 m).
+const FULL: [(f64, f64); 8] = [
+    (0.008, 0.05),
+    (0.006, 0.05),
+    (0.004, 0.05),
+    (0.003, 0.05),
+    (0.002, 0.05),
+    (0.0015, 0.05),
+    (0.001, 0.015),
+    (0.00075, 0.015),
+];
+const QUICK: [(f64, f64); 3] = [(0.008, 0.05), (0.006, 0.05), (0.004, 0.05)];
+
+/// One measured case.
+pub struct ScalingRow {
+    pub variant: String,
+    pub spacing_m: f64,
+    pub end_time_s: f64,
+    pub particles: usize,
+    pub steps: usize,
+    pub wall_s: f64,
+    pub us_per_step: f64,
+    pub us_per_particle_step: f64,
+    pub ppe_iterations: f64,
+    pub solve_share: f64,
+    pub peak_rss_mb: f64,
+    pub fault: Option<String>,
+}
+
+fn row(variant: &str, dr: f64, end: f64, runs: &[ChildResult]) -> ScalingRow {
+    let walls: Vec<f64> = runs.iter().map(|r| r.summary.wall_time.total_s).collect();
+    let wall = median(&walls);
+    let s = &runs[0].summary;
+    let steps = s.steps.max(1);
+    let particles = s.particles.total;
+    ScalingRow {
+        variant: variant.to_string(),
+        spacing_m: dr,
+        end_time_s: end,
+        particles,
+        steps: s.steps,
+        wall_s: wall,
+        us_per_step: wall / steps as f64 * 1e6,
+        us_per_particle_step: wall / (steps * particles.max(1)) as f64 * 1e6,
+        ppe_iterations: s.ppe_iterations.mean,
+        solve_share: s.wall_time.solve_s / s.wall_time.total_s.max(1e-12),
+        peak_rss_mb: runs
+            .iter()
+            .filter_map(|r| r.vm_hwm_kb)
+            .max()
+            .map_or(f64::NAN, |kb| kb as f64 / 1024.0),
+        fault: runs[0].fault.clone(),
+    }
+}
+
+/// Run every case (`repetitions` each, medians) and write the report.
+pub fn run_scaling(
+    root: &Path,
+    quick: bool,
+    repetitions: usize,
+) -> Result<Vec<ScalingRow>, String> {
+    let out = root.join("reports/bench");
+    let work = out.join("scaling-work");
+    let scene = root.join("studies/scenes/koshizuka_oka_1996.toml");
+    let load_before = crate::bench::loadavg();
+    let started = crate::bench::utc_now();
+    let spacings: &[(f64, f64)] = if quick { &QUICK } else { &FULL };
+    let mut rows = Vec::new();
+    for &(dr, end) in spacings {
+        for v in &VARIANTS {
+            let spec = CaseSpec {
+                scene: scene.clone(),
+                spacing_m: dr,
+                kernel: KernelKind::Cubic,
+                end_time_s: Some(end),
+                overrides: v.overrides.iter().map(|s| s.to_string()).collect(),
+            };
+            let mut runs = Vec::new();
+            for rep in 0..repetitions.max(1) {
+                let tag = format!("scaling-{dr}-{}-{rep}", v.name.split(' ').next().unwrap());
+                runs.push(run_child(&spec, &work, &tag, &[], &[])?);
+            }
+            let r = row(v.name, dr, end, &runs);
+            eprintln!(
+                "scaling: {} dr {dr}: {} particles, {} steps, {:.2} s, {:.3} us/particle-step, {:.1} PPE its/step",
+                v.name, r.particles, r.steps, r.wall_s, r.us_per_particle_step, r.ppe_iterations
+            );
+            rows.push(r);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&work);
+    std::fs::create_dir_all(out.join("figures")).map_err(|e| format!("{}: {e}", out.display()))?;
+    figure(&out.join("figures/scaling.png"), &rows)?;
+    let md = markdown(&rows, &started, &load_before, repetitions, root);
+    isph_io::write_atomic(&out.join("scaling.md"), md.as_bytes()).map_err(|e| e.to_string())?;
+    isph_io::write_atomic(&out.join("scaling.csv"), csv(&rows).as_bytes())
+        .map_err(|e| e.to_string())?;
+    Ok(rows)
+}
+
+fn csv(rows: &[ScalingRow]) -> String {
+    let mut s = String::from("variant,spacing_m,end_time_s,particles,steps,wall_s,us_per_step,us_per_particle_step,ppe_iterations_per_step,solve_share,peak_rss_mb,fault\n");
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "\"{}\",{},{},{},{},{:.4},{:.2},{:.4},{:.2},{:.4},{:.1},\"{}\"",
+            r.variant,
+            r.spacing_m,
+            r.end_time_s,
+            r.particles,
+            r.steps,
+            r.wall_s,
+            r.us_per_step,
+            r.us_per_particle_step,
+            r.ppe_iterations,
+            r.solve_share,
+            r.peak_rss_mb,
+            r.fault.as_deref().unwrap_or("")
+        );
+    }
+    s
+}
+
+/// Least-squares slope of log y against log x.
+fn loglog_slope(points: &[(f64, f64)]) -> f64 {
+    let pts: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
+    let n = pts.len() as f64;
+    if pts.len() < 2 {
+        return f64::NAN;
+    }
+    let (mx, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+fn markdown(
+    rows: &[ScalingRow],
+    started: &str,
+    load: &str,
+    repetitions: usize,
+    root: &Path,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Cost against particle count\n");
+    let _ = writeln!(
+        s,
+        "Generated by `cargo xtask bench --scaling` on {started}, {} CPUs ({}), load average at the start: {load}, {repetitions} repetition(s) per case (medians); {}.\n",
+        crate::bench::cpus(),
+        crate::bench::cpu_model(),
+        crate::bench::solver_provenance(root)
+    );
+    let _ = writeln!(
+        s,
+        "Experiment 1 (`koshizuka_oka_1996.toml`), cubic spline, from rest to t = 0.05 s (dr >= 0.0015 m) or 0.015 s (finer: the paper preset faults at t = 0.019 s at dr = 0.00075 m, reports/stress), the solver's default threads. Each case runs in its own process (peak memory = its VmHWM). Time: the step loop's wall time (`summary.json` `wall_time.total_s`); per particle-step: divided by steps x all particles (fluid, wall, dummy). PPE iterations: BiCGSTAB iterations per step, mean. Variants: the paper preset (SSOR-BiCGSTAB, as the paper's results were made), the paper preset with the AMG preconditioner (`numerics.ppe_preconditioner = \"amg\"`: the preconditioner alone), and the stabilised preset (preconditioner `auto`: SSOR below 4,000 unknowns, AMG from there). The first 0.05 s is the column starting to fall: the systems are the hydrostatic-like ones of the start, so read the iteration counts as those of that phase.\n"
+    );
+    let _ = writeln!(s, "| variant | dr (m) | t end (s) | particles | steps | wall s | us / step | us / particle-step | PPE its / step | solve share | peak RSS MB | fault |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.2} | {:.0} | {:.3} | {:.1} | {:.0} % | {:.1} | {} |",
+            r.variant,
+            r.spacing_m,
+            r.end_time_s,
+            r.particles,
+            r.steps,
+            r.wall_s,
+            r.us_per_step,
+            r.us_per_particle_step,
+            r.ppe_iterations,
+            100.0 * r.solve_share,
+            r.peak_rss_mb,
+            r.fault.as_deref().unwrap_or("-")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n**Growth** (least-squares slopes on log axes over every spacing of the table; 0 = independent of N, 1 = proportional):\n"
+    );
+    let _ = writeln!(
+        s,
+        "| variant | us / particle-step vs N | PPE its / step vs N | peak memory vs N | PPE its at the finest / at dr = 0.006 |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for v in &VARIANTS {
+        let mine: Vec<&ScalingRow> = rows.iter().filter(|r| r.variant == v.name).collect();
+        let pts = |f: &dyn Fn(&ScalingRow) -> f64| -> Vec<(f64, f64)> {
+            mine.iter().map(|r| (r.particles as f64, f(r))).collect()
+        };
+        let its_ratio = match (
+            mine.iter().find(|r| r.spacing_m == 0.006),
+            mine.iter()
+                .filter(|r| r.spacing_m <= 0.0015)
+                .min_by(|a, b| a.spacing_m.total_cmp(&b.spacing_m)),
+        ) {
+            (Some(c), Some(f)) => format!(
+                "{:.2} (dr {}: {:.1} / {:.1})",
+                f.ppe_iterations / c.ppe_iterations,
+                f.spacing_m,
+                f.ppe_iterations,
+                c.ppe_iterations
+            ),
+            _ => "-".into(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {:.2} | {:.2} | {:.2} | {its_ratio} |",
+            v.name,
+            loglog_slope(&pts(&|r| r.us_per_particle_step)),
+            loglog_slope(&pts(&|r| r.ppe_iterations)),
+            loglog_slope(&pts(&|r| r.peak_rss_mb)),
+        );
+    }
+    let _ = writeln!(s, "\n![cost against particle count](figures/scaling.png)");
+    s
+}
+
+type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+const COLORS: [RGBColor; 3] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+];
+
+fn figure(path: &Path, rows: &[ScalingRow]) -> Result<(), String> {
+    crate::efficiency::register_fonts();
+    let tmp = path.with_extension("tmp.png");
+    let panels: [(&str, &dyn Fn(&ScalingRow) -> f64); 4] = [
+        ("time per step (ms)", &|r| r.us_per_step / 1e3),
+        ("time per particle-step (us)", &|r| r.us_per_particle_step),
+        ("PPE iterations per step", &|r| r.ppe_iterations),
+        ("peak memory (MB)", &|r| r.peak_rss_mb),
+    ];
+    let r = (|| -> PlotResult {
+        let root = BitMapBackend::new(&tmp, (1400, 1000)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let areas = root.split_evenly((2, 2));
+        let (n_lo, n_hi) = rows.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
+            (lo.min(r.particles as f64), hi.max(r.particles as f64))
+        });
+        for (p, (area, (label, f))) in areas.iter().zip(panels).enumerate() {
+            let vals: Vec<f64> = rows
+                .iter()
+                .map(f)
+                .filter(|v| *v > 0.0 && v.is_finite())
+                .collect();
+            let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min) / 1.5;
+            let hi = vals.iter().cloned().fold(0.0, f64::max) * 1.5;
+            let mut chart = ChartBuilder::on(area)
+                .caption(label, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(
+                    ((n_lo / 1.3)..(n_hi * 1.3)).log_scale(),
+                    (lo.max(1e-6)..hi.max(1e-5)).log_scale(),
+                )?;
+            chart
+                .configure_mesh()
+                .x_desc("particles")
+                .y_labels(10)
+                .x_label_formatter(&|x| format!("{x:.0}"))
+                .y_label_formatter(&|y| {
+                    if *y >= 10.0 {
+                        format!("{y:.0}")
+                    } else {
+                        format!("{y:.2}")
+                    }
+                })
+                .label_style(("sans-serif", 14))
+                .draw()?;
+            for (k, v) in VARIANTS.iter().enumerate() {
+                let pts: Vec<(f64, f64)> = rows
+                    .iter()
+                    .filter(|r| r.variant == v.name)
+                    .map(|r| (r.particles as f64, f(r)))
+                    .filter(|p| p.1 > 0.0 && p.1.is_finite())
+                    .collect();
+                let c = COLORS[k];
+                chart
+                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
+                    .label(v.name)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+            }
+            if p > 0 {
+                continue;
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()?;
+        }
+        root.present()?;
+        Ok(())
+    })();
+    r.map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loglog_slope_recovers_a_power_law() {
+        let pts: Vec<(f64, f64)> = [1e3, 4e3, 2e4, 8e4]
+            .iter()
+            .map(|&n: &f64| (n, 3.0 * n.powf(0.5)))
+            .collect();
+        assert!((loglog_slope(&pts) - 0.5).abs() < 1e-12);
+        assert!(loglog_slope(&pts[..1]).is_nan());
+    }
+}
