@@ -8,7 +8,7 @@
 
 use crate::kernel::Kernel;
 use crate::particles::{ParticleKind, Particles};
-use crate::scene::{GateKind, Scene};
+use crate::scene::{GateKind, Scene, Surface};
 
 /// The particle set and the lattice facts the solver needs.
 pub struct Layout {
@@ -74,10 +74,33 @@ pub fn build<K: Kernel>(scene: &Scene, dr: f64, h: f64) -> Layout {
     let at = |i: i64| (i as f64 + 0.5) * dr;
 
     // Water column.
-    for j in 0..ncy {
-        for i in ix0..ix0 + ncx {
-            ps.push(ParticleKind::Fluid, at(i), at(j), u32::MAX);
+    match &c.surface {
+        None | Some(Surface::Flat) => {
+            for j in 0..ncy {
+                for i in ix0..ix0 + ncx {
+                    ps.push(ParticleKind::Fluid, at(i), at(j), u32::MAX);
+                }
+            }
         }
+        Some(surface) => {
+            // The lattice sites whose centre is below the profile: a column
+            // of round(top / dr) particles (its top within dr / 2 of the
+            // profile's).
+            let rows: Vec<i64> = (ix0..ix0 + ncx)
+                .map(|i| column_rows(surface, c.height_m, c.x0_m, at(i), dr))
+                .collect();
+            let top_row = rows.iter().copied().max().unwrap_or(0);
+            for j in 0..top_row {
+                for (k, i) in (ix0..ix0 + ncx).enumerate() {
+                    if j < rows[k] {
+                        ps.push(ParticleKind::Fluid, at(i), at(j), u32::MAX);
+                    }
+                }
+            }
+        }
+    }
+    if scene.tank.periodic {
+        return finish::<K>(scene, ps, dr, h, nx_tank as f64 * dr, ny_wall as f64 * dr, 0.0, 0);
     }
 
     // Tank: lattice columns i in -1-rows ..= nx_tank+rows, rows j from -1-rows
@@ -167,6 +190,38 @@ pub fn build<K: Kernel>(scene: &Scene, dr: f64, h: f64) -> Layout {
         }
     }
 
+    finish::<K>(
+        scene,
+        ps,
+        dr,
+        h,
+        tank_length,
+        ny_wall as f64 * dr,
+        gate_speed,
+        rows,
+    )
+}
+
+/// Particles of a lattice column at x under a surface profile: the sites
+/// (j + 1/2) dr below the top, i.e. round(top / dr) of them.
+pub fn column_rows(surface: &Surface, height: f64, x0: f64, x: f64, dr: f64) -> i64 {
+    let top = surface.top(height, x0, x);
+    // (j + 1/2) dr < top  <=>  j < top / dr - 1/2.
+    ((top / dr - 0.5).ceil() as i64).max(0)
+}
+
+/// Mirrors, mass, density and the initial velocity and pressure field.
+#[allow(clippy::too_many_arguments)]
+fn finish<K: Kernel>(
+    scene: &Scene,
+    mut ps: Particles,
+    dr: f64,
+    h: f64,
+    tank_length: f64,
+    wall_height: f64,
+    gate_speed: f64,
+    rows: usize,
+) -> Layout {
     for i in 0..ps.len() {
         if ps.mirror[i] == u32::MAX {
             ps.mirror[i] = i as u32;
@@ -177,11 +232,25 @@ pub fn build<K: Kernel>(scene: &Scene, dr: f64, h: f64) -> Layout {
     ps.rho
         .iter_mut()
         .for_each(|r| *r = scene.fluid.density_kg_m3);
+    if let Some(field) = &scene.column.velocity {
+        let (nu, rho0) = (
+            scene.fluid.kinematic_viscosity_m2_s,
+            scene.fluid.density_kg_m3,
+        );
+        for i in 0..ps.len() {
+            if ps.kind[i] == ParticleKind::Fluid {
+                let (u, v, p) = field.exact(ps.x[i], ps.y[i], 0.0, nu, rho0);
+                ps.vx[i] = u;
+                ps.vy[i] = v;
+                ps.p[i] = p;
+            }
+        }
+    }
     Layout {
         particles: ps,
         spacing: dr,
         tank_length,
-        wall_height: ny_wall as f64 * dr,
+        wall_height,
         gate_speed,
         dummy_rows: rows,
     }
@@ -265,6 +334,162 @@ mod tests {
         assert!((m / (1000.0 * dr * dr) - 1.0).abs() < 0.02, "m = {m}");
         assert_eq!(dummy_rows(CubicSpline::SUPPORT * 1.2), 2);
         assert_eq!(dummy_rows(QuinticSpline::SUPPORT * 1.2), 3);
+    }
+
+    /// A cosine-topped column: every lattice column holds the sites whose
+    /// centre is below a + d cos(k x), so its top is the profile to within
+    /// half a spacing; the flat column is unchanged.
+    #[test]
+    fn cosine_surface_column_has_the_profile_heights() {
+        let text = |surface: &str| {
+            format!(
+                r#"
+                name = "w"
+                end_time_s = 1.0
+                [tank]
+                length_m = 0.2
+                height_m = 0.15
+                [column]
+                width_m = 0.2
+                height_m = 0.1
+                {surface}
+                "#
+            )
+        };
+        let s = scene(&text(
+            "[column.surface]\nkind = \"cosine\"\namplitude_m = 0.005\nwavelength_m = 0.4",
+        ));
+        assert!(s.validate().is_ok());
+        for dr in [0.01, 0.005, 0.0025, 0.00125] {
+            let lay = build::<CubicSpline>(&s, dr, 1.2 * dr);
+            let ps = &lay.particles;
+            let nx = (0.2 / dr).round() as usize;
+            let mut top = vec![f64::MIN; nx];
+            let mut count = vec![0usize; nx];
+            for i in 0..ps.len() {
+                if ps.kind[i] == ParticleKind::Fluid {
+                    let c = (ps.x[i] / dr).floor() as usize;
+                    top[c] = top[c].max(ps.y[i]);
+                    count[c] += 1;
+                }
+            }
+            let mut volume = 0.0;
+            for c in 0..nx {
+                let x = (c as f64 + 0.5) * dr;
+                let profile = 0.1 + 0.005 * (2.0 * std::f64::consts::PI * x / 0.4).cos();
+                // Contiguous from the bottom, the top site below the profile
+                // and the next one above it.
+                assert!((top[c] - (count[c] as f64 - 0.5) * dr).abs() < 1e-12);
+                assert!(top[c] < profile && top[c] + dr >= profile, "dr {dr}, column {c}");
+                assert!((count[c] as f64 * dr - profile).abs() <= 0.5 * dr + 1e-12);
+                volume += count[c] as f64 * dr * dr;
+            }
+            // The cosine integrates to zero over the tank: the volume is the
+            // flat column's to within half a spacing of depth.
+            assert!((volume / 0.02 - 1.0).abs() < 0.5 * dr / 0.1, "dr {dr}: {volume}");
+        }
+        // `kind = "flat"` builds exactly what no surface builds.
+        let flat = scene(&text("[column.surface]\nkind = \"flat\""));
+        let none = scene(&text(""));
+        let (a, b) = (
+            build::<CubicSpline>(&flat, 0.005, 0.006).particles,
+            build::<CubicSpline>(&none, 0.005, 0.006).particles,
+        );
+        assert_eq!(a.x, b.x);
+        assert_eq!(a.y, b.y);
+    }
+
+    /// A periodic box holds the fluid lattice only (no walls), and the
+    /// Taylor-Green field it starts from is divergence-free: exactly (central
+    /// differences of the formula) and as the SPH sum sees it on the
+    /// lattice, across the seams too.
+    #[test]
+    fn taylor_green_box_is_walls_free_and_divergence_free() {
+        use crate::neighbours::{pairs_and_density, CellGrid, Period};
+        let s = scene(
+            r#"
+            name = "tg"
+            end_time_s = 1.0
+            [tank]
+            length_m = 1.0
+            height_m = 1.0
+            periodic = true
+            [column]
+            width_m = 1.0
+            height_m = 1.0
+            [column.velocity]
+            kind = "taylor_green"
+            speed_m_s = 1.0
+            wavelength_m = 1.0
+            [fluid]
+            kinematic_viscosity_m2_s = 0.01
+            gravity_m_s2 = 0.0
+            "#,
+        );
+        assert!(s.validate().is_ok());
+        assert!(s.validate_spacing(1.0 / 32.0).is_ok());
+        assert!(s.validate_spacing(0.03).is_err(), "not a whole number of spacings");
+        let field = s.column.velocity.clone().unwrap();
+        // The formula: central differences of u and v.
+        let eps = 1e-5;
+        for (x, y) in [(0.1, 0.2), (0.37, 0.81), (0.5, 0.5), (0.93, 0.02)] {
+            let du = field.exact(x + eps, y, 0.3, 0.01, 1000.0).0
+                - field.exact(x - eps, y, 0.3, 0.01, 1000.0).0;
+            let dv = field.exact(x, y + eps, 0.3, 0.01, 1000.0).1
+                - field.exact(x, y - eps, 0.3, 0.01, 1000.0).1;
+            assert!(((du + dv) / (2.0 * eps)).abs() < 1e-8);
+        }
+        let n = 32;
+        let dr = 1.0 / n as f64;
+        let h = 1.2 * dr;
+        let mut ps = build::<CubicSpline>(&s, dr, h).particles;
+        assert_eq!(ps.len(), n * n);
+        assert!(ps.kind.iter().all(|k| *k == ParticleKind::Fluid));
+        // Kinetic energy of the lattice: rho U^2 L^2 / 4 (the mean of
+        // sin^2 cos^2 is 1/4, over both components).
+        let ke: f64 = (0..ps.len())
+            .map(|i| 0.5 * ps.mass[i] * (ps.vx[i].powi(2) + ps.vy[i].powi(2)))
+            .sum();
+        assert!((ke / 250.0 - 1.0).abs() < 0.02, "KE {ke}");
+        // SPH divergence sum_j V_j (u_j - u_i) . grad W_ij against the
+        // velocity gradient's scale k U.
+        let period = Period { lx: 1.0, ly: 1.0 };
+        let team = crate::team::Team::new(2);
+        let (mut grid, mut order, mut cand) = (CellGrid::default(), Vec::new(), Vec::new());
+        let radius = 2.0 * h * 1.01;
+        grid.sort_periodic(&team, &ps.x, &ps.y, radius, period, &mut order);
+        ps.permute(&order, &mut Default::default());
+        grid.search_periodic(&team, &ps.x, &ps.y, radius, period, |_| true, &mut cand);
+        let (mut pairs, mut rho) = (Vec::new(), vec![0.0; ps.len()]);
+        pairs_and_density::<CubicSpline>(
+            &team,
+            &ps.x,
+            &ps.y,
+            h,
+            0.01 * h * h,
+            &ps.mass,
+            &cand,
+            Some(period),
+            &mut pairs,
+            &mut rho,
+        );
+        let k = 2.0 * std::f64::consts::PI;
+        let (mut worst_div, mut worst_dudx) = (0.0f64, 0.0f64);
+        for i in 0..ps.len() {
+            // Every particle sees a full support: the lattice density.
+            assert!((rho[i] / 1000.0 - 1.0).abs() < 1e-9, "rho {}", rho[i]);
+            let (mut div, mut dudx) = (0.0, 0.0);
+            for pr in &pairs[i] {
+                let j = pr.j as usize;
+                let v = ps.mass[j] / rho[j];
+                dudx += v * (ps.vx[j] - ps.vx[i]) * pr.gx;
+                div += v * ((ps.vx[j] - ps.vx[i]) * pr.gx + (ps.vy[j] - ps.vy[i]) * pr.gy);
+            }
+            worst_div = worst_div.max(div.abs());
+            worst_dudx = worst_dudx.max(dudx.abs());
+        }
+        assert!(worst_dudx > 0.8 * k, "du/dx peaks at {worst_dudx}");
+        assert!(worst_div < 1e-9 * k, "SPH div u up to {worst_div}");
     }
 
     #[test]

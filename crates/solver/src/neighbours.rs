@@ -21,6 +21,34 @@ pub struct Pair {
     pub lap: f64,
 }
 
+/// A periodic box [0, lx) x [0, ly): separations are taken to the nearest
+/// image (both sides at least twice the search radius).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Period {
+    pub lx: f64,
+    pub ly: f64,
+}
+
+impl Period {
+    /// The separation (dx, dy) of the nearest images.
+    #[inline(always)]
+    pub fn nearest(&self, dx: f64, dy: f64) -> (f64, f64) {
+        (
+            dx - self.lx * (dx / self.lx).round(),
+            dy - self.ly * (dy / self.ly).round(),
+        )
+    }
+}
+
+/// Separation x_i - x_j (nearest image when periodic).
+#[inline(always)]
+pub fn separation(period: Option<Period>, dx: f64, dy: f64) -> (f64, f64) {
+    match period {
+        None => (dx, dy),
+        Some(p) => p.nearest(dx, dy),
+    }
+}
+
 /// Guard cells on each side of the grid: the search reaches two cells out.
 const GUARD: isize = 2;
 
@@ -152,6 +180,103 @@ impl CellGrid {
     }
 }
 
+impl CellGrid {
+    /// `sort` for a periodic box: whole cells tile [0, lx) x [0, ly) (each a
+    /// hair over half the search radius or more, at least 5 each way), and
+    /// positions are taken modulo the box.
+    pub fn sort_periodic(
+        &mut self,
+        team: &Team,
+        x: &[f64],
+        y: &[f64],
+        radius: f64,
+        period: Period,
+        order: &mut Vec<u32>,
+    ) {
+        let n = x.len();
+        let nx = ((period.lx / (0.5 * radius * (1.0 + 1e-9))).floor() as usize).max(1);
+        let ny = ((period.ly / (0.5 * radius * (1.0 + 1e-9))).floor() as usize).max(1);
+        assert!(
+            nx >= 5 && ny >= 5,
+            "a periodic box must span at least 2.5 search radii each way"
+        );
+        self.cell_size = (period.lx / nx as f64).min(period.ly / ny as f64);
+        (self.x0, self.y0, self.nx, self.ny) = (0.0, 0.0, nx, ny);
+        let ncells = nx * ny;
+        self.cell_of.resize(n, 0);
+        let (cw, ch) = (period.lx / nx as f64, period.ly / ny as f64);
+        team.for_each_mut(&mut self.cell_of, 1024, |i, c| {
+            let cx = ((x[i].rem_euclid(period.lx) / cw) as usize).min(nx - 1);
+            let cy = ((y[i].rem_euclid(period.ly) / ch) as usize).min(ny - 1);
+            *c = (cy * nx + cx) as u32;
+        });
+        self.cell_start.clear();
+        self.cell_start.resize(ncells + 1, 0);
+        for &c in self.cell_of.iter() {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncells {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        order.resize(n, 0);
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.cell_start);
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            order[self.fill[c as usize] as usize] = i as u32;
+            self.fill[c as usize] += 1;
+        }
+    }
+
+    /// `search` across the seams of a periodic box (nearest images), after
+    /// `sort_periodic`; lists in increasing index order.
+    #[allow(clippy::too_many_arguments)]
+    pub fn search_periodic(
+        &self,
+        team: &Team,
+        x: &[f64],
+        y: &[f64],
+        radius: f64,
+        period: Period,
+        wanted: impl Fn(usize) -> bool + Sync,
+        lists: &mut Vec<Vec<u32>>,
+    ) {
+        let n = x.len();
+        lists.resize_with(n, Vec::new);
+        let (nx, ny) = (self.nx, self.ny);
+        let (cw, ch) = (period.lx / nx as f64, period.ly / ny as f64);
+        assert!(
+            2.0 * cw.min(ch) >= radius,
+            "the grid was laid for a smaller radius"
+        );
+        let r2 = radius * radius;
+        team.for_each_mut(lists, 256, |i, list| {
+            list.clear();
+            if !wanted(i) {
+                return;
+            }
+            let cx = ((x[i].rem_euclid(period.lx) / cw) as usize).min(nx - 1);
+            let cy = ((y[i].rem_euclid(period.ly) / ch) as usize).min(ny - 1);
+            for oy in 0..5 {
+                let ry = (cy + ny + oy - 2) % ny;
+                for ox in 0..5 {
+                    let c = ry * nx + (cx + nx + ox - 2) % nx;
+                    let (start, end) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+                    for j in start..end {
+                        if j == i {
+                            continue;
+                        }
+                        let (dx, dy) = period.nearest(x[i] - x[j], y[i] - y[j]);
+                        if dx * dx + dy * dy < r2 {
+                            list.push(j as u32);
+                        }
+                    }
+                }
+            }
+            list.sort_unstable();
+        });
+    }
+}
+
 /// Recompute the pairs of every candidate at the current positions, keeping
 /// those inside the support, and the summation density (paper eq. 10) of
 /// every particle in the same pass: rho_i = m_i W(0) + sum_j m_j W_ij.
@@ -164,6 +289,7 @@ pub fn pairs_and_density<K: crate::kernel::Kernel>(
     eta2: f64,
     mass: &[f64],
     candidates: &[Vec<u32>],
+    period: Option<Period>,
     pairs: &mut Vec<Vec<Pair>>,
     rho: &mut [f64],
 ) {
@@ -177,8 +303,7 @@ pub fn pairs_and_density<K: crate::kernel::Kernel>(
         out.clear();
         let mut density = mass[i] * w0;
         for &j in &candidates[i] {
-            let dx = x[i] - x[j as usize];
-            let dy = y[i] - y[j as usize];
+            let (dx, dy) = separation(period, x[i] - x[j as usize], y[i] - y[j as usize]);
             let r2 = dx * dx + dy * dy;
             if r2 < s2 {
                 let r = r2.sqrt();
@@ -269,6 +394,67 @@ mod tests {
         check_against_brute_force(&x, &y, cell, cell);
         check_against_brute_force(&x, &y, 0.0099999999, cell);
         check_against_brute_force(&x, &y, 0.015, 0.015);
+    }
+
+    /// Across the seams of a periodic box the search finds exactly the pairs
+    /// an ordinary search finds on the 3 x 3 tiling of the box (the centre
+    /// tile's particles, neighbours mapped back to their originals), and
+    /// the nearest-image separations are the tiled ones.
+    #[test]
+    fn periodic_search_equals_the_tiled_lattice() {
+        let mut seed = 11;
+        let period = Period { lx: 0.16, ly: 0.12 };
+        let team = Team::new(2);
+        for (n, radius) in [(300, 0.03), (500, 0.0301), (200, 0.047)] {
+            let x: Vec<f64> = (0..n).map(|_| rng(&mut seed) * period.lx).collect();
+            let y: Vec<f64> = (0..n).map(|_| rng(&mut seed) * period.ly).collect();
+            let mut grid = CellGrid::default();
+            let mut order = Vec::new();
+            grid.sort_periodic(&team, &x, &y, radius, period, &mut order);
+            let xs: Vec<f64> = order.iter().map(|&o| x[o as usize]).collect();
+            let ys: Vec<f64> = order.iter().map(|&o| y[o as usize]).collect();
+            let mut lists = Vec::new();
+            grid.search_periodic(&team, &xs, &ys, radius, period, |_| true, &mut lists);
+            // The tiling: copy k of particle i at (xs + a lx, ys + b ly).
+            let (mut tx, mut ty, mut orig) = (Vec::new(), Vec::new(), Vec::new());
+            for a in -1..=1 {
+                for b in -1..=1 {
+                    for i in 0..n {
+                        tx.push(xs[i] + a as f64 * period.lx);
+                        ty.push(ys[i] + b as f64 * period.ly);
+                        orig.push(i);
+                    }
+                }
+            }
+            let centre = 4 * n; // (a, b) = (0, 0)
+            let mut tgrid = CellGrid::default();
+            let mut torder = Vec::new();
+            tgrid.sort(&team, &tx, &ty, radius, &mut torder);
+            let txs: Vec<f64> = torder.iter().map(|&o| tx[o as usize]).collect();
+            let tys: Vec<f64> = torder.iter().map(|&o| ty[o as usize]).collect();
+            let mut tlists = Vec::new();
+            tgrid.search(&team, &txs, &tys, radius, |_| true, &mut tlists);
+            let mut pairs = 0;
+            for (k, &o) in torder.iter().enumerate() {
+                let o = o as usize;
+                if !(centre..centre + n).contains(&o) {
+                    continue;
+                }
+                let i = orig[o];
+                let mut want: Vec<u32> =
+                    tlists[k].iter().map(|&t| orig[torder[t as usize] as usize] as u32).collect();
+                want.sort_unstable();
+                assert_eq!(lists[i], want, "particle {i} at ({}, {})", xs[i], ys[i]);
+                for &t in &tlists[k] {
+                    let j = orig[torder[t as usize] as usize];
+                    let (dx, dy) = period.nearest(xs[i] - xs[j], ys[i] - ys[j]);
+                    assert!((dx - (txs[k] - txs[t as usize])).abs() < 1e-12);
+                    assert!((dy - (tys[k] - tys[t as usize])).abs() < 1e-12);
+                }
+                pairs += lists[i].len();
+            }
+            assert!(pairs > 5 * n, "{pairs} pairs");
+        }
     }
 
     #[test]

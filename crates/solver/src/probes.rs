@@ -58,6 +58,7 @@ pub fn main_body(
     y: &[f64],
     candidates: &[Vec<u32>],
     dr: f64,
+    period: Option<crate::neighbours::Period>,
 ) -> Vec<bool> {
     let n = x.len();
     let mut comp = Components::new(n);
@@ -69,7 +70,7 @@ pub fn main_body(
         for &j in &candidates[i] {
             let j = j as usize;
             if j > i && kind[j] == ParticleKind::Fluid {
-                let (dx, dy) = (x[i] - x[j], y[i] - y[j]);
+                let (dx, dy) = crate::neighbours::separation(period, x[i] - x[j], y[i] - y[j]);
                 if dx * dx + dy * dy < link2 {
                     comp.union(i as u32, j as u32);
                 }
@@ -189,7 +190,7 @@ mod tests {
         let candidates: Vec<Vec<u32>> = (0..n)
             .map(|i| (0..n as u32).filter(|&j| j as usize != i).collect())
             .collect();
-        let body = main_body(&kind, &x, &y, &candidates, dr);
+        let body = main_body(&kind, &x, &y, &candidates, dr, None);
         assert_eq!(body.iter().filter(|b| **b).count(), 50);
         assert!((front(&x, &body, dr) - 0.1).abs() < 1e-12);
         assert!((height_at(&x, &y, &body, 0.05, dr) - 0.05).abs() < 1e-12);

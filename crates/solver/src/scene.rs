@@ -39,6 +39,12 @@ pub struct Tank {
     /// What happens to water that leaves the tank over its walls.
     #[serde(default)]
     pub outflow: Outflow,
+    /// Periodic in x and y: no walls, the box `length_m` x `height_m` is
+    /// one period each way (neighbours across the seams; no free surface;
+    /// the pressure level is fixed by a zero mean). The column must fill
+    /// the box, and the box must hold a whole number of spacings each way.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub periodic: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
@@ -59,6 +65,79 @@ pub struct Column {
     /// Left edge of the column (m); 0 puts it against the left wall.
     #[serde(default)]
     pub x0_m: f64,
+    /// Shape of the column's top (default flat at `height_m`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<Surface>,
+    /// Initial velocity (and pressure) field (default: at rest, p = 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<InitialVelocity>,
+}
+
+/// The top of the water column: flat at `height_m`, or
+/// y = height_m + amplitude_m cos(2 pi (x - x0_m) / wavelength_m). A
+/// lattice column holds the sites whose centre is below the profile, so
+/// its top is the profile to within half a spacing.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Surface {
+    Flat,
+    Cosine {
+        amplitude_m: f64,
+        wavelength_m: f64,
+    },
+}
+
+impl Surface {
+    /// Height of the top at x (m), for a column of mean height `height`
+    /// whose left edge is `x0`.
+    pub fn top(&self, height: f64, x0: f64, x: f64) -> f64 {
+        match self {
+            Surface::Flat => height,
+            Surface::Cosine {
+                amplitude_m,
+                wavelength_m,
+            } => height + amplitude_m * (2.0 * std::f64::consts::PI * (x - x0) / wavelength_m).cos(),
+        }
+    }
+}
+
+/// Initial velocity field of the fluid.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialVelocity {
+    /// At rest.
+    Rest,
+    /// The Taylor-Green vortex at t = 0, k = 2 pi / wavelength_m:
+    /// u = -U cos(k x) sin(k y), v = U sin(k x) cos(k y),
+    /// p = -rho U^2 / 4 (cos(2 k x) + cos(2 k y)).
+    TaylorGreen {
+        speed_m_s: f64,
+        wavelength_m: f64,
+    },
+}
+
+impl InitialVelocity {
+    /// (u, v, p) at (x, y) and time t of the exact solution (decaying with
+    /// the kinematic viscosity nu; at rest: zeros).
+    pub fn exact(&self, x: f64, y: f64, t: f64, nu: f64, rho: f64) -> (f64, f64, f64) {
+        match self {
+            InitialVelocity::Rest => (0.0, 0.0, 0.0),
+            InitialVelocity::TaylorGreen {
+                speed_m_s,
+                wavelength_m,
+            } => {
+                let k = 2.0 * std::f64::consts::PI / wavelength_m;
+                let f = (-2.0 * nu * k * k * t).exp();
+                let u = -speed_m_s * (k * x).cos() * (k * y).sin() * f;
+                let v = speed_m_s * (k * x).sin() * (k * y).cos() * f;
+                let p = -rho * speed_m_s * speed_m_s / 4.0
+                    * ((2.0 * k * x).cos() + (2.0 * k * y).cos())
+                    * f
+                    * f;
+                (u, v, p)
+            }
+        }
+    }
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
@@ -508,6 +587,68 @@ impl Scene {
                 c.height_m, t.height_m
             ),
         );
+        if let Some(Surface::Cosine {
+            amplitude_m,
+            wavelength_m,
+        }) = &c.surface
+        {
+            need(
+                amplitude_m.is_finite() && *amplitude_m >= 0.0 && *amplitude_m < c.height_m,
+                "column.surface.amplitude_m",
+                format!(
+                    "is {amplitude_m}; allowed: 0 <= amplitude_m < column.height_m = {}",
+                    c.height_m
+                ),
+            );
+            need(
+                pos(*wavelength_m),
+                "column.surface.wavelength_m",
+                format!("is {wavelength_m}; allowed: > 0"),
+            );
+            need(
+                c.height_m + amplitude_m <= t.height_m + 1e-12,
+                "column.surface.amplitude_m",
+                format!(
+                    "the crest, {} m, is above the tank height {} m",
+                    c.height_m + amplitude_m,
+                    t.height_m
+                ),
+            );
+        }
+        if let Some(InitialVelocity::TaylorGreen {
+            speed_m_s,
+            wavelength_m,
+        }) = &c.velocity
+        {
+            need(
+                speed_m_s.is_finite() && speed_m_s.abs() <= 100.0,
+                "column.velocity.speed_m_s",
+                format!("is {speed_m_s}; allowed: |speed_m_s| <= 100"),
+            );
+            need(
+                pos(*wavelength_m),
+                "column.velocity.wavelength_m",
+                format!("is {wavelength_m}; allowed: > 0"),
+            );
+        }
+        if t.periodic {
+            let fills = c.x0_m == 0.0
+                && (c.width_m - t.length_m).abs() < 1e-12
+                && (c.height_m - t.height_m).abs() < 1e-12
+                && matches!(c.surface, None | Some(Surface::Flat));
+            need(
+                fills,
+                "tank.periodic",
+                "a periodic box must be filled by a flat column: column.x0_m = 0, \
+                 column.width_m = tank.length_m, column.height_m = tank.height_m"
+                    .into(),
+            );
+            need(
+                self.gate.kind == GateKind::None && self.obstacles.is_empty(),
+                "tank.periodic",
+                "a periodic box has no gate and no obstacles".into(),
+            );
+        }
         match self.gate.kind {
             GateKind::Lifted => {
                 let s = self.gate.speed_m_s.unwrap_or(f64::NAN);
@@ -740,6 +881,17 @@ impl Scene {
                 c.height_m,
                 min_side / 4.0
             )));
+        }
+        if self.tank.periodic {
+            for (what, side) in [("length_m", self.tank.length_m), ("height_m", self.tank.height_m)] {
+                let n = side / spacing_m;
+                if (n - n.round()).abs() > 1e-6 * n.max(1.0) || n.round() < 8.0 {
+                    return Err(bad(format!(
+                        "{spacing_m} m does not divide the periodic box's {what} = {side} m into a \
+                         whole number (at least 8) of spacings"
+                    )));
+                }
+            }
         }
         let cells = (self.tank.length_m / spacing_m) * (self.tank.height_m / spacing_m);
         if cells > 2.0e7 {

@@ -16,7 +16,7 @@
 use crate::geometry;
 use crate::kernel::{CubicSpline, Kernel, KernelKind, QuarticSpline, QuinticSpline, WendlandC2};
 use crate::linear_solver::{BiCgStab, SsorBiCgStab};
-use crate::neighbours::{pairs_and_density, CellGrid, Pair};
+use crate::neighbours::{pairs_and_density, CellGrid, Pair, Period};
 use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
@@ -167,6 +167,10 @@ impl<K: Kernel> Simulation<K> {
                 eta2: (0.1 * h) * (0.1 * h),
                 tank_length: layout.tank_length,
                 wall_height: layout.wall_height,
+                period: scene.tank.periodic.then_some(Period {
+                    lx: layout.tank_length,
+                    ly: layout.wall_height,
+                }),
             },
             skin,
             dummy_rows: layout.dummy_rows,
@@ -248,6 +252,10 @@ impl<K: Kernel> Simulation<K> {
 
     /// Cell sort of every array, then candidate neighbours.
     fn sort_and_search(&mut self) {
+        if let Some(period) = self.c.period {
+            self.sort_and_search_periodic(period);
+            return;
+        }
         let radius = self.search_radius();
         let ps = &mut self.particles;
         let nb = &mut self.nb;
@@ -263,6 +271,40 @@ impl<K: Kernel> Simulation<K> {
             &ps.y,
             radius,
             |i| kind[i] != ParticleKind::Dummy,
+            &mut nb.candidates,
+        );
+        nb.x_search.clone_from(&ps.x);
+        nb.y_search.clone_from(&ps.y);
+    }
+
+    /// The periodic box's sort and search: positions (and the step's start
+    /// positions with them) are first brought back into the box.
+    fn sort_and_search_periodic(&mut self, period: Period) {
+        let radius = self.search_radius();
+        let ps = &mut self.particles;
+        for i in 0..ps.len() {
+            let sx = period.lx * (ps.x[i] / period.lx).floor();
+            let sy = period.ly * (ps.y[i] / period.ly).floor();
+            if sx != 0.0 {
+                ps.x[i] -= sx;
+                ps.x_prev[i] -= sx;
+            }
+            if sy != 0.0 {
+                ps.y[i] -= sy;
+                ps.y_prev[i] -= sy;
+            }
+        }
+        let nb = &mut self.nb;
+        nb.grid
+            .sort_periodic(&self.team, &ps.x, &ps.y, radius, period, &mut nb.order);
+        ps.permute(&nb.order, &mut nb.scratch);
+        nb.grid.search_periodic(
+            &self.team,
+            &ps.x,
+            &ps.y,
+            radius,
+            period,
+            |_| true,
             &mut nb.candidates,
         );
         nb.x_search.clone_from(&ps.x);
@@ -288,6 +330,7 @@ impl<K: Kernel> Simulation<K> {
             self.c.eta2,
             &ps.mass,
             &self.nb.candidates,
+            self.c.period,
             &mut self.nb.pairs,
             &mut ps.rho,
         );
@@ -434,6 +477,7 @@ impl<K: Kernel> Simulation<K> {
             self.c.rho0,
             self.lattice_neighbours,
             &self.nb.pairs,
+            self.c.period,
             &mut self.particles,
             &mut self.work.div_r,
         );
@@ -444,6 +488,7 @@ impl<K: Kernel> Simulation<K> {
             &self.team,
             &self.particles,
             &self.nb.pairs,
+            self.c.period,
             &mut self.work.l,
         );
     }
@@ -462,6 +507,13 @@ impl<K: Kernel> Simulation<K> {
             &self.work.l,
             &mut self.pp.source,
         );
+        if self.c.period.is_some() {
+            // A periodic box's PPE is pure Neumann: A 1 = 0 and A is
+            // symmetric (equal masses), so A p = b has a solution only when
+            // the sources sum to zero. Remove their mean.
+            let mean = self.pp.source.iter().sum::<f64>() / self.pp.source.len().max(1) as f64;
+            self.pp.source.iter_mut().for_each(|b| *b -= mean);
+        }
     }
 
     fn assemble(&mut self) -> sprs::CsMat<f64> {
@@ -546,6 +598,13 @@ impl<K: Kernel> Simulation<K> {
                 ppe.solution[u as usize]
             };
         }
+        if self.c.period.is_some() {
+            // The level of a pure-Neumann solution is free: fix it at a zero
+            // mean (the Taylor-Green pressure's), which also keeps the warm
+            // start from drifting.
+            let mean = ps.p.iter().sum::<f64>() / ps.len().max(1) as f64;
+            ps.p.iter_mut().for_each(|p| *p -= mean);
+        }
         if self.scheme.clamp_negative_pressure {
             boundary::clamp_negative_pressure(ps);
         }
@@ -571,7 +630,7 @@ impl<K: Kernel> Simulation<K> {
         // term back would shrink dt, which raises the density-invariant
         // source ~ 1/dt^2, which raises the pressure: a runaway).
         let ps = &mut self.particles;
-        let reflect = self.scene.numerics.wall_reflection;
+        let reflect = self.scene.numerics.wall_reflection && self.c.period.is_none();
         let (length, top) = (self.c.tank_length, self.c.wall_height);
         for i in 0..ps.len() {
             if ps.kind[i] == ParticleKind::Fluid {
@@ -619,7 +678,7 @@ impl<K: Kernel> Simulation<K> {
                     format!("non-finite {which} on a {} particle", ps.kind[i].name()),
                 ));
             }
-            if ps.kind[i] != ParticleKind::Fluid {
+            if ps.kind[i] != ParticleKind::Fluid || self.c.period.is_some() {
                 continue;
             }
             let (x, y) = (ps.x[i], ps.y[i]);
@@ -709,7 +768,14 @@ impl<K: Kernel> Simulation<K> {
 
     fn sample(&mut self) -> Sample {
         let ps = &self.particles;
-        let body = probes::main_body(&ps.kind, &ps.x, &ps.y, &self.nb.candidates, self.c.dr);
+        let body = probes::main_body(
+            &ps.kind,
+            &ps.x,
+            &ps.y,
+            &self.nb.candidates,
+            self.c.dr,
+            self.c.period,
+        );
         let pr = &self.scene.probes;
         let mut values = Vec::new();
         if pr.front {

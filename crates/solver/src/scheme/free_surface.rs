@@ -12,7 +12,7 @@
 //! block of the PPE.
 
 use super::FreeSurface;
-use crate::neighbours::Pair;
+use crate::neighbours::{separation, Pair, Period};
 use crate::particles::{ParticleKind, Particles};
 use crate::team::Team;
 
@@ -24,9 +24,15 @@ pub fn mark(
     rho0: f64,
     lattice_neighbours: usize,
     pairs: &[Vec<Pair>],
+    period: Option<Period>,
     ps: &mut Particles,
     div_r: &mut Vec<f64>,
 ) {
+    if period.is_some() {
+        // A periodic box has no free surface.
+        ps.free_surface.iter_mut().for_each(|f| *f = false);
+        return;
+    }
     let min_neighbours = lattice_neighbours / 2;
     match rule {
         FreeSurface::Density { beta } => {
@@ -38,7 +44,7 @@ pub fn mark(
             }
         }
         FreeSurface::Divergence { threshold } => {
-            position_divergence(team, ps, pairs, div_r);
+            position_divergence(team, ps, pairs, period, div_r);
             for i in 0..ps.len() {
                 ps.free_surface[i] = ps.kind[i].in_ppe()
                     && (div_r[i] < threshold
@@ -54,14 +60,21 @@ pub fn mark(
 }
 
 /// div r_i = -sum_j (m_j / rho_j) r_ij . grad_i W_ij (Lee et al. 2008).
-pub fn position_divergence(team: &Team, ps: &Particles, pairs: &[Vec<Pair>], out: &mut Vec<f64>) {
+pub fn position_divergence(
+    team: &Team,
+    ps: &Particles,
+    pairs: &[Vec<Pair>],
+    period: Option<Period>,
+    out: &mut Vec<f64>,
+) {
     out.resize(ps.len(), 0.0);
     let (x, y, mass, rho) = (&ps.x, &ps.y, &ps.mass, &ps.rho);
     team.for_each_mut(out, 512, |i, d| {
         let mut s = 0.0;
         for pr in &pairs[i] {
             let j = pr.j as usize;
-            s -= mass[j] / rho[j] * ((x[i] - x[j]) * pr.gx + (y[i] - y[j]) * pr.gy);
+            let (dx, dy) = separation(period, x[i] - x[j], y[i] - y[j]);
+            s -= mass[j] / rho[j] * (dx * pr.gx + dy * pr.gy);
         }
         *d = s;
     });

@@ -6,7 +6,7 @@
 //! (not counted): their support is truncated by construction, and the
 //! inverse of a half-empty B amplifies the gradient along the normal.
 
-use crate::neighbours::Pair;
+use crate::neighbours::{separation, Pair, Period};
 use crate::particles::{ParticleKind, Particles};
 use crate::team::Team;
 use nalgebra::Matrix2;
@@ -20,6 +20,7 @@ pub fn renormalise(
     team: &Team,
     ps: &Particles,
     pairs: &[Vec<Pair>],
+    period: Option<Period>,
     l: &mut Vec<Matrix2<f64>>,
 ) -> usize {
     l.resize(ps.len(), Matrix2::identity());
@@ -33,7 +34,7 @@ pub fn renormalise(
         for pr in &pairs[i] {
             let j = pr.j as usize;
             let v = mass[j] / rho[j];
-            let (dx, dy) = (x[j] - x[i], y[j] - y[i]);
+            let (dx, dy) = separation(period, x[j] - x[i], y[j] - y[i]);
             b[(0, 0)] += v * pr.gx * dx;
             b[(0, 1)] += v * pr.gx * dy;
             b[(1, 0)] += v * pr.gy * dx;

@@ -31,9 +31,12 @@ pub struct Constants {
     pub g: f64,
     /// (0.1 h)^2, the Laplacian's regulariser (eq. 7).
     pub eta2: f64,
-    /// Inner tank length and wall height (m).
+    /// Inner tank length and wall height (m); the box of a periodic scene.
     pub tank_length: f64,
     pub wall_height: f64,
+    /// Periodic box (`tank.periodic`): separations to the nearest image,
+    /// no walls.
+    pub period: Option<crate::neighbours::Period>,
 }
 
 /// Free-surface detection (p = 0 on the particles it marks).
@@ -239,6 +242,7 @@ pub(crate) fn test_block(
         0.01 * h * h,
         &ps.mass,
         &cand,
+        None,
         &mut pairs,
         &mut rho,
     );
@@ -270,7 +274,7 @@ mod stage_tests {
         let (mut ps, pairs, _) = test_block(14, 14, dr);
         let team = Team::new(2);
         let mut l = Vec::new();
-        let fallbacks = kernel_correction::renormalise(&team, &ps, &pairs, &mut l);
+        let fallbacks = kernel_correction::renormalise(&team, &ps, &pairs, None, &mut l);
         // Only the four corners (a quarter of a support) are near-singular.
         assert_eq!(fallbacks, 4);
         let top = 13.0 * dr;
@@ -311,7 +315,7 @@ mod stage_tests {
         );
         // A free-surface particle keeps the uncorrected gradient (L = I).
         ps.free_surface[edge] = true;
-        kernel_correction::renormalise(&team, &ps, &pairs, &mut l);
+        kernel_correction::renormalise(&team, &ps, &pairs, None, &mut l);
         assert_eq!(l[edge], nalgebra::Matrix2::identity());
     }
 
@@ -322,7 +326,7 @@ mod stage_tests {
         let (mut ps, pairs, _) = test_block(n, n, dr);
         let team = Team::new(2);
         let mut div = Vec::new();
-        free_surface::position_divergence(&team, &ps, &pairs, &mut div);
+        free_surface::position_divergence(&team, &ps, &pairs, None, &mut div);
         for i in interior(&ps, n, dr) {
             assert!((div[i] - 2.0).abs() < 0.03, "interior div r = {}", div[i]);
         }
@@ -333,6 +337,7 @@ mod stage_tests {
             1000.0,
             lattice,
             &pairs,
+            None,
             &mut ps,
             &mut div,
         );
@@ -427,6 +432,7 @@ mod stage_tests {
             eta2: 0.01 * h * h,
             tank_length: 10.0,
             wall_height: 10.0,
+            period: None,
         };
         let inner = interior(&ps, n, dr);
         // Move one interior particle 0.9 dr towards its right neighbour.
@@ -459,6 +465,7 @@ mod stage_tests {
             c.eta2,
             &ps.mass,
             &cand,
+            None,
             &mut pairs2,
             &mut rho,
         );

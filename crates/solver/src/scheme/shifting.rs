@@ -25,7 +25,7 @@
 
 use super::{boundary, kernel_correction, Constants};
 use crate::kernel::Kernel;
-use crate::neighbours::Pair;
+use crate::neighbours::{separation, Pair};
 use crate::particles::{ParticleKind, Particles};
 use crate::team::Team;
 use nalgebra::Matrix2;
@@ -92,7 +92,7 @@ pub fn shift<K: Kernel>(
         let mut near_surface = fs[i];
         for pr in &pairs[i] {
             let j = pr.j as usize;
-            let (dx, dy) = (x[i] - x[j], y[i] - y[j]);
+            let (dx, dy) = separation(c.period, x[i] - x[j], y[i] - y[j]);
             let r = dx.hypot(dy);
             let tensile = 1.0 + TENSILE_R * (K::w(r, c.h) / w_dr).powi(TENSILE_N);
             let v = mass[j] / rho[j];
@@ -124,7 +124,11 @@ pub fn shift<K: Kernel>(
             dx *= cap / len;
             dy *= cap / len;
         }
-        (*sx, *sy) = boundary::shift_inside_tank(x[i], y[i], (dx, dy), length, top, gap);
+        (*sx, *sy) = if c.period.is_some() {
+            (dx, dy) // no walls
+        } else {
+            boundary::shift_inside_tank(x[i], y[i], (dx, dy), length, top, gap)
+        };
     });
     if velocity_correction {
         let (vx, vy, sx, sy) = (&ps.vx, &ps.vy, &s.dx, &s.dy);
