@@ -100,7 +100,16 @@ pub fn build<K: Kernel>(scene: &Scene, dr: f64, h: f64) -> Layout {
         }
     }
     if scene.tank.periodic {
-        return finish::<K>(scene, ps, dr, h, nx_tank as f64 * dr, ny_wall as f64 * dr, 0.0, 0);
+        return finish::<K>(
+            scene,
+            ps,
+            dr,
+            h,
+            nx_tank as f64 * dr,
+            ny_wall as f64 * dr,
+            0.0,
+            0,
+        );
     }
 
     // Tank: lattice columns i in -1-rows ..= nx_tank+rows, rows j from -1-rows
@@ -380,13 +389,19 @@ mod tests {
                 // Contiguous from the bottom, the top site below the profile
                 // and the next one above it.
                 assert!((top[c] - (count[c] as f64 - 0.5) * dr).abs() < 1e-12);
-                assert!(top[c] < profile && top[c] + dr >= profile, "dr {dr}, column {c}");
+                assert!(
+                    top[c] < profile && top[c] + dr >= profile,
+                    "dr {dr}, column {c}"
+                );
                 assert!((count[c] as f64 * dr - profile).abs() <= 0.5 * dr + 1e-12);
                 volume += count[c] as f64 * dr * dr;
             }
             // The cosine integrates to zero over the tank: the volume is the
             // flat column's to within half a spacing of depth.
-            assert!((volume / 0.02 - 1.0).abs() < 0.5 * dr / 0.1, "dr {dr}: {volume}");
+            assert!(
+                (volume / 0.02 - 1.0).abs() < 0.5 * dr / 0.1,
+                "dr {dr}: {volume}"
+            );
         }
         // `kind = "flat"` builds exactly what no surface builds.
         let flat = scene(&text("[column.surface]\nkind = \"flat\""));
@@ -428,7 +443,10 @@ mod tests {
         );
         assert!(s.validate().is_ok());
         assert!(s.validate_spacing(1.0 / 32.0).is_ok());
-        assert!(s.validate_spacing(0.03).is_err(), "not a whole number of spacings");
+        assert!(
+            s.validate_spacing(0.03).is_err(),
+            "not a whole number of spacings"
+        );
         let field = s.column.velocity.clone().unwrap();
         // The formula: central differences of u and v.
         let eps = 1e-5;

@@ -26,7 +26,7 @@ pub use output::{
     Snapshot, Stage, StageTimes, Stat, StepRecord, Summary,
 };
 pub use particles::ParticleKind;
-pub use scene::{Scene, SceneError};
+pub use scene::{InitialVelocity, Scene, SceneError, Surface};
 pub use solver::run;
 
 /// Solver version recorded in every summary and hashed into case ids.

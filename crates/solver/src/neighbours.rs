@@ -260,7 +260,8 @@ impl CellGrid {
                 let ry = (cy + ny + oy - 2) % ny;
                 for ox in 0..5 {
                     let c = ry * nx + (cx + nx + ox - 2) % nx;
-                    let (start, end) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+                    let (start, end) =
+                        (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
                     for j in start..end {
                         if j == i {
                             continue;
@@ -441,8 +442,10 @@ mod tests {
                     continue;
                 }
                 let i = orig[o];
-                let mut want: Vec<u32> =
-                    tlists[k].iter().map(|&t| orig[torder[t as usize] as usize] as u32).collect();
+                let mut want: Vec<u32> = tlists[k]
+                    .iter()
+                    .map(|&t| orig[torder[t as usize] as usize] as u32)
+                    .collect();
                 want.sort_unstable();
                 assert_eq!(lists[i], want, "particle {i} at ({}, {})", xs[i], ys[i]);
                 for &t in &tlists[k] {

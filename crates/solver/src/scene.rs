@@ -81,10 +81,7 @@ pub struct Column {
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Surface {
     Flat,
-    Cosine {
-        amplitude_m: f64,
-        wavelength_m: f64,
-    },
+    Cosine { amplitude_m: f64, wavelength_m: f64 },
 }
 
 impl Surface {
@@ -96,7 +93,9 @@ impl Surface {
             Surface::Cosine {
                 amplitude_m,
                 wavelength_m,
-            } => height + amplitude_m * (2.0 * std::f64::consts::PI * (x - x0) / wavelength_m).cos(),
+            } => {
+                height + amplitude_m * (2.0 * std::f64::consts::PI * (x - x0) / wavelength_m).cos()
+            }
         }
     }
 }
@@ -110,10 +109,7 @@ pub enum InitialVelocity {
     /// The Taylor-Green vortex at t = 0, k = 2 pi / wavelength_m:
     /// u = -U cos(k x) sin(k y), v = U sin(k x) cos(k y),
     /// p = -rho U^2 / 4 (cos(2 k x) + cos(2 k y)).
-    TaylorGreen {
-        speed_m_s: f64,
-        wavelength_m: f64,
-    },
+    TaylorGreen { speed_m_s: f64, wavelength_m: f64 },
 }
 
 impl InitialVelocity {
@@ -363,6 +359,15 @@ pub struct Numerics {
     /// pressure pulls particles into clumps: the tensile instability).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clamp_negative_pressure: Option<bool>,
+    /// Periodic box only: the mean pressure (Pa), the free level of its
+    /// pure-Neumann PPE. 0 by default; a positive level is a background
+    /// pressure (the symmetric gradient then pushes clumping pairs apart).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub periodic_pressure_level_pa: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 fn d_div_r() -> f64 {
@@ -485,6 +490,7 @@ impl Default for Numerics {
             shifting_max_dr: d_shift_cap(),
             shifting_velocity_correction: true,
             clamp_negative_pressure: None,
+            periodic_pressure_level_pa: 0.0,
         }
     }
 }
@@ -853,6 +859,15 @@ impl Scene {
             "numerics.shifting_max_dr",
             format!("is {}; allowed: 0 < cap <= 0.5 spacings", n.shifting_max_dr),
         );
+        need(
+            n.periodic_pressure_level_pa.is_finite()
+                && (n.periodic_pressure_level_pa == 0.0 || self.tank.periodic),
+            "numerics.periodic_pressure_level_pa",
+            format!(
+                "is {}; allowed: a finite pressure, and only with tank.periodic = true",
+                n.periodic_pressure_level_pa
+            ),
+        );
         if errs.is_empty() {
             Ok(())
         } else {
@@ -883,7 +898,10 @@ impl Scene {
             )));
         }
         if self.tank.periodic {
-            for (what, side) in [("length_m", self.tank.length_m), ("height_m", self.tank.height_m)] {
+            for (what, side) in [
+                ("length_m", self.tank.length_m),
+                ("height_m", self.tank.height_m),
+            ] {
                 let n = side / spacing_m;
                 if (n - n.round()).abs() > 1e-6 * n.max(1.0) || n.round() < 8.0 {
                     return Err(bad(format!(

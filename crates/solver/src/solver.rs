@@ -599,11 +599,12 @@ impl<K: Kernel> Simulation<K> {
             };
         }
         if self.c.period.is_some() {
-            // The level of a pure-Neumann solution is free: fix it at a zero
-            // mean (the Taylor-Green pressure's), which also keeps the warm
-            // start from drifting.
+            // The level of a pure-Neumann solution is free: fix its mean at
+            // `numerics.periodic_pressure_level_pa` (0: the Taylor-Green
+            // pressure's), which also keeps the warm start from drifting.
             let mean = ps.p.iter().sum::<f64>() / ps.len().max(1) as f64;
-            ps.p.iter_mut().for_each(|p| *p -= mean);
+            let shift = mean - self.scene.numerics.periodic_pressure_level_pa;
+            ps.p.iter_mut().for_each(|p| *p -= shift);
         }
         if self.scheme.clamp_negative_pressure {
             boundary::clamp_negative_pressure(ps);

@@ -131,14 +131,16 @@ pub fn sweep_combinations(
 /// Every case of a study (quick: the quick spacings only), checked against
 /// the solver's own scene and spacing rules before anything runs.
 pub fn plan(study: &Study, quick: bool) -> Result<Vec<Case>, StudyErrors> {
-    let spacings = if quick {
-        &study.quick_spacings_m
-    } else {
-        &study.spacings_m
-    };
     let mut cases = Vec::new();
     let mut errs = Vec::new();
     for (ei, exp) in study.experiments.iter().enumerate() {
+        let spacings = if quick {
+            exp.quick_spacings_m
+                .as_ref()
+                .unwrap_or(&study.quick_spacings_m)
+        } else {
+            exp.spacings_m.as_ref().unwrap_or(&study.spacings_m)
+        };
         for combo in sweep_combinations(&study.sweeps) {
             let mut table = exp.base.clone();
             for (k, v) in &combo {

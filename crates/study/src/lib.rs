@@ -22,6 +22,7 @@ pub mod runner;
 pub mod slurm;
 pub mod spec;
 pub mod store;
+pub mod verification;
 
 use crate::analysis::ResultRow;
 use crate::runner::{CaseResult, Outcome, RunFn};
@@ -289,6 +290,30 @@ pub fn run_study_with(
                 Err(e) => eprintln!("warning: case folder {} unreadable: {e}", c.id),
             }
         }
+    }
+    if study.experiments.iter().any(|e| e.exact.is_some()) {
+        // A verification study: measures against exact solutions
+        // (`verification.rs`), not scores against references.
+        let report = verification::write_report(
+            &verification::VerificationInput {
+                study: &study,
+                quick: opts.quick,
+                cases: &cases,
+                data: &data,
+                failures: &failures,
+                results: &results,
+                invocation_wall_s: start.elapsed().as_secs_f64(),
+            },
+            &out_dir,
+        )?;
+        return Ok(StudyOutcome {
+            out_dir,
+            report: Some(report),
+            rows: Vec::new(),
+            cases: results,
+            planned: cases.len(),
+            wall_s: start.elapsed().as_secs_f64(),
+        });
     }
     let rows = analysis::result_rows(&study, &cases, &data, &failures);
     let mut df = results::results_frame(&rows)?;

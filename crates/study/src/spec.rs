@@ -73,6 +73,14 @@ struct RawExperiment {
     paper: PaperLinks,
     #[serde(rename = "probe", default)]
     probes: Vec<RawProbe>,
+    /// This experiment's spacings, instead of the study's.
+    #[serde(default)]
+    spacings_m: Option<Vec<f64>>,
+    #[serde(default)]
+    quick_spacings_m: Option<Vec<f64>>,
+    /// An exact solution to verify against (`crate::verification`).
+    #[serde(default)]
+    exact: Option<crate::verification::Exact>,
 }
 
 /// Where the paper's numbers for an experiment are in paper_tables.json.
@@ -449,6 +457,11 @@ pub struct Experiment {
     pub fixed_overrides: Vec<(String, toml::Value)>,
     pub paper: PaperLinks,
     pub probes: Vec<ProbeSpec>,
+    /// Spacings of this experiment when it has its own (else the study's).
+    pub spacings_m: Option<Vec<f64>>,
+    pub quick_spacings_m: Option<Vec<f64>>,
+    /// The exact solution its cases are verified against, if any.
+    pub exact: Option<crate::verification::Exact>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -955,6 +968,16 @@ impl Study {
                 fixed_overrides: fixed,
                 paper: re.paper.clone(),
                 probes,
+                spacings_m: re.spacings_m.clone(),
+                quick_spacings_m: re.quick_spacings_m.clone().or_else(|| {
+                    re.spacings_m.as_ref().map(|s| {
+                        let mut s = s.clone();
+                        s.sort_by(|a, b| b.total_cmp(a));
+                        s.truncate(2);
+                        s
+                    })
+                }),
+                exact: re.exact.clone(),
             });
         }
         if !errs.is_empty() {

@@ -18,6 +18,7 @@ use crate::team::Team;
 
 /// Set `ps.free_surface` (dummies copy their wall particle's mark);
 /// `div_r` is scratch, and holds div r after a divergence test.
+#[allow(clippy::too_many_arguments)]
 pub fn mark(
     team: &Team,
     rule: FreeSurface,
