@@ -194,9 +194,9 @@ pub fn zero_crossings(t: &[f64], v: &[f64], level: f64) -> Vec<f64> {
 }
 
 /// The standing wave's period and decay rate from a wall elevation record
-/// h(t): the level is the mean over whole half periods (first to last
-/// crossing of the record mean, iterated once), the period 2 (t_last -
-/// t_first) / (n - 1) over the n crossings, the decay rate minus the
+/// h(t): the level is the mean over whole periods (from the first crossing
+/// to the last one in the same direction, iterated twice), the period
+/// 2 (t_m - t_0) / m over those m half periods, the decay rate minus the
 /// least-squares slope of ln |extremum| between successive crossings.
 /// Crossings closer than a quarter of `period_guess` are one crossing
 /// (particle noise), the first kept.
@@ -231,17 +231,26 @@ pub fn wave_measures(
     let Some(mut level) = mean_of(t[0], t[n - 1]) else {
         return (None, None, "no finite samples".into());
     };
+    // Whole periods only: the first crossing and the last one in the same
+    // direction (an even number of half periods), so that a level slightly
+    // off shifts both alike.
+    let whole = |c: &[f64]| (c.len().saturating_sub(1) / 2) * 2;
     let mut c = dedup(zero_crossings(&t[..n], &h[..n], level));
-    if c.len() >= 3 {
-        if let Some(l) = mean_of(c[0], c[c.len() - 1]) {
+    for _ in 0..2 {
+        let m = whole(&c);
+        if m < 2 {
+            break;
+        }
+        if let Some(l) = mean_of(c[0], c[m]) {
             level = l;
             c = dedup(zero_crossings(&t[..n], &h[..n], level));
         }
     }
-    if c.len() < 3 {
+    let m = whole(&c);
+    if m < 2 {
         return (None, None, format!("{} zero crossings (3 needed)", c.len()));
     }
-    let period = 2.0 * (c[c.len() - 1] - c[0]) / (c.len() - 1) as f64;
+    let period = 2.0 * (c[m] - c[0]) / m as f64;
     let (mut pt, mut pv) = (Vec::new(), Vec::new());
     for w in c.windows(2) {
         let mut best = (0.0, 0.0f64);
