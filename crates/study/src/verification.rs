@@ -1038,27 +1038,61 @@ fn case_paragraph(
     _len: f64,
 ) -> String {
     let defs = measure_defs(exact, &exp.scene);
+    let (tol, band) = (
+        inp.study.convergence.asymptotic_tolerance,
+        inp.study.convergence.order_band,
+    );
     let mut s = format!("**{}, in short.** ", exp.key);
     for (mi, d) in defs.iter().enumerate() {
         let series = series_of(inp, ei, exp, exact, mi);
-        let parts: Vec<String> = series
-            .iter()
-            .map(|((v, k), pts)| {
-                let o = orders(
-                    pts,
-                    inp.study.convergence.asymptotic_tolerance,
-                    inp.study.convergence.order_band,
-                );
-                let finest = pts.last().and_then(|p| p.m.error);
-                format!(
-                    "{} {k}: {} (finest error {})",
-                    short_variant(v),
-                    verdict(pts, &o),
-                    pct(finest)
-                )
-            })
-            .collect();
-        let _ = write!(s, "{}: {}. ", d.label, parts.join("; "));
+        let mut orders_txt = Vec::new();
+        let (mut stalls, mut none, mut asym) = (Vec::new(), Vec::new(), 0);
+        for ((v, k), pts) in &series {
+            let name = format!("{} {k}", short_variant(v));
+            let o = orders(pts, tol, band);
+            let finest = pts.last().and_then(|p| p.m.error);
+            match o.slope {
+                Some((slope, _)) => {
+                    orders_txt.push(format!("{name} {slope:.2} (finest error {})", pct(finest)))
+                }
+                None => none.push(name.clone()),
+            }
+            let last = o.pairwise.last().copied().flatten();
+            if o.slope.is_some() && last.is_none_or(|l| l < 0.3) {
+                stalls.push(name);
+            }
+            asym += usize::from(o.asymptotic);
+        }
+        let _ = write!(s, "{}: ", d.label);
+        if !orders_txt.is_empty() {
+            let _ = write!(
+                s,
+                "observed order (least-squares slope of the error over the four spacings) {}",
+                orders_txt.join(", ")
+            );
+        }
+        if !none.is_empty() {
+            let _ = write!(
+                s,
+                "; no order for {} (too few values: faults)",
+                none.join(", ")
+            );
+        }
+        if stalls.is_empty() {
+            s.push_str("; the finest pair still converges in every series with an order");
+        } else {
+            let _ = write!(
+                s,
+                "; the error stops falling (or grows) at the finest pair for {}: at h/dr = 1.2 \
+                 fixed the discretisation error does not refine away there",
+                stalls.join(", ")
+            );
+        }
+        let _ = write!(
+            s,
+            "; {asym} of {} series in the asymptotic range by the GCI check. ",
+            series.len()
+        );
     }
     s.trim_end().to_string()
 }
