@@ -196,10 +196,10 @@ pub fn zero_crossings(t: &[f64], v: &[f64], level: f64) -> Vec<f64> {
 /// The standing wave's period and decay rate from a wall elevation record
 /// h(t): the level is the mean over whole periods (from the first crossing
 /// to the last one in the same direction, iterated twice), the period
-/// 2 (t_m - t_0) / m over those m half periods, the decay rate minus the
-/// least-squares slope of ln |extremum| between successive crossings.
-/// Crossings closer than a quarter of `period_guess` are one crossing
-/// (particle noise), the first kept.
+/// 2 (t_m - t_0) / m over those m half periods, all on the record smoothed
+/// over T0 / 10; the decay rate from a least-squares damped-cosine fit of
+/// the raw record. Crossings closer than a quarter of `period_guess` are
+/// one crossing (particle noise), the first kept.
 pub fn wave_measures(
     t: &[f64],
     h: &[f64],
@@ -209,6 +209,11 @@ pub fn wave_measures(
     if n < 10 {
         return (None, None, "too few samples".into());
     }
+    // Particle noise off first: a centred moving average of width T0 / 10
+    // (it scales a sinusoid by sinc(pi / 10) = 0.98 and shifts no crossing).
+    let raw = h;
+    let hs = smooth(&t[..n], &h[..n], 0.1 * period_guess);
+    let h = hs.as_slice();
     let dedup = |c: Vec<f64>| {
         let mut out: Vec<f64> = Vec::new();
         for x in c {
@@ -251,33 +256,120 @@ pub fn wave_measures(
         return (None, None, format!("{} zero crossings (3 needed)", c.len()));
     }
     let period = 2.0 * (c[m] - c[0]) / m as f64;
-    let (mut pt, mut pv) = (Vec::new(), Vec::new());
-    for w in c.windows(2) {
-        let mut best = (0.0, 0.0f64);
-        for k in 0..n {
-            if t[k] > w[0] && t[k] < w[1] && (h[k] - level).abs() > best.1 {
-                best = (t[k], (h[k] - level).abs());
-            }
-        }
-        if best.1 > 0.0 {
-            pt.push(best.0);
-            pv.push(best.1.ln());
-        }
-    }
-    let decay = if pt.len() >= 2 {
-        let m = pt.len() as f64;
-        let (mx, my) = (pt.iter().sum::<f64>() / m, pv.iter().sum::<f64>() / m);
-        let sxx: f64 = pt.iter().map(|x| (x - mx).powi(2)).sum();
-        let sxy: f64 = pt.iter().zip(&pv).map(|(x, y)| (x - mx) * (y - my)).sum();
-        (sxx > 0.0).then(|| -sxy / sxx)
-    } else {
-        None
-    };
+    // The decay rate: a least-squares fit of c + A exp(-gamma t) cos(omega t
+    // + phi) to the raw record (extrema of a noisy record are biased up).
+    let fit = fit_damped_cosine(&t[..n], &raw[..n], 2.0 * PI / period_guess);
     (
         Some(period),
-        decay,
-        format!("{} crossings, {} extrema", c.len(), pt.len()),
+        fit.map(|f| f.1),
+        format!(
+            "{} crossings; fit: T {} s",
+            c.len(),
+            fit.map_or("-".into(), |f| format!("{:.5}", 2.0 * PI / f.0))
+        ),
     )
+}
+
+/// Centred moving average over the samples within width / 2 of each.
+pub fn smooth(t: &[f64], v: &[f64], width: f64) -> Vec<f64> {
+    let n = t.len().min(v.len());
+    let (mut lo, mut hi, mut sum) = (0usize, 0usize, 0.0);
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        while hi < n && t[hi] <= t[k] + 0.5 * width {
+            sum += v[hi];
+            hi += 1;
+        }
+        while t[lo] < t[k] - 0.5 * width {
+            sum -= v[lo];
+            lo += 1;
+        }
+        out.push(sum / (hi - lo) as f64);
+    }
+    out
+}
+
+/// Least-squares fit of c + exp(-gamma t) (a cos(omega t) + b sin(omega t))
+/// over omega in 0.5 .. 1.5 omega_guess and gamma in -2 .. 8 1/s (a grid,
+/// then four refinements around the best); returns (omega, gamma).
+pub fn fit_damped_cosine(t: &[f64], v: &[f64], omega_guess: f64) -> Option<(f64, f64)> {
+    let pts: Vec<(f64, f64)> = t
+        .iter()
+        .zip(v)
+        .filter(|(t, v)| t.is_finite() && v.is_finite())
+        .map(|(t, v)| (*t, *v))
+        .collect();
+    if pts.len() < 10 {
+        return None;
+    }
+    let residual = |omega: f64, gamma: f64| -> f64 {
+        // Normal equations of the three basis functions.
+        let mut m = [[0.0f64; 3]; 3];
+        let mut r = [0.0f64; 3];
+        for &(t, v) in &pts {
+            let e = (-gamma * t).exp();
+            let b = [1.0, e * (omega * t).cos(), e * (omega * t).sin()];
+            for i in 0..3 {
+                r[i] += b[i] * v;
+                for j in 0..3 {
+                    m[i][j] += b[i] * b[j];
+                }
+            }
+        }
+        let Some(x) = solve3(m, r) else {
+            return f64::INFINITY;
+        };
+        pts.iter()
+            .map(|&(t, v)| {
+                let e = (-gamma * t).exp();
+                let f = x[0] + e * (x[1] * (omega * t).cos() + x[2] * (omega * t).sin());
+                (v - f).powi(2)
+            })
+            .sum()
+    };
+    let (mut w0, mut w1, mut g0, mut g1) = (0.5 * omega_guess, 1.5 * omega_guess, -2.0, 8.0);
+    let mut best = (f64::INFINITY, omega_guess, 0.0);
+    for _ in 0..5 {
+        let (nw, ng) = (60, 40);
+        for a in 0..=nw {
+            let w = w0 + (w1 - w0) * a as f64 / nw as f64;
+            for b in 0..=ng {
+                let g = g0 + (g1 - g0) * b as f64 / ng as f64;
+                let r = residual(w, g);
+                if r < best.0 {
+                    best = (r, w, g);
+                }
+            }
+        }
+        let (dw, dg) = (2.0 * (w1 - w0) / nw as f64, 2.0 * (g1 - g0) / ng as f64);
+        (w0, w1, g0, g1) = (best.1 - dw, best.1 + dw, best.2 - dg, best.2 + dg);
+    }
+    best.0.is_finite().then_some((best.1, best.2))
+}
+
+fn solve3(mut m: [[f64; 3]; 3], mut r: [f64; 3]) -> Option<[f64; 3]> {
+    for c in 0..3 {
+        let p = (c..3).max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))?;
+        if m[p][c].abs() < 1e-300 {
+            return None;
+        }
+        m.swap(c, p);
+        r.swap(c, p);
+        for k in c + 1..3 {
+            let f = m[k][c] / m[c][c];
+            let pivot = m[c];
+            for (a, b) in m[k].iter_mut().zip(pivot).skip(c) {
+                *a -= f * b;
+            }
+            r[k] -= f * r[c];
+        }
+    }
+    let mut x = [0.0; 3];
+    for c in (0..3).rev() {
+        let s: f64 = (c + 1..3).map(|j| m[c][j] * x[j]).sum();
+        x[c] = (r[c] - s) / m[c][c];
+    }
+    Some(x)
 }
 
 /// Decay rate of the kinetic energy: minus the least-squares slope of ln E
@@ -729,6 +821,8 @@ fn figure(
         .configure_mesh()
         .x_desc("dr (m)")
         .y_desc("error against the exact value")
+        .x_labels(12)
+        .y_labels(12)
         .y_label_formatter(&|v| format!("{v:.0e}"))
         .x_label_formatter(&|v| format!("{v:.1e}"))
         .label_style(("sans-serif", 13))
@@ -813,7 +907,8 @@ pub fn write_report(inp: &VerificationInput, out_dir: &Path) -> Result<PathBuf, 
     let _ = writeln!(
         md,
         "{} cases planned, {} complete; the sum of their run times is {:.0} s ({:.1} min); \
-         this invocation ran cases for {:.0} s and took {:.0} s.\n",
+         this invocation ran cases for {:.0} s and took {:.0} s (0 for a \
+         `--report-only` run).\n",
         inp.cases.len(),
         inp.data.len(),
         total_wall,
@@ -1064,6 +1159,19 @@ fn case_paragraph(
             asym += usize::from(o.asymptotic);
         }
         let _ = write!(s, "{}: ", d.label);
+        let faulted = series
+            .values()
+            .flatten()
+            .filter(|p| p.m.note.contains("fault at"))
+            .count();
+        if faulted > 0 {
+            let _ = write!(
+                s,
+                "{faulted} of {} cases faulted before the end time (their values are over the \
+                 time reached, see the notes); ",
+                series.values().map(|v| v.len()).sum::<usize>()
+            );
+        }
         if !orders_txt.is_empty() {
             let _ = write!(
                 s,
@@ -1078,13 +1186,17 @@ fn case_paragraph(
                 none.join(", ")
             );
         }
-        if stalls.is_empty() {
+        if orders_txt.is_empty() {
+            // nothing more to say
+        } else if stalls.is_empty() {
             s.push_str("; the finest pair still converges in every series with an order");
         } else {
             let _ = write!(
                 s,
-                "; the error stops falling (or grows) at the finest pair for {}: at h/dr = 1.2 \
-                 fixed the discretisation error does not refine away there",
+                "; the error stops falling (or grows) at the finest pair for {}: consistent \
+                 with a floor of the particle-sum error, which depends on dr / h and is not \
+                 reduced at h/dr = 1.2 fixed (these data alone cannot tell it from noise in \
+                 the measure)",
                 stalls.join(", ")
             );
         }
