@@ -4,7 +4,8 @@
 
 use crate::child::{run_child, CaseSpec, ChildResult};
 use crate::profile::{self, Profile};
-use crate::reference::{parse_table, read_columns};
+use crate::reference::parse_table;
+use isph_harness::reference::{RefTable, TimeUnit, ValueUnit, Window};
 use crate::stats::{self, Comparison, THRESHOLDS};
 use isph_solver::KernelKind;
 use std::fmt::Write as _;
@@ -39,10 +40,10 @@ pub struct FrontReference {
     pub file: &'static str,
     pub time_column: &'static str,
     pub value_column: &'static str,
-    /// Reference time = t_s * time_factor.
-    pub dimensionless_time: bool,
-    /// Reference value = x_m / L (else metres).
-    pub value_over_l: bool,
+    pub time_unit: TimeUnit,
+    pub value_unit: ValueUnit,
+    /// The valid part (a surge front: short of the right wall).
+    pub window: Window,
     pub note: &'static str,
 }
 
@@ -62,12 +63,22 @@ pub struct BenchCase {
     pub overrides: Vec<String>,
 }
 
+const SHORT_OF_THE_WALL: Window = Window {
+    t_min: None,
+    t_max: None,
+    value_min: None,
+    value_max: None,
+    below_right_wall: true,
+    why: String::new(),
+};
+
 const KO_FRONT: FrontReference = FrontReference {
     file: "reference_data/koshizuka_oka_1996_front_exp.csv",
     time_column: "T",
     value_column: "Z",
-    dimensionless_time: true,
-    value_over_l: true,
+    time_unit: TimeUnit::SqrtLOver2g,
+    value_unit: ValueUnit::L,
+    window: SHORT_OF_THE_WALL,
     note: "Koshizuka & Oka (1996) experiment, T = t sqrt(2g/L), Z = x/L, while Z < 4 (right wall)",
 };
 
@@ -75,8 +86,9 @@ const CRUCHAGA_FRONT: FrontReference = FrontReference {
     file: "reference_data/cruchaga_2007_front_photo_estimates.csv",
     time_column: "t_s",
     value_column: "x_m_v1",
-    dimensionless_time: false,
-    value_over_l: false,
+    time_unit: TimeUnit::Seconds,
+    value_unit: ValueUnit::Metres,
+    window: SHORT_OF_THE_WALL,
     note:
         "Cruchaga et al. (2007) photo estimates x_m_v1 vs t_s, ROUGH, while x < 0.42 m (right wall)",
 };
@@ -299,29 +311,27 @@ struct WindowedReference {
     v: Vec<f64>,
 }
 
+/// The (time, value) columns of a reference CSV.
+fn read_reference(root: &Path, refr: &FrontReference) -> Result<(Vec<f64>, Vec<f64>), String> {
+    RefTable::load(&root.join(refr.file))
+        .and_then(|t| t.series(refr.time_column, refr.value_column))
+        .map_err(|e| e.to_string())
+}
+
 fn windowed_reference(
     root: &Path,
     case: &BenchCase,
     scene: &isph_solver::Scene,
 ) -> Result<WindowedReference, String> {
     let refr = &case.reference;
-    let cols = read_columns(
-        &root.join(refr.file),
-        &[refr.time_column, refr.value_column],
-    )?;
-    let l = scene.column.width_m;
-    let g = scene.fluid.gravity_m_s2;
-    let time_factor = if refr.dimensionless_time {
-        (2.0 * g / l).sqrt()
-    } else {
-        1.0
-    };
-    let value_factor = if refr.value_over_l { 1.0 / l } else { 1.0 };
+    let (rt, rv) = read_reference(root, refr)?;
+    let time_factor = refr.time_unit.factor(scene);
+    let value_factor = refr.value_unit.factor(scene);
     let wall = scene.tank.length_m * value_factor;
-    let (t, v) = cols[0]
+    let (t, v) = rt
         .iter()
-        .zip(&cols[1])
-        .filter(|(_, v)| **v < wall)
+        .zip(&rv)
+        .filter(|(t, v)| refr.window.contains(**t, **v, wall))
         .map(|(t, v)| (*t, *v))
         .unzip();
     Ok(WindowedReference {
@@ -506,22 +516,11 @@ fn load1(s: &str) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-fn cpus() -> usize {
-    std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-}
+use isph_harness::date::utc_now;
+use isph_harness::machine::logical_cpus as cpus;
 
 fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|x| x.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into())
+    isph_harness::machine::cpu_model().unwrap_or_else(|| "unknown CPU".into())
 }
 
 /// Which solver the figures belong to: the source hash the binary was
@@ -562,14 +561,6 @@ fn solver_provenance(root: &Path) -> String {
     )
 }
 
-fn utc_now() -> String {
-    std::process::Command::new("date")
-        .args(["-u", "+%Y-%m-%d %H:%M:%S UTC"])
-        .output()
-        .ok()
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-        .unwrap_or_default()
-}
 
 /// Figures of one case from its repetitions.
 pub fn case_row(case: &BenchCase, runs: &[ChildResult], mre: (f64, usize)) -> CaseRow {
@@ -662,10 +653,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         scene
             .validate_spacing(c.spacing_m)
             .map_err(|e| format!("{}: {}", c.key, e.message))?;
-        read_columns(
-            &root.join(c.reference.file),
-            &[c.reference.time_column, c.reference.value_column],
-        )?;
+        read_reference(root, &c.reference)?;
         scenes.push(scene);
     }
     let mut rows = Vec::new();

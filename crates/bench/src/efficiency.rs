@@ -6,7 +6,8 @@
 //! finest run of the same settings); writes `reports/efficiency/README.md`
 //! and one PNG per experiment.
 
-use crate::reference::{parse_table, read_columns};
+use crate::reference::parse_table;
+use isph_harness::plots::register_fonts;
 use crate::stats;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -185,9 +186,10 @@ pub fn finest_of(points: &[Point]) -> Vec<usize> {
 }
 
 fn front_series(dir: &Path) -> Option<(Vec<f64>, Vec<f64>)> {
-    let c = read_columns(&dir.join("timeseries.csv"), &["t_s", "front_x_m"]).ok()?;
-    let mut it = c.into_iter();
-    Some((it.next()?, it.next()?))
+    let (names, mut columns) = isph_io::read_timeseries(&dir.join("timeseries.csv")).ok()?;
+    let k = names.iter().position(|n| n == "front_x_m")?;
+    let front = std::mem::take(&mut columns[k]);
+    Some((std::mem::take(&mut columns[0]), front))
 }
 
 /// Fill `self_pct`: the front's RMS difference from the finest run of the
@@ -216,16 +218,6 @@ pub fn fill_self_errors(points: &mut [Point]) {
                 stats::nrms_diff_pct(&a.0, &a.1, &b.0, &b.1, |t, v| t < t_cut && v < wall);
         }
     }
-}
-
-static FONT: std::sync::Once = std::sync::Once::new();
-
-fn register_fonts() {
-    FONT.call_once(|| {
-        plotters::style::register_font("sans-serif", FontStyle::Normal, ttf_noto_sans::REGULAR)
-            .map_err(|_| "invalid font")
-            .expect("the embedded Noto Sans font is valid");
-    });
 }
 
 const COLORS: [RGBColor; 4] = [

@@ -39,45 +39,7 @@ pub fn us_per_particle_step(wall_s: f64, particles: usize, steps: usize) -> f64 
     wall_s * 1e6 / (particles as f64 * steps as f64)
 }
 
-/// Linear interpolation of (t, v) at `x`; None outside [t_first, t_last].
-pub fn interp(t: &[f64], v: &[f64], x: f64) -> Option<f64> {
-    if t.is_empty() || !x.is_finite() || x < t[0] || x > t[t.len() - 1] {
-        return None;
-    }
-    let k = t.partition_point(|&ti| ti <= x);
-    if k == 0 {
-        return Some(v[0]);
-    }
-    if k >= t.len() {
-        return Some(v[t.len() - 1]);
-    }
-    let (t0, t1, v0, v1) = (t[k - 1], t[k], v[k - 1], v[k]);
-    if t1 == t0 {
-        return Some(v1);
-    }
-    Some(v0 + (x - t0) / (t1 - t0) * (v1 - v0))
-}
-
-/// Mean relative error in percent (METHOD.md eq. 20) of a model series
-/// against reference points: the model is interpolated linearly onto the
-/// reference times; reference points outside the model's time span or with
-/// a zero value are left out. Returns (MRE %, points used); NaN if none.
-pub fn mre_pct(model_t: &[f64], model_v: &[f64], ref_t: &[f64], ref_v: &[f64]) -> (f64, usize) {
-    let rel: Vec<f64> = ref_t
-        .iter()
-        .zip(ref_v)
-        .filter(|(_, e)| e.is_finite() && **e != 0.0)
-        .filter_map(|(&t, &e)| interp(model_t, model_v, t).map(|m| (e - m).abs() / e.abs()))
-        .filter(|r| r.is_finite())
-        .collect();
-    if rel.is_empty() {
-        return (f64::NAN, 0);
-    }
-    (
-        rel.iter().sum::<f64>() / rel.len() as f64 * 100.0,
-        rel.len(),
-    )
-}
+pub use isph_harness::metrics::{interp, mre_pct};
 
 /// Root-mean-square difference of two series on the times of `b` where both
 /// are defined and `keep(t, b)` holds, over the range of `b` on those times,

@@ -524,6 +524,48 @@ pub fn read_timeseries(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), Inpu
     Ok((names.into_iter().map(String::from).collect(), columns))
 }
 
+/// Particles of a snapshot: (x, y, pressure, is_fluid).
+pub type SnapshotPoints = Vec<(f64, f64, f64, bool)>;
+
+fn bad_data(p: &Path, m: impl std::fmt::Display) -> std::io::Error {
+    std::io::Error::new(std::io::ErrorKind::InvalidData, format!("{}: {m}", p.display()))
+}
+
+/// A snapshot CSV (`snapshot_t<time>.csv`) -> (its time from the file
+/// name, its particles), for plotting; rows that do not parse are NaN.
+pub fn read_snapshot_points(path: &Path) -> std::io::Result<(f64, SnapshotPoints)> {
+    let text = std::fs::read_to_string(path)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| bad_data(path, "empty"))?
+        .split(',')
+        .collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| bad_data(path, format!("no column {n}")))
+    };
+    let (ck, cx, cy, cp) = (col("kind")?, col("x")?, col("y")?, col("pressure")?);
+    let mut pts = Vec::new();
+    for line in lines {
+        let c: Vec<&str> = line.split(',').collect();
+        if c.len() != header.len() {
+            continue;
+        }
+        let num = |k: usize| c[k].parse::<f64>().unwrap_or(f64::NAN);
+        pts.push((num(cx), num(cy), num(cp), c[ck] == "fluid"));
+    }
+    let t = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.rsplit("_t").next())
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or(f64::NAN);
+    Ok((t, pts))
+}
+
 /// `steps.csv` -> the step records.
 pub fn read_steps(path: &Path) -> Result<Vec<StepRecord>, InputError> {
     let text = read_text(path, "step log")?;

@@ -3,56 +3,9 @@
 //! the field, so that a user can fix it without reading Rust.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
 
-#[derive(Clone, Debug, PartialEq)]
-pub struct StudyError {
-    pub file: PathBuf,
-    /// 1-based line number, where known.
-    pub line: Option<usize>,
-    /// Dotted field path or CSV column, where known.
-    pub field: Option<String>,
-    pub message: String,
-}
+pub use isph_harness::error::InputError as StudyError;
 
-impl StudyError {
-    pub fn new(file: &Path, message: impl Into<String>) -> StudyError {
-        StudyError {
-            file: file.to_path_buf(),
-            line: None,
-            field: None,
-            message: message.into(),
-        }
-    }
-    pub fn at_line(mut self, line: usize) -> StudyError {
-        self.line = Some(line);
-        self
-    }
-    pub fn with_line(mut self, line: Option<usize>) -> StudyError {
-        self.line = line;
-        self
-    }
-    pub fn field(mut self, field: impl Into<String>) -> StudyError {
-        self.field = Some(field.into());
-        self
-    }
-}
-
-impl fmt::Display for StudyError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.file.display())?;
-        if let Some(l) = self.line {
-            write!(f, ":{l}")?;
-        }
-        write!(f, ": ")?;
-        if let Some(field) = &self.field {
-            write!(f, "field `{field}`: ")?;
-        }
-        f.write_str(&self.message)
-    }
-}
-
-impl std::error::Error for StudyError {}
 
 /// Several input errors, reported together before any case runs.
 #[derive(Clone, Debug, PartialEq)]
@@ -146,6 +99,7 @@ pub fn is_environment_failure(e: &(dyn std::error::Error + 'static)) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     #[test]
     fn full_disk_and_quota_are_environment_failures_bad_input_is_not() {

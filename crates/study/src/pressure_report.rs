@@ -255,12 +255,14 @@ pub fn section(
                         pts: mt.iter().copied().zip(mv.iter().copied()).collect(),
                         color: color(ci),
                         width: 1,
+                        dots: false,
                     });
                     full.lines.push(Line {
                         label: format!("dr = {dr} m, filtered (width {})", spec.filter_width),
                         pts: ft.into_iter().zip(fv).collect(),
                         color: color(ci),
                         width: 3,
+                        dots: false,
                     });
                 }
                 if full.lines.is_empty() {
@@ -270,13 +272,14 @@ pub fn section(
                 full.lines.push(Line {
                     label: format!("{} filtered alike", r.name),
                     pts: rft.into_iter().zip(rfv).collect(),
-                    color: plotters::style::RGBColor(0, 0, 0),
+                    color: plots::RGBColor(0, 0, 0),
                     width: 3,
+                    dots: false,
                 });
                 full.points.push(Points {
                     label: format!("{} (measured points)", r.name),
                     pts: r.t.iter().copied().zip(r.v.iter().copied()).collect(),
-                    color: plotters::style::RGBColor(0, 0, 0),
+                    color: plots::RGBColor(0, 0, 0),
                     marker: Marker::Circle,
                 });
                 let ymax = r.v.iter().copied().fold(0.0f64, f64::max);

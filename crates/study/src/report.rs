@@ -45,81 +45,18 @@ fn fo(v: Option<f64>, prec: usize) -> String {
     v.map_or("–".into(), |v| f(v, prec))
 }
 
-fn cmd(program: &str, args: &[&str]) -> Option<String> {
-    let out = std::process::Command::new(program)
-        .args(args)
-        .output()
-        .ok()?;
-    out.status
-        .success()
-        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
-}
-
-/// CPU model, logical CPUs, git commit, UTC date.
+/// CPU model, logical CPUs, memory, git commit, UTC date, solver.
 pub fn machine_facts(root: &Path) -> Vec<(String, String)> {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into());
-    let nproc = cmd("nproc", &[]).unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.to_string())
-            .unwrap_or_else(|_| "?".into())
-    });
-    let root_s = root.display().to_string();
-    let commit =
-        cmd("git", &["-C", &root_s, "rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
-    let dirty = cmd(
-        "git",
-        &[
-            "-C",
-            &root_s,
-            "status",
-            "--porcelain",
-            "--untracked-files=no",
-        ],
-    )
-    .map(|s| {
-        if s.is_empty() {
-            ""
-        } else {
-            " (working tree has uncommitted changes)"
-        }
-    })
-    .unwrap_or("");
-    let mem = std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .next()
-                .map(|l| l.split_whitespace().nth(1).unwrap_or("").to_string())
-        })
-        .and_then(|kb| kb.parse::<f64>().ok())
-        .map(|kb| format!("{:.1} GiB", kb / 1024.0 / 1024.0))
-        .unwrap_or_else(|| "?".into());
-    vec![
-        ("CPU".into(), cpu),
-        ("logical CPUs (nproc)".into(), nproc),
-        ("memory".into(), mem),
-        ("git commit".into(), format!("{commit}{dirty}")),
-        (
-            "date (UTC)".into(),
-            cmd("date", &["-u", "+%Y-%m-%d %H:%M:%S"]).unwrap_or_default(),
+    let mut v = isph_harness::machine::facts(root);
+    v.push((
+        "solver".into(),
+        format!(
+            "{} (source hash {}, part of every case id)",
+            isph_solver::SOLVER_VERSION,
+            crate::case::solver_source_hash()
         ),
-        (
-            "solver".into(),
-            format!(
-                "{} (source hash {}, part of every case id)",
-                isph_solver::SOLVER_VERSION,
-                crate::case::solver_source_hash()
-            ),
-        ),
-    ]
+    ));
+    v
 }
 
 /// The kernel of the paper-layout tables: cubic if the study has it.
@@ -278,16 +215,17 @@ fn reference_points(exp: &Experiment, probe: &str) -> (Vec<Points>, Vec<Line>) {
                 lines.push(Line {
                     label: format!("{} (peer model, not scored)", r.name),
                     pts: all,
-                    color: plotters::style::RGBColor(120, 120, 120),
+                    color: plots::RGBColor(120, 120, 120),
                     width: 1,
+                    dots: false,
                 });
                 continue;
             }
             let c = [
-                plotters::style::RGBColor(0, 0, 0),
-                plotters::style::RGBColor(150, 60, 0),
-                plotters::style::RGBColor(100, 0, 150),
-                plotters::style::RGBColor(0, 110, 110),
+                plots::RGBColor(0, 0, 0),
+                plots::RGBColor(150, 60, 0),
+                plots::RGBColor(100, 0, 150),
+                plots::RGBColor(0, 110, 110),
             ][k % 4];
             pts.push(Points {
                 label: format!("{} ({})", r.name, r.role.name()),
@@ -299,7 +237,7 @@ fn reference_points(exp: &Experiment, probe: &str) -> (Vec<Points>, Vec<Line>) {
                 pts.push(Points {
                     label: format!("{} outside its window", r.name),
                     pts: outside,
-                    color: plotters::style::RGBColor(170, 170, 170),
+                    color: plots::RGBColor(170, 170, 170),
                     marker: MARKERS[k % MARKERS.len()],
                 });
             }
@@ -354,6 +292,7 @@ fn figures(ctx: &Ctx, variant: &str, md: &mut String) -> Result<(), Box<dyn std:
                         pts: plot_series(d, &probe.name, l, g),
                         color: color(k),
                         width: 2,
+                        dots: false,
                     });
                 }
             }
@@ -393,6 +332,7 @@ fn figures(ctx: &Ctx, variant: &str, md: &mut String) -> Result<(), Box<dyn std:
                         pts: plot_series(d, &probe.name, l, g),
                         color: color(k),
                         width: 2,
+                        dots: false,
                     });
                 }
             }
@@ -431,6 +371,7 @@ fn figures(ctx: &Ctx, variant: &str, md: &mut String) -> Result<(), Box<dyn std:
                         pts: plot_series(d, &probe.name, l, g),
                         color: color(k),
                         width: 2,
+                        dots: false,
                     });
                 }
             }

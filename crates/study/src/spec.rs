@@ -4,7 +4,7 @@
 //! file, the line and the field.
 
 use crate::error::{line_of, StudyError, StudyErrors};
-use crate::reference::RefTable;
+pub use isph_harness::reference::{RefTable, TimeUnit, ValueUnit, Window};
 use isph_solver::{KernelKind, Scene};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -155,125 +155,6 @@ impl PressureSpec {
     }
 }
 
-/// The part of a reference series that is valid, in the reference's units.
-#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Window {
-    pub t_min: Option<f64>,
-    pub t_max: Option<f64>,
-    pub value_min: Option<f64>,
-    pub value_max: Option<f64>,
-    /// Keep only points whose value, in metres, is below the tank length:
-    /// a surge front only until it reaches the right wall.
-    #[serde(default)]
-    pub below_right_wall: bool,
-    /// Why the window is what it is (printed in the report).
-    #[serde(default)]
-    pub why: String,
-}
-
-/// Unit of a reference's time column.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum TimeUnit {
-    Seconds,
-    /// T = t sqrt(2g/L).
-    SqrtLOver2g,
-    /// tau = t sqrt(g/L).
-    SqrtLOverG,
-    /// t sqrt(g/H), H the column height.
-    SqrtHOverG,
-}
-
-impl TimeUnit {
-    const ALLOWED: &'static str =
-        "\"s\", \"sqrt(L/2g)\" (T = t sqrt(2g/L)), \"sqrt(L/g)\" (tau = t sqrt(g/L)), \"sqrt(H/g)\" (t sqrt(g/H), H = column height)";
-    fn parse(s: &str) -> Option<TimeUnit> {
-        match s {
-            "s" => Some(TimeUnit::Seconds),
-            "sqrt(L/2g)" => Some(TimeUnit::SqrtLOver2g),
-            "sqrt(L/g)" => Some(TimeUnit::SqrtLOverG),
-            "sqrt(H/g)" => Some(TimeUnit::SqrtHOverG),
-            _ => None,
-        }
-    }
-    /// Multiply seconds by this to get the unit (L the scene's column
-    /// width, H its height).
-    pub fn factor(self, scene: &Scene) -> f64 {
-        let (l, h, g) = (
-            scene.column.width_m,
-            scene.column.height_m,
-            scene.fluid.gravity_m_s2,
-        );
-        match self {
-            TimeUnit::Seconds => 1.0,
-            TimeUnit::SqrtLOver2g => (2.0 * g / l).sqrt(),
-            TimeUnit::SqrtLOverG => (g / l).sqrt(),
-            TimeUnit::SqrtHOverG => (g / h).sqrt(),
-        }
-    }
-    pub fn label(self) -> &'static str {
-        match self {
-            TimeUnit::Seconds => "t (s)",
-            TimeUnit::SqrtLOver2g => "T = t sqrt(2g/L)",
-            TimeUnit::SqrtLOverG => "tau = t sqrt(g/L)",
-            TimeUnit::SqrtHOverG => "t sqrt(g/H)",
-        }
-    }
-}
-
-/// Unit of a reference's value column: a length or a pressure.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ValueUnit {
-    Metres,
-    /// value / L.
-    L,
-    /// value / (2L).
-    TwoL,
-    /// Pascal.
-    Pascal,
-    /// p / (rho g H), H the column height.
-    RhoGH,
-}
-
-impl ValueUnit {
-    const ALLOWED: &'static str = "\"m\", \"L\" (value / L), \"2L\" (value / 2L) for a length probe (`..._m`); \"Pa\", \"rho g H\" (p / (rho g H), H = column height) for a pressure probe (`..._pa`)";
-    fn parse(s: &str) -> Option<ValueUnit> {
-        match s {
-            "m" => Some(ValueUnit::Metres),
-            "L" => Some(ValueUnit::L),
-            "2L" => Some(ValueUnit::TwoL),
-            "Pa" => Some(ValueUnit::Pascal),
-            "rho g H" => Some(ValueUnit::RhoGH),
-            _ => None,
-        }
-    }
-    /// A pressure (else a length).
-    pub fn is_pressure(self) -> bool {
-        matches!(self, ValueUnit::Pascal | ValueUnit::RhoGH)
-    }
-    /// Multiply the SI value (m, or Pa) by this to get the unit.
-    pub fn factor(self, scene: &Scene) -> f64 {
-        let l = scene.column.width_m;
-        match self {
-            ValueUnit::Metres | ValueUnit::Pascal => 1.0,
-            ValueUnit::L => 1.0 / l,
-            ValueUnit::TwoL => 1.0 / (2.0 * l),
-            ValueUnit::RhoGH => {
-                1.0 / (scene.fluid.density_kg_m3 * scene.fluid.gravity_m_s2 * scene.column.height_m)
-            }
-        }
-    }
-    pub fn label(self) -> &'static str {
-        match self {
-            ValueUnit::Metres => "m",
-            ValueUnit::L => "/ L",
-            ValueUnit::TwoL => "/ 2L",
-            ValueUnit::Pascal => "Pa",
-            ValueUnit::RhoGH => "p / (rho g H)",
-        }
-    }
-}
-
 /// What a reference is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Role {
@@ -327,13 +208,8 @@ impl Reference {
 
     /// Whether (t, v) is inside the declared window (tank length, L).
     fn in_window(&self, t: f64, v: f64, scene: &Scene) -> bool {
-        let w = &self.window;
         let wall = scene.tank.length_m * self.value_unit.factor(scene);
-        w.t_min.is_none_or(|a| t >= a)
-            && w.t_max.is_none_or(|b| t <= b)
-            && w.value_min.is_none_or(|a| v >= a)
-            && w.value_max.is_none_or(|b| v <= b)
-            && (!w.below_right_wall || v < wall)
+        self.window.contains(t, v, wall)
     }
 
     /// Reference points inside the valid window for a scene, less the

@@ -230,36 +230,4 @@ fn null_to_zero(v: &mut serde_json::Value) {
     }
 }
 
-/// Fluid/wall particles of a snapshot CSV for plotting: (x, y, pressure, is_fluid).
-pub fn read_snapshot_points(path: &Path) -> io::Result<(f64, crate::plots::Particles)> {
-    let text = std::fs::read_to_string(path)?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| bad(path, "empty"))?
-        .split(',')
-        .collect();
-    let col = |n: &str| {
-        header
-            .iter()
-            .position(|h| *h == n)
-            .ok_or_else(|| bad(path, format!("no column {n}")))
-    };
-    let (ck, cx, cy, cp) = (col("kind")?, col("x")?, col("y")?, col("pressure")?);
-    let mut pts = Vec::new();
-    for line in lines {
-        let c: Vec<&str> = line.split(',').collect();
-        if c.len() != header.len() {
-            continue;
-        }
-        let num = |k: usize| c[k].parse::<f64>().unwrap_or(f64::NAN);
-        pts.push((num(cx), num(cy), num(cp), c[ck] == "fluid"));
-    }
-    let t = path
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .and_then(|s| s.rsplit("_t").next())
-        .and_then(|s| s.parse::<f64>().ok())
-        .unwrap_or(f64::NAN);
-    Ok((t, pts))
-}
+pub use isph_io::run_dir::read_snapshot_points;

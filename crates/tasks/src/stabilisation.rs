@@ -321,85 +321,19 @@ pub fn read_front_reference(
     g: f64,
     wall_x: f64,
 ) -> Result<Vec<(f64, f64)>, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut rows = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let (_, head) = rows
-        .next()
-        .ok_or_else(|| format!("{}: no header line", path.display()))?;
-    let cols: Vec<&str> = head.split(',').map(str::trim).collect();
-    let (it, iz) = match (
-        cols.iter().position(|c| *c == "T"),
-        cols.iter().position(|c| *c == "Z"),
-    ) {
-        (Some(a), Some(b)) => (a, b),
-        _ => {
-            return Err(format!(
-                "{}: header `{head}` has no T and Z columns",
-                path.display()
-            ))
-        }
-    };
+    let (tt, zz) = isph_harness::reference::RefTable::load(path)
+        .and_then(|t| t.series("T", "Z"))
+        .map_err(|e| e.to_string())?;
     let unit_t = (column_width / (2.0 * g)).sqrt();
-    let mut out = Vec::new();
-    for (k, line) in rows {
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        let num = |c: usize| -> Result<f64, String> {
-            cells
-                .get(c)
-                .and_then(|v| v.parse::<f64>().ok())
-                .ok_or_else(|| format!("{}:{}: not a number in `{line}`", path.display(), k + 1))
-        };
-        let (t, x) = (num(it)? * unit_t, num(iz)? * column_width);
-        if x < wall_x {
-            out.push((t, x));
-        }
-    }
-    Ok(out)
-}
-
-/// Linear interpolation of increasing-time points at `t`; None outside.
-fn interp(pts: &[(f64, f64)], t: f64) -> Option<f64> {
-    let (first, last) = (pts.first()?, pts.last()?);
-    if t < first.0 || t > last.0 {
-        return None;
-    }
-    let k = pts.partition_point(|p| p.0 <= t);
-    if k == 0 {
-        return Some(first.1);
-    }
-    if k >= pts.len() {
-        return Some(last.1);
-    }
-    let (a, b) = (pts[k - 1], pts[k]);
-    if b.0 == a.0 {
-        return Some(b.1);
-    }
-    Some(a.1 + (t - a.0) / (b.0 - a.0) * (b.1 - a.1))
-}
-
-/// Mean relative error (%) of the model at the reference times (METHOD.md
-/// eq. 20: the model interpolated linearly; reference points outside the
-/// model's time span, or equal to 0, left out), and the points used.
-pub fn mre_pct(model: &[(f64, f64)], reference: &[(f64, f64)]) -> (f64, usize) {
-    let rel: Vec<f64> = reference
+    Ok(tt
         .iter()
-        .filter(|r| r.1 != 0.0)
-        .filter_map(|r| interp(model, r.0).map(|m| (m - r.1).abs() / r.1.abs()))
-        .filter(|v| v.is_finite())
-        .collect();
-    if rel.is_empty() {
-        (f64::NAN, 0)
-    } else {
-        (
-            rel.iter().sum::<f64>() / rel.len() as f64 * 100.0,
-            rel.len(),
-        )
-    }
+        .zip(&zz)
+        .map(|(t, z)| (t * unit_t, z * column_width))
+        .filter(|(_, x)| *x < wall_x)
+        .collect())
 }
+
+pub use isph_harness::metrics::mre_pct_of_points as mre_pct;
 
 /// The snapshot at `t` (within 1 us; snapshots land exactly on their times).
 fn snapshot_at(snaps: &[Snapshot], t: f64) -> Option<&Snapshot> {
@@ -1428,7 +1362,7 @@ fn still_figure(
         y_desc: "(p - rho0 g H) / rho0 g H (%)".into(),
         lines: vec![Line::new(name, pts, k)],
         y_range: Some((-lim, lim)),
-        ..Default::default()
+        ..Panel::fitted()
     };
     line_panels(path, &[panel(pn, a, 0), panel(sn, b, 1)], (620, 400))
 }
@@ -1565,7 +1499,7 @@ mod tests {
         assert!((r[1].1 - 3.0 * l).abs() < 1e-12);
         std::fs::write(&p, "T,X\n0,1\n").unwrap();
         let e = read_front_reference(&p, l, g, 0.584).unwrap_err();
-        assert!(e.contains("no T and Z"), "{e}");
+        assert!(e.contains("no column 'Z'"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

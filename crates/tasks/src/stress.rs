@@ -494,14 +494,6 @@ fn yes(b: bool) -> &'static str {
     }
 }
 
-pub(crate) fn fnv(bytes: &[u8], mut h: u64) -> u64 {
-    for b in bytes {
-        h ^= *b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 fn case_hash(j: &Job) -> u64 {
     let text = format!(
         "{}|{}|{}|{:?}|{:?}",
@@ -514,61 +506,12 @@ fn case_hash(j: &Job) -> u64 {
         j.settings.end_time_s,
         j.snapshot_interval,
     );
-    fnv(text.as_bytes(), 0xcbf2_9ce4_8422_2325)
+    isph_harness::hash::fnv1a64(text.as_bytes())
 }
 
-pub(crate) fn utc_now() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs() as i64)
-        .unwrap_or(0);
-    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
-        rem / 3600,
-        rem % 3600 / 60
-    )
-}
+pub(crate) use isph_harness::date::utc_now_minutes as utc_now;
+pub(crate) use isph_harness::machine::one_line as machine;
 
-pub(crate) fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, v)| v.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    let mem = std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("MemTotal:"))
-                .and_then(|l| l.split_whitespace().nth(1))
-                .and_then(|kb| kb.parse::<f64>().ok())
-        })
-        .map(|kb| format!(", {:.0} GB RAM", kb / 1024.0 / 1024.0))
-        .unwrap_or_default();
-    format!(
-        "{cpu}, {cores} logical CPUs{mem}, {} {}",
-        std::env::consts::OS,
-        std::env::consts::ARCH
-    )
-}
 
 /// Long-format rows of stress.csv: section, case, metric, value.
 #[derive(Default)]
@@ -1119,7 +1062,7 @@ fn write_report(
     // ---------------- reproducibility
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     for d in done {
-        h = fnv(&case_hash(&d.job).to_le_bytes(), h);
+        h = isph_harness::hash::fnv1a64_from(&case_hash(&d.job).to_le_bytes(), h);
     }
     let threads: Vec<usize> = done
         .iter()
@@ -1533,7 +1476,7 @@ fn section_hydro(
         x_desc: "t (s)".into(),
         y_desc: "(p - rho0 g H) / rho0 g H (%)".into(),
         lines: vec![Line::new("bottom_centre", err.clone(), 0)],
-        ..Default::default()
+        ..Panel::fitted()
     };
     let p2 = Panel {
         title: "spurious velocity".into(),
@@ -1551,7 +1494,7 @@ fn section_hydro(
                 2,
             ),
         ],
-        ..Default::default()
+        ..Panel::fitted()
     };
     let p3 = Panel {
         title: "particle disorder".into(),
@@ -1563,7 +1506,7 @@ fn section_hydro(
             Line::new("min", st.iter().map(|s| (s.t_s, s.nn_min)).collect(), 4),
         ],
         y_range: Some((0.0, 1.3)),
-        ..Default::default()
+        ..Panel::fitted()
     };
     line_panels(&figs.join("still_water.png"), &[p1, p2, p3], (520, 380))?;
     let _ = writeln!(md, "![still water](figures/still_water.png)\n");
@@ -1813,7 +1756,7 @@ fn section_cfl(
                 x_desc: "t (s)".into(),
                 y_desc: "front x (m)".into(),
                 lines: front_lines,
-                ..Default::default()
+                ..Panel::fitted()
             },
             Panel {
                 title: "total mechanical energy / initial (runaways off the top)".into(),
@@ -1821,7 +1764,7 @@ fn section_cfl(
                 y_desc: "E / E0".into(),
                 lines: energy_lines,
                 y_range: Some((0.5, 1.1)),
-                ..Default::default()
+                ..Panel::fitted()
             },
         ],
         (620, 420),
@@ -1930,7 +1873,7 @@ fn section_energy(
                 ),
             ],
             y_range: Some((0.0, 1.1)),
-            ..Default::default()
+            ..Panel::fitted()
         }
     };
     line_panels(
@@ -2095,7 +2038,7 @@ fn section_long(
                 x_desc: "t (s)".into(),
                 y_desc: "log10(KE / E0)".into(),
                 lines: vec![ke_line],
-                ..Default::default()
+                ..Panel::fitted()
             },
             Panel {
                 title: format!("free surface at t = {} s", f(end, 2)),
@@ -2110,7 +2053,7 @@ fn section_long(
                     ),
                 ],
                 y_range: Some((0.0, (2.0 * depth).max(0.01))),
-                ..Default::default()
+                ..Panel::fitted()
             },
         ],
         (620, 420),
@@ -2224,7 +2167,7 @@ fn section_harder(
             x_desc: "t (s)".into(),
             y_desc: "front x (m)".into(),
             lines,
-            ..Default::default()
+            ..Panel::fitted()
         }],
         (700, 420),
     )?;
@@ -2360,7 +2303,7 @@ fn section_sweeps(
                 x_desc: "t (s)".into(),
                 y_desc: "p (Pa)".into(),
                 lines: traces,
-                ..Default::default()
+                ..Panel::fitted()
             }],
             (900, 420),
         )?;

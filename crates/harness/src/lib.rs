@@ -1,0 +1,13 @@
+//! What `isph-study`, `isph-bench` and `isph-tasks` share, written once:
+//! figures (`plots`), interpolation and the error measures of eq. 20-21
+//! (`metrics`), reference CSV files with their units and windows
+//! (`reference`), machine facts (`machine`), the FNV hash (`hash`) and UTC
+//! dates (`date`). No polars: the bench and the stress task build without it.
+
+pub mod date;
+pub mod error;
+pub mod hash;
+pub mod machine;
+pub mod metrics;
+pub mod plots;
+pub mod reference;
