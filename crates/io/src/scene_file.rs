@@ -152,7 +152,11 @@ fn read_source(path: &Path) -> Result<(String, toml::Value), InputError> {
     }
 }
 
-fn set_path(root: &mut toml::Value, key: &str, new: toml::Value) -> Result<(), String> {
+/// Set the field at a dotted path (`numerics.cfl`, `probes.pressure[0].x_m`)
+/// of a TOML document to `new`; missing tables on the way are created, an
+/// array index must name an element that exists. The one implementation of
+/// scene overrides: `isph run --set`, study files and the stress task.
+pub fn set_path(root: &mut toml::Value, key: &str, new: toml::Value) -> Result<(), String> {
     let segs = locate::parse_path(key).ok_or_else(|| "not a dotted field path".to_string())?;
     let mut cur = root;
     for (k, seg) in segs.iter().enumerate() {
@@ -160,9 +164,10 @@ fn set_path(root: &mut toml::Value, key: &str, new: toml::Value) -> Result<(), S
         let here = locate::format_path(&segs[..k]);
         cur = match seg {
             Seg::Key(name) => {
+                let kind = cur.type_str();
                 let table = cur
                     .as_table_mut()
-                    .ok_or_else(|| format!("`{here}` is not a table"))?;
+                    .ok_or_else(|| format!("`{here}` is a {kind}, not a table"))?;
                 if last {
                     table.insert(name.clone(), new);
                     return Ok(());
@@ -174,9 +179,10 @@ fn set_path(root: &mut toml::Value, key: &str, new: toml::Value) -> Result<(), S
                 table.entry(name.clone()).or_insert(fresh)
             }
             Seg::Index(i) => {
+                let kind = cur.type_str();
                 let array = cur
                     .as_array_mut()
-                    .ok_or_else(|| format!("`{here}` is not an array"))?;
+                    .ok_or_else(|| format!("`{here}` is a {kind}, not an array"))?;
                 let len = array.len();
                 let slot = array
                     .get_mut(*i)
@@ -190,6 +196,20 @@ fn set_path(root: &mut toml::Value, key: &str, new: toml::Value) -> Result<(), S
         };
     }
     Ok(())
+}
+
+/// [`set_path`] on a document held as a table.
+pub fn set_path_in_table(
+    table: &mut toml::Table,
+    key: &str,
+    new: toml::Value,
+) -> Result<(), String> {
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let r = set_path(&mut root, key, new);
+    if let toml::Value::Table(t) = root {
+        *table = t;
+    }
+    r
 }
 
 /// Whether an override of `key` explains a problem in `field`: one path is
@@ -509,6 +529,21 @@ cfl = 0.2
         .unwrap();
         let scene = scene_from_value(&path, None, v).unwrap();
         assert_eq!(scene.probes.gauges_x_m, vec![0.25]);
+    }
+
+    #[test]
+    fn set_path_creates_tables_indexes_arrays_and_refuses_the_rest() {
+        let mut t: toml::Table =
+            toml::from_str("name = \"x\"\n[tank]\nlength_m = 1.0\n[probes]\ng = [1.0, 2.0]").unwrap();
+        set_path_in_table(&mut t, "numerics.cfl", toml::Value::Float(0.1)).unwrap();
+        assert_eq!(t["numerics"]["cfl"].as_float(), Some(0.1));
+        set_path_in_table(&mut t, "probes.g[1]", toml::Value::Float(3.0)).unwrap();
+        assert_eq!(t["probes"]["g"][1].as_float(), Some(3.0));
+        let e = set_path_in_table(&mut t, "name.x", toml::Value::Float(0.1)).unwrap_err();
+        assert!(e.contains("is a string, not a table"), "{e}");
+        assert!(set_path_in_table(&mut t, "probes.g[2]", toml::Value::Float(0.1)).is_err());
+        assert!(set_path_in_table(&mut t, "a..b", toml::Value::Float(0.1)).is_err());
+        assert_eq!(t["name"].as_str(), Some("x"), "a failed set leaves the rest");
     }
 
     #[test]

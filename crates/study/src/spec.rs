@@ -345,31 +345,7 @@ pub struct Study {
     pub experiments: Vec<Experiment>,
 }
 
-/// Set a dotted key ("numerics.cfl") in a TOML table, creating tables.
-pub fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
-    let parts: Vec<&str> = key.split('.').collect();
-    if parts.iter().any(|p| p.is_empty()) {
-        return Err(format!("'{key}' is not a dotted key such as numerics.cfl"));
-    }
-    let mut t = table;
-    for (k, part) in parts[..parts.len() - 1].iter().enumerate() {
-        let entry = t
-            .entry(part.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = match entry {
-            toml::Value::Table(inner) => inner,
-            other => {
-                return Err(format!(
-                    "'{}' is a {}, not a table",
-                    parts[..=k].join("."),
-                    other.type_str()
-                ))
-            }
-        };
-    }
-    t.insert(parts[parts.len() - 1].to_string(), value);
-    Ok(())
-}
+pub use isph_io::scene_file::set_path_in_table as set_dotted;
 
 /// A scene from a TOML table, with every problem as text.
 pub fn scene_from_table(table: &toml::Table) -> Result<Scene, String> {
@@ -1322,16 +1298,5 @@ pressure = { arrival_fraction = 0.5, peak_window = 0.5, filter_width = 0.1, plat
         )
         .unwrap_err();
         assert!(e.0[0].message.contains("too coarse"), "{}", e);
-    }
-
-    #[test]
-    fn set_dotted_creates_tables_and_refuses_non_tables() {
-        let mut t: toml::Table = toml::from_str("name = \"x\"\n[tank]\nlength_m = 1.0").unwrap();
-        set_dotted(&mut t, "numerics.cfl", toml::Value::Float(0.1)).unwrap();
-        assert_eq!(t["numerics"]["cfl"].as_float(), Some(0.1));
-        assert!(set_dotted(&mut t, "name.x", toml::Value::Float(0.1))
-            .unwrap_err()
-            .contains("not a table"));
-        assert!(set_dotted(&mut t, "a..b", toml::Value::Float(0.1)).is_err());
     }
 }
