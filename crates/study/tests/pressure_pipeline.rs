@@ -5,19 +5,9 @@
 //! in m) rho g H; the rise starts at t sqrt(g/H) = 2.4 + 10 dr. So the
 //! measures have known values and the plateau mean converges at order 2.
 
-use isph_solver::{
-    Observer, ParticleCounts, PhaseTimes, RunOutput, RunSettings, Sample, Scene, SceneError, Stat,
-    StepRecord, Summary,
-};
-use isph_study::StudyOptions;
-use std::path::{Path, PathBuf};
+use isph_solver::{Observer, RunOutput, RunSettings, Sample, Scene, SceneError};
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .unwrap()
-}
+mod common;
 
 fn start(dr: f64) -> f64 {
     2.4 + 10.0 * dr
@@ -73,47 +63,14 @@ fn synthetic(
         let sample = Sample { t_s: t, values };
         obs.on_sample(&sample);
         samples.push(sample);
-        let rec = StepRecord {
-            step: i,
-            t_s: t,
-            dt_s: dt,
-            ppe_iterations: 30,
-            ppe_residual: 1e-7,
-            ppe_converged: true,
-            ppe_unknowns: 100,
-            free_surface_particles: 10,
-        };
+        let rec = common::step(i, t, dt);
         obs.on_step(&rec, end);
         steps.push(rec);
     }
     let t_reached = samples.last().map(|s| s.t_s).unwrap_or(0.0);
-    let particles =
-        (scene.column.width_m * scene.column.height_m / (s.spacing_m * s.spacing_m)) as usize;
     Ok(RunOutput {
         probe_names: names,
-        // Through serde, so that fields the solver adds with defaults do not
-        // break this test.
-        summary: serde_json::from_value::<Summary>(serde_json::json!({
-            "scene": scene.name,
-            "kernel": s.kernel,
-            "spacing_m": s.spacing_m,
-            "h_m": 1.2 * s.spacing_m,
-            "end_time_s": end,
-            "t_reached_s": t_reached,
-            "particles": ParticleCounts { fluid: particles, wall: 10, dummy: 20, gate: 0, total: particles + 30 },
-            "steps": steps.len(),
-            "dt_s": Stat { min: dt, mean: dt, max: dt },
-            "ppe_iterations": Stat { min: 30.0, mean: 30.0, max: 30.0 },
-            "ppe_worst_residual": 1e-7,
-            "ppe_unconverged_steps": 0,
-            "particles_left_tank": 0,
-            "mass_left_tank_kg_per_m": 0.0,
-            "gate_dropped_at_s": null,
-            "wall_time": PhaseTimes { total_s: 0.01 / s.spacing_m, ..Default::default() },
-            "threads": 1,
-            "solver_version": isph_solver::SOLVER_VERSION,
-        }))
-        .unwrap(),
+        summary: common::summary(scene, s, steps.len(), dt, t_reached),
         fault: None,
         samples,
         steps,
@@ -122,43 +79,8 @@ fn synthetic(
 
 #[test]
 fn synthetic_pressure_study_end_to_end() {
-    let root = std::env::temp_dir().join(format!("isph-study-pressure-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(root.join("studies")).unwrap();
-    let repo = repo();
-    let text = std::fs::read_to_string(repo.join("studies/validation.toml"))
-        .unwrap()
-        .replace(
-            "\"scenes/",
-            &format!("\"{}/studies/scenes/", repo.display()),
-        )
-        .replace(
-            "\"../reference_data/",
-            &format!("\"{}/reference_data/", repo.display()),
-        )
-        .replace("name = \"validation\"", "name = \"synthetic\"")
-        // One scheme: the synthetic solver ignores it.
-        .replace(
-            "[overrides]\n\"numerics.scheme\" = [\"paper\", \"stabilised\"]\n",
-            "",
-        );
-    assert!(
-        !text.contains("\"numerics.scheme\" = ["),
-        "the override sweep was not removed"
-    );
-    std::fs::write(root.join("studies/synthetic.toml"), text).unwrap();
-    let opts = StudyOptions {
-        root: root.clone(),
-        name: "synthetic".into(),
-        quick: false,
-        force: false,
-        shard: None,
-        jobs: 2,
-        progress: false,
-        run_cases: true,
-        write_report: true,
-        threads: None,
-    };
+    let root = common::synthetic_study("isph-study-pressure", "validation");
+    let opts = common::options(&root);
     let out = isph_study::run_study_with(&opts, &synthetic).unwrap();
     assert_eq!(out.planned, 6);
     let row = |kernel: &str, dr: f64| {
