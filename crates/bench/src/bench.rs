@@ -5,8 +5,8 @@
 use crate::child::{run_child, CaseSpec, ChildResult};
 use crate::profile::{self, Profile};
 use crate::reference::parse_table;
-use isph_harness::reference::{RefTable, TimeUnit, ValueUnit, Window};
 use crate::stats::{self, Comparison, THRESHOLDS};
+use isph_harness::reference::{RefTable, TimeUnit, ValueUnit, Window};
 use isph_solver::KernelKind;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -560,7 +560,6 @@ fn solver_provenance(root: &Path) -> String {
         }
     )
 }
-
 
 /// Figures of one case from its repetitions.
 pub fn case_row(case: &BenchCase, runs: &[ChildResult], mre: (f64, usize)) -> CaseRow {

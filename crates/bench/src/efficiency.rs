@@ -7,8 +7,8 @@
 //! and one PNG per experiment.
 
 use crate::reference::parse_table;
-use isph_harness::plots::register_fonts;
 use crate::stats;
+use isph_harness::plots::register_fonts;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -2,7 +2,6 @@
 //! results.csv): quoted fields, a header, rows of text. Reference CSVs are
 //! `isph_harness::reference`.
 
-
 /// Split one CSV line, honouring double quotes ("" inside quotes is a quote).
 pub fn split_csv_line(line: &str) -> Vec<String> {
     let mut out = Vec::new();

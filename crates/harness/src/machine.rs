@@ -90,7 +90,10 @@ pub fn facts(root: &Path) -> Vec<(String, String)> {
         .map(|kb| format!("{:.1} GiB", kb / 1024.0 / 1024.0))
         .unwrap_or_else(|| "?".into());
     vec![
-        ("CPU".into(), cpu_model().unwrap_or_else(|| "unknown".into())),
+        (
+            "CPU".into(),
+            cpu_model().unwrap_or_else(|| "unknown".into()),
+        ),
         ("logical CPUs (nproc)".into(), nproc),
         ("memory".into(), mem),
         ("git commit".into(), git_commit(root)),

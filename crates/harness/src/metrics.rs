@@ -88,7 +88,6 @@ pub fn error_metrics(pairs: &[(f64, f64)]) -> ErrorMetrics {
     }
 }
 
-
 /// Mean relative error in percent (eq. 20) of a model series against
 /// reference points, and the points it used: the model interpolated
 /// linearly onto the reference times; reference points outside the model's
@@ -124,7 +123,12 @@ mod tests {
     fn mre_of_a_hand_computed_series() {
         // model v = t on [0, 2]; reference (0.5, 1.0) -> 50 %, (1, 1) -> 0,
         // (1.5, 0) left out (zero), (3, 1) outside the model
-        let (m, n) = mre_pct(&[0.0, 2.0], &[0.0, 2.0], &[0.5, 1.0, 1.5, 3.0], &[1.0, 1.0, 0.0, 1.0]);
+        let (m, n) = mre_pct(
+            &[0.0, 2.0],
+            &[0.0, 2.0],
+            &[0.5, 1.0, 1.5, 3.0],
+            &[1.0, 1.0, 0.0, 1.0],
+        );
         assert_eq!(n, 2);
         assert!((m - 25.0).abs() < 1e-12, "{m}");
         let (m, n) = mre_pct_of_points(&[(0.0, 0.0), (2.0, 2.0)], &[(0.5, 1.0), (1.0, 1.0)]);

@@ -528,7 +528,10 @@ pub fn read_timeseries(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), Inpu
 pub type SnapshotPoints = Vec<(f64, f64, f64, bool)>;
 
 fn bad_data(p: &Path, m: impl std::fmt::Display) -> std::io::Error {
-    std::io::Error::new(std::io::ErrorKind::InvalidData, format!("{}: {m}", p.display()))
+    std::io::Error::new(
+        std::io::ErrorKind::InvalidData,
+        format!("{}: {m}", p.display()),
+    )
 }
 
 /// A snapshot CSV (`snapshot_t<time>.csv`) -> (its time from the file

@@ -534,7 +534,8 @@ cfl = 0.2
     #[test]
     fn set_path_creates_tables_indexes_arrays_and_refuses_the_rest() {
         let mut t: toml::Table =
-            toml::from_str("name = \"x\"\n[tank]\nlength_m = 1.0\n[probes]\ng = [1.0, 2.0]").unwrap();
+            toml::from_str("name = \"x\"\n[tank]\nlength_m = 1.0\n[probes]\ng = [1.0, 2.0]")
+                .unwrap();
         set_path_in_table(&mut t, "numerics.cfl", toml::Value::Float(0.1)).unwrap();
         assert_eq!(t["numerics"]["cfl"].as_float(), Some(0.1));
         set_path_in_table(&mut t, "probes.g[1]", toml::Value::Float(3.0)).unwrap();
@@ -543,7 +544,11 @@ cfl = 0.2
         assert!(e.contains("is a string, not a table"), "{e}");
         assert!(set_path_in_table(&mut t, "probes.g[2]", toml::Value::Float(0.1)).is_err());
         assert!(set_path_in_table(&mut t, "a..b", toml::Value::Float(0.1)).is_err());
-        assert_eq!(t["name"].as_str(), Some("x"), "a failed set leaves the rest");
+        assert_eq!(
+            t["name"].as_str(),
+            Some("x"),
+            "a failed set leaves the rest"
+        );
     }
 
     #[test]

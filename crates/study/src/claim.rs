@@ -65,8 +65,8 @@ impl ClaimInfo {
     }
 }
 
-pub use isph_harness::date::utc;
 use isph_harness::date::now_s;
+pub use isph_harness::date::utc;
 
 fn read_trim(p: &str) -> String {
     std::fs::read_to_string(p)

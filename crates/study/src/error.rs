@@ -6,7 +6,6 @@ use std::fmt;
 
 pub use isph_harness::error::InputError as StudyError;
 
-
 /// Several input errors, reported together before any case runs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StudyErrors(pub Vec<StudyError>);
