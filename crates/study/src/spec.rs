@@ -29,6 +29,8 @@ struct RawStudy {
     overrides: BTreeMap<Spanned<String>, Spanned<Vec<toml::Value>>>,
     #[serde(default)]
     convergence: ConvergenceSettings,
+    #[serde(default)]
+    report: BTreeMap<String, String>,
     #[serde(rename = "experiment")]
     experiments: Spanned<Vec<RawExperiment>>,
 }
@@ -342,6 +344,10 @@ pub struct Study {
     /// Sweeps: dotted scene key and its values (cartesian product).
     pub sweeps: Vec<(String, Vec<toml::Value>)>,
     pub convergence: ConvergenceSettings,
+    /// `[report]`: sentences of this study's report about its paper, by the
+    /// section they belong to (`convergence`); `{paper:a.b}` is replaced by
+    /// that value of `paper_tables`.
+    pub report_text: BTreeMap<String, String>,
     pub experiments: Vec<Experiment>,
 }
 
@@ -834,6 +840,7 @@ impl Study {
             paper_tables,
             sweeps,
             convergence: raw.convergence,
+            report_text: raw.report,
             experiments,
         })
     }
