@@ -5,7 +5,7 @@ use crate::case::Case;
 use crate::convergence::{gci, loglog_slope, pairwise_order, Gci, GciFailure};
 use crate::metrics::{error_metrics, interp, paired};
 use crate::pressure::{filtered_nrmse, measures, PressureMeasures};
-use crate::spec::{Experiment, ProbeSpec, Reference, Study};
+use crate::spec::{Experiment, Reference, Study};
 use crate::store::CaseData;
 use isph_solver::Scene;
 use std::collections::BTreeMap;
@@ -350,20 +350,6 @@ fn series(d: &CaseData, probe: &str) -> Option<(Vec<f64>, Vec<f64>)> {
     )
 }
 
-/// End of the window in which a probe is compared with itself: the latest
-/// valid reference time (s) if the probe has a scored reference, else the end.
-pub fn self_window_end(probe: &ProbeSpec, scene: &Scene) -> Option<f64> {
-    probe
-        .scored()
-        .filter_map(|r| {
-            let (t, _) = r.window_points(scene);
-            t.last().map(|x| x / r.time_unit.factor(scene))
-        })
-        .fold(None, |acc: Option<f64>, x| {
-            Some(acc.map_or(x, |a| a.max(x)))
-        })
-}
-
 pub fn self_convergences(
     study: &Study,
     cases: &[Case],
@@ -398,7 +384,9 @@ pub fn self_convergences(
                 .iter()
                 .map(|(_, s)| *s.0.last().unwrap())
                 .fold(f64::INFINITY, f64::min);
-            let t_end = self_window_end(probe, &cs[0].scene).map_or(t_last, |w| w.min(t_last));
+            let t_end = probe
+                .window_end(&cs[0].scene)
+                .map_or(t_last, |w| w.min(t_last));
             let dt = cs[0].scene.probes.sample_interval_s;
             let n = (t_end / dt).floor() as usize;
             let grid: Vec<f64> = (0..=n)
