@@ -14,7 +14,7 @@ pub struct RunSettings {
     pub end_time_s: Option<f64>,
 }
 
-/// Probe values at one sample time, in the order of `Scene::probe_names`.
+/// Probe values at one sample time, in the order of `Scene::probe_list` (their names: `Scene::probe_names`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sample {
     /// Simulated time plus the scene's explicit `numerics.time_shift_s`.

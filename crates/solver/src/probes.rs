@@ -17,6 +17,40 @@
 use crate::kernel::KernelKind;
 use crate::particles::ParticleKind;
 
+/// One column of the time series: what it measures. `Scene::probe_list` lists
+/// them once, in column order; the column names (`Scene::probe_names`) and
+/// the values of a sample (`Simulation::sample`) are both read off that
+/// list, so a new probe cannot put its value under another's name.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Probe {
+    /// The surge front of the main body (m).
+    Front,
+    /// The water height at a gauge x (m).
+    Gauge { x_m: f64 },
+    /// The water height at the left wall (m).
+    LeftWallHeight,
+    /// The pressure at a sensor (Pa).
+    Pressure { name: String, x_m: f64, y_m: f64 },
+    /// The fluid's kinetic energy per metre of depth (J/m).
+    KineticEnergy,
+    /// The fluid's potential energy per metre of depth (J/m).
+    PotentialEnergy,
+}
+
+impl Probe {
+    /// The column name in `timeseries.csv`.
+    pub fn name(&self) -> String {
+        match self {
+            Probe::Front => "front_x_m".to_string(),
+            Probe::Gauge { x_m } => crate::scene::gauge_name(*x_m),
+            Probe::LeftWallHeight => "left_wall_height_m".to_string(),
+            Probe::Pressure { name, .. } => format!("pressure_{name}_pa"),
+            Probe::KineticEnergy => "kinetic_energy_j_per_m".to_string(),
+            Probe::PotentialEnergy => "potential_energy_j_per_m".to_string(),
+        }
+    }
+}
+
 /// Union-find with path halving.
 struct Components {
     parent: Vec<u32>,

@@ -424,26 +424,34 @@ impl std::fmt::Display for SceneError {
 }
 
 impl Scene {
+    /// Every probe column of the time series, in order: the one list that
+    /// names the columns and computes the values.
+    pub fn probe_list(&self) -> Vec<crate::probes::Probe> {
+        use crate::probes::Probe;
+        let p = &self.probes;
+        let mut v = Vec::new();
+        if p.front {
+            v.push(Probe::Front);
+        }
+        v.extend(p.gauges_x_m.iter().map(|&x_m| Probe::Gauge { x_m }));
+        if p.left_wall_height {
+            v.push(Probe::LeftWallHeight);
+        }
+        v.extend(p.pressure.iter().map(|s| Probe::Pressure {
+            name: s.name.clone(),
+            x_m: s.x_m,
+            y_m: s.y_m,
+        }));
+        if p.energy {
+            v.push(Probe::KineticEnergy);
+            v.push(Probe::PotentialEnergy);
+        }
+        v
+    }
+
     /// Name of every probe column in the time series, in order.
     pub fn probe_names(&self) -> Vec<String> {
-        let mut names = Vec::new();
-        if self.probes.front {
-            names.push("front_x_m".to_string());
-        }
-        for x in &self.probes.gauges_x_m {
-            names.push(gauge_name(*x));
-        }
-        if self.probes.left_wall_height {
-            names.push("left_wall_height_m".to_string());
-        }
-        for s in &self.probes.pressure {
-            names.push(format!("pressure_{}_pa", s.name));
-        }
-        if self.probes.energy {
-            names.push("kinetic_energy_j_per_m".to_string());
-            names.push("potential_energy_j_per_m".to_string());
-        }
-        names
+        self.probe_list().iter().map(|p| p.name()).collect()
     }
 
     /// Physical checks of the scene itself (no spacing needed).

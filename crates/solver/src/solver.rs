@@ -20,7 +20,7 @@ use crate::neighbours::{pairs_and_density, CellGrid, Pair};
 use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
-use crate::probes;
+use crate::probes::{self, Probe};
 use crate::scene::{Outflow, PpePreconditioner, Scene, SceneError};
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
@@ -116,6 +116,8 @@ struct Tallies {
 pub struct Simulation<K: Kernel> {
     pub particles: Particles,
     scene: Scene,
+    /// The time series' columns (`Scene::probe_list`), in order.
+    probe_list: Vec<Probe>,
     kernel_kind: KernelKind,
     scheme: Scheme,
     c: Constants,
@@ -156,6 +158,7 @@ impl<K: Kernel> Simulation<K> {
         let skin = (2.2 * scene.numerics.cfl).max(0.5) * h;
         Simulation {
             particles: layout.particles,
+            probe_list: scene.probe_list(),
             kernel_kind: settings.kernel,
             scheme: Scheme::of(&scene.numerics),
             c: Constants {
@@ -710,42 +713,43 @@ impl<K: Kernel> Simulation<K> {
     fn sample(&mut self) -> Sample {
         let ps = &self.particles;
         let body = probes::main_body(&ps.kind, &ps.x, &ps.y, &self.nb.candidates, self.c.dr);
-        let pr = &self.scene.probes;
-        let mut values = Vec::new();
-        if pr.front {
-            values.push(probes::front(&ps.x, &body, self.c.dr));
-        }
-        for &xg in &pr.gauges_x_m {
-            values.push(probes::height_at(&ps.x, &ps.y, &body, xg, self.c.dr));
-        }
-        if pr.left_wall_height {
-            values.push(probes::height_at(&ps.x, &ps.y, &body, 0.0, self.c.dr));
-        }
-        for s in &pr.pressure {
-            values.push(probes::pressure_at(
-                self.kernel_kind,
-                self.c.h,
-                &ps.kind,
-                &ps.x,
-                &ps.y,
-                &ps.mass,
-                &ps.rho,
-                &ps.p,
-                s.x_m,
-                s.y_m,
-            ));
-        }
-        if pr.energy {
-            let (mut kinetic, mut potential) = (0.0, 0.0);
-            for i in 0..ps.len() {
-                if ps.kind[i] == ParticleKind::Fluid {
-                    kinetic += 0.5 * ps.mass[i] * (ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]);
-                    potential += ps.mass[i] * self.c.g * ps.y[i];
+        // Kinetic and potential energy come from one pass, made only if asked.
+        let mut energy: Option<(f64, f64)> = None;
+        let mut energies = || {
+            *energy.get_or_insert_with(|| {
+                let (mut kinetic, mut potential) = (0.0, 0.0);
+                for i in 0..ps.len() {
+                    if ps.kind[i] == ParticleKind::Fluid {
+                        kinetic += 0.5 * ps.mass[i] * (ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]);
+                        potential += ps.mass[i] * self.c.g * ps.y[i];
+                    }
                 }
-            }
-            values.push(kinetic);
-            values.push(potential);
-        }
+                (kinetic, potential)
+            })
+        };
+        let values = self
+            .probe_list
+            .iter()
+            .map(|probe| match probe {
+                Probe::Front => probes::front(&ps.x, &body, self.c.dr),
+                Probe::Gauge { x_m } => probes::height_at(&ps.x, &ps.y, &body, *x_m, self.c.dr),
+                Probe::LeftWallHeight => probes::height_at(&ps.x, &ps.y, &body, 0.0, self.c.dr),
+                Probe::Pressure { x_m, y_m, .. } => probes::pressure_at(
+                    self.kernel_kind,
+                    self.c.h,
+                    &ps.kind,
+                    &ps.x,
+                    &ps.y,
+                    &ps.mass,
+                    &ps.rho,
+                    &ps.p,
+                    *x_m,
+                    *y_m,
+                ),
+                Probe::KineticEnergy => energies().0,
+                Probe::PotentialEnergy => energies().1,
+            })
+            .collect();
         Sample {
             t_s: self.t + self.scene.numerics.time_shift_s,
             values,
@@ -889,7 +893,7 @@ impl<K: Kernel> Simulation<K> {
             solver_version: crate::SOLVER_VERSION.to_string(),
         };
         RunOutput {
-            probe_names: self.scene.probe_names(),
+            probe_names: self.probe_list.iter().map(Probe::name).collect(),
             samples,
             steps,
             summary,
