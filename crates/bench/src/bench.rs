@@ -4,8 +4,8 @@
 
 use crate::child::{run_child, CaseSpec, ChildResult};
 use crate::profile::{self, Profile};
-use crate::reference::parse_table;
 use crate::stats::{self, Comparison, THRESHOLDS};
+use isph_harness::csv::parse_table;
 use isph_harness::reference::{RefTable, TimeUnit, ValueUnit, Window};
 use isph_solver::KernelKind;
 use std::fmt::Write as _;

@@ -6,8 +6,8 @@
 //! finest run of the same settings); writes `reports/efficiency/README.md`
 //! and one PNG per experiment.
 
-use crate::reference::parse_table;
 use crate::stats;
+use isph_harness::csv::parse_table;
 use isph_harness::plots::register_fonts;
 use plotters::prelude::*;
 use std::fmt::Write as _;

@@ -11,7 +11,6 @@ pub mod bench;
 pub mod child;
 pub mod efficiency;
 pub mod profile;
-pub mod reference;
 pub mod stats;
 
 pub use isph_solver::source::{source_hash_hex as built_solver_hash, source_hash_on_disk};

@@ -4,6 +4,7 @@
 //! (`reference`), machine facts (`machine`), the FNV hash (`hash`) and UTC
 //! dates (`date`). No polars: the bench and the stress task build without it.
 
+pub mod csv;
 pub mod date;
 pub mod error;
 pub mod hash;

@@ -332,8 +332,27 @@ pub fn nightly(
         .field("study")
         .into());
     }
+    // The committed results, read before the study writes its own.
+    let committed = match &t.compare_with {
+        Some(rel) => {
+            let path = opts.root.join(rel);
+            let text = std::fs::read_to_string(&path)
+                .map_err(|e| StudyError::new(&path, format!("cannot read: {e}")))?;
+            let rows = nightly::read_committed(&text).map_err(|e| StudyError::new(&path, e))?;
+            Some((rel.clone(), rows))
+        }
+        None => None,
+    };
     let outcome = run_study(opts)?;
-    let lines = nightly::evaluate(&t, &outcome.rows);
+    let mut lines = nightly::evaluate(&t, &outcome.rows);
+    if let Some((rel, rows)) = &committed {
+        lines.push(nightly::compare(
+            rows,
+            &outcome.rows,
+            t.tolerance_points,
+            rel,
+        ));
+    }
     let pass = lines.iter().all(|l| l.pass);
     Ok((pass, nightly::render(&lines), outcome))
 }

@@ -1,5 +1,8 @@
 //! `cargo xtask nightly`: the full study's results against error thresholds
-//! kept in `studies/nightly_thresholds.toml`.
+//! kept in `studies/nightly_thresholds.toml`, and every row against the
+//! committed `results.csv` (the runs are deterministic: a change beyond the
+//! stated tolerance fails until the committed report is regenerated on
+//! purpose; the thresholds stay the outer bound).
 
 use crate::analysis::ResultRow;
 use crate::error::{line_of, StudyError};
@@ -14,8 +17,21 @@ pub struct Thresholds {
     /// Cases allowed to fail or fault.
     #[serde(default)]
     pub max_failed_cases: usize,
+    /// The committed results every row is compared with (relative to the
+    /// repository), e.g. "reports/convergence/results.csv"; none: no
+    /// comparison.
+    #[serde(default)]
+    pub compare_with: Option<String>,
+    /// Largest change of a row's MRE or NRMSE from the committed value, in
+    /// percentage points.
+    #[serde(default = "d_tolerance")]
+    pub tolerance_points: f64,
     #[serde(rename = "check", default)]
     pub checks: Vec<Check>,
+}
+
+fn d_tolerance() -> f64 {
+    0.2
 }
 
 /// Rows matched by every given selector must stay below the limits.
@@ -155,6 +171,119 @@ pub fn evaluate(t: &Thresholds, rows: &[ResultRow]) -> Vec<CheckLine> {
     out
 }
 
+/// The committed values of one row: (mre_pct, nrmse_pct), keyed by
+/// experiment, variant, kernel, spacing, probe and reference.
+pub type Committed = std::collections::BTreeMap<String, (f64, f64)>;
+
+fn row_key(
+    experiment: &str,
+    variant: &str,
+    kernel: &str,
+    dr: f64,
+    probe: &str,
+    reference: &str,
+) -> String {
+    format!("{experiment} {variant} {kernel} {dr} {probe} {reference}")
+}
+
+/// The rows of a results.csv as written by the study, by key.
+pub fn read_committed(text: &str) -> Result<Committed, String> {
+    let (header, rows) = isph_harness::csv::parse_table(text)?;
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| h == n)
+            .ok_or(format!("no column {n}"))
+    };
+    let c = [
+        col("experiment")?,
+        col("variant")?,
+        col("kernel")?,
+        col("spacing_m")?,
+        col("probe")?,
+        col("reference")?,
+        col("mre_pct")?,
+        col("nrmse_pct")?,
+    ];
+    let num = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
+    Ok(rows
+        .iter()
+        .map(|r| {
+            (
+                row_key(
+                    &r[c[0]],
+                    &r[c[1]],
+                    &r[c[2]],
+                    num(&r[c[3]]),
+                    &r[c[4]],
+                    &r[c[5]],
+                ),
+                (num(&r[c[6]]), num(&r[c[7]])),
+            )
+        })
+        .collect())
+}
+
+/// Every row against the committed one: a check line that fails if a row's
+/// MRE or NRMSE moved by more than `tol` points (a value that appeared or
+/// disappeared counts as moved), or if a row is new or gone.
+pub fn compare(committed: &Committed, rows: &[ResultRow], tol: f64, file: &str) -> CheckLine {
+    let moved = |a: f64, b: f64| match (a.is_nan(), b.is_nan()) {
+        (true, true) => false,
+        (false, false) => (a - b).abs() > tol,
+        _ => true,
+    };
+    let mut why = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
+    let (mut worst_mre, mut worst_nrmse) = (0.0f64, 0.0f64);
+    for r in rows {
+        let key = row_key(
+            &r.experiment,
+            &r.variant,
+            &r.kernel,
+            r.spacing_m,
+            &r.probe,
+            &r.reference,
+        );
+        match committed.get(&key) {
+            None => why.push(format!("{key}: not in {file}")),
+            Some(&(m, n)) => {
+                if (r.mre_pct - m).is_finite() {
+                    worst_mre = worst_mre.max((r.mre_pct - m).abs());
+                }
+                if (r.nrmse_pct - n).is_finite() {
+                    worst_nrmse = worst_nrmse.max((r.nrmse_pct - n).abs());
+                }
+                if moved(r.mre_pct, m) || moved(r.nrmse_pct, n) {
+                    why.push(format!(
+                        "{key}: MRE {:.2} (committed {m:.2}), NRMSE {:.2} (committed {n:.2})",
+                        r.mre_pct, r.nrmse_pct
+                    ));
+                }
+            }
+        }
+        seen.insert(key);
+    }
+    for key in committed.keys().filter(|k| !seen.contains(*k)) {
+        why.push(format!("{key}: in {file}, not computed"));
+    }
+    let n_why = why.len();
+    if n_why > 5 {
+        why.truncate(5);
+        why.push(format!("and {} more", n_why - 5));
+    }
+    CheckLine {
+        name: format!("every row against {file}"),
+        rows: rows.len(),
+        worst_mre,
+        worst_nrmse,
+        min_points: 0,
+        limits: format!("change <= {tol} points"),
+        pass: n_why == 0,
+        why: why.join("; "),
+    }
+}
+
 /// A plain-text table of the checks.
 pub fn render(lines: &[CheckLine]) -> String {
     let f = |v: f64| {
@@ -217,6 +346,38 @@ pub fn render(lines: &[CheckLine]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rows_are_compared_with_the_committed_results() {
+        let csv = "experiment,variant,kernel,spacing_m,probe,reference,mre_pct,nrmse_pct\n\
+                   exp1,\"\",cubic,0.003,front_x_m,ko,11.0,12.0\n\
+                   exp1,\"\",cubic,0.006,front_x_m,ko,,\n";
+        let committed = read_committed(csv).unwrap();
+        assert_eq!(committed.len(), 2);
+        let mut a = row("cubic", 0.003, 11.1, "complete");
+        a.nrmse_pct = 12.0;
+        let mut b = row("cubic", 0.006, f64::NAN, "complete");
+        b.nrmse_pct = f64::NAN;
+        let ok = compare(&committed, &[a.clone(), b.clone()], 0.2, "results.csv");
+        assert!(ok.pass, "{ok:?}");
+        // 11.0 -> 11.3: more than 0.2 points
+        a.mre_pct = 11.3;
+        let bad = compare(&committed, &[a.clone(), b.clone()], 0.2, "results.csv");
+        assert!(!bad.pass && bad.why.contains("committed 11.00"), "{bad:?}");
+        // a value that appears, a row that is gone
+        a.mre_pct = 11.0;
+        b.mre_pct = 5.0;
+        assert!(!compare(&committed, &[a.clone(), b], 0.2, "r").pass);
+        let gone = compare(&committed, &[a], 0.2, "r");
+        assert!(!gone.pass && gone.why.contains("not computed"), "{gone:?}");
+        // the committed full report reads, every row with a key of its own
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let text = std::fs::read_to_string(root.join("reports/convergence/results.csv")).unwrap();
+        let n_lines = text.lines().count() - 1;
+        let rows = read_committed(&text).unwrap();
+        assert_eq!(rows.len(), n_lines);
+        assert!(rows.keys().any(|k| k.contains("numerics.scheme=\"paper\"")));
+    }
 
     fn row(kernel: &str, dr: f64, mre: f64, status: &str) -> ResultRow {
         ResultRow {

@@ -1,6 +1,6 @@
-//! The CSV tables the bench reads back (its own bench.csv, a study's
-//! results.csv): quoted fields, a header, rows of text. Reference CSVs are
-//! `isph_harness::reference`.
+//! CSV tables read back as text (bench.csv, a study's results.csv): quoted
+//! fields, a header, rows; `#` lines skipped. Reference CSVs of numbers,
+//! with their provenance, are `reference`.
 
 /// Split one CSV line, honouring double quotes ("" inside quotes is a quote).
 pub fn split_csv_line(line: &str) -> Vec<String> {
