@@ -1,4 +1,6 @@
-//! `cargo xtask`: the project's tasks. Thin: parse arguments, call isph-study.
+//! `cargo xtask`: the project's tasks. Thin: parse arguments, then call
+//! isph-study (study, nightly, source-hash), isph-bench (bench, efficiency)
+//! or isph-tasks (stress, stabilisation).
 //!
 //!   cargo xtask study <name> [--quick] [--force] [--shard K/N|slurm] [--jobs N]
 //!                     [--threads N] [--report-only | --no-report]

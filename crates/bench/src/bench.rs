@@ -342,7 +342,7 @@ fn windowed_reference(
     })
 }
 
-/// The front error (METHOD.md eq. 20) of one run against a case's
+/// The front error (docs/method.md eq. 20) of one run against a case's
 /// reference, inside the reference's valid window.
 pub fn front_mre(
     root: &Path,
@@ -899,7 +899,7 @@ fn readme(
          kinds (fluid + wall + dummy + gate at the start). PPE iterations/step: the mean of the \
          run. Peak memory: VmHWM of the child's /proc/self/status read after its run (its own \
          resident high-water mark, the max over repetitions; it includes the resident pages of the \
-         host binary, so compare it between runs of the same command). Front MRE: METHOD.md eq. 20, the \
+         host binary, so compare it between runs of the same command). Front MRE: docs/method.md eq. 20, the \
          model front interpolated onto the reference times while the reference front is short \
          of the right wall.\n\n",
     );

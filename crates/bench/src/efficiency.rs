@@ -486,7 +486,7 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
         DEFAULT_TOLERANCE
     );
     s.push_str(
-        "Two errors of the surge front: the MRE % (METHOD.md eq. 20) against the experiment \
+        "Two errors of the surge front: the MRE % (docs/method.md eq. 20) against the experiment \
          (the primary reference of the study file, inside its valid window), and the RMS \
          difference from the finest run of the same settings (same study, experiment and \
          kernel; the smallest spacing, CFL or tolerance of the sweep), over that run's samples \

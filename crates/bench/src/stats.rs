@@ -1,5 +1,5 @@
 //! The numeric parts of the bench and the efficiency report: medians, the
-//! per-particle-step cost, the front error (METHOD.md eq. 20), Pareto fronts
+//! per-particle-step cost, the front error (docs/method.md eq. 20), Pareto fronts
 //! and the comparison with a baseline. Pure functions, unit-tested.
 
 /// Median of the finite values; NaN if there is none. An even count takes

@@ -332,10 +332,11 @@ fn bad_inputs_fail_before_running_and_say_where() {
 
 #[test]
 fn every_shipped_scene_checks_ok() {
+    // Every scene under studies/scenes/, the stress scenes' folder too.
     let dir = workspace().join("studies/scenes");
     let mut n = 0;
-    for entry in std::fs::read_dir(&dir).unwrap() {
-        let path = entry.unwrap().path();
+    for rel in isph_harness::testing::walk(&dir) {
+        let path = dir.join(rel);
         if path.extension().is_none_or(|e| e != "toml") {
             continue;
         }
@@ -355,7 +356,7 @@ fn every_shipped_scene_checks_ok() {
         assert!(stdout.starts_with("OK "), "{stdout}");
         n += 1;
     }
-    assert!(n >= 2);
+    assert!(n >= 8, "found only {n} scenes in {}", dir.display());
 }
 
 #[test]

@@ -12,3 +12,4 @@ pub mod machine;
 pub mod metrics;
 pub mod plots;
 pub mod reference;
+pub mod testing;

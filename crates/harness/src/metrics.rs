@@ -46,7 +46,7 @@ pub fn paired(model_t: &[f64], model_v: &[f64], ref_t: &[f64], ref_v: &[f64]) ->
         .collect()
 }
 
-/// MRE% and NRMSE% of METHOD.md over pairs (exp_i, num_i). Points with
+/// MRE% and NRMSE% of docs/method.md over pairs (exp_i, num_i). Points with
 /// exp_i = 0 are left out of the MRE (its relative error is undefined) but
 /// kept in the RMSE.
 pub fn error_metrics(pairs: &[(f64, f64)]) -> ErrorMetrics {

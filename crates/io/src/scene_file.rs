@@ -371,14 +371,14 @@ cfl = 0.2
     fn every_shipped_scene_loads() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies/scenes");
         let mut n = 0;
-        for entry in std::fs::read_dir(&dir).unwrap() {
-            let path = entry.unwrap().path();
+        for rel in isph_harness::testing::walk(&dir) {
+            let path = dir.join(rel);
             if path.extension().is_some_and(|e| e == "toml") {
                 load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
                 n += 1;
             }
         }
-        assert!(n >= 2, "found only {n} scenes in {}", dir.display());
+        assert!(n >= 8, "found only {n} scenes in {}", dir.display());
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! `isph-solver`: a 2D projection Incompressible SPH solver of free-surface
 //! flows in the manner of Shao & Lo (2003) and Shao (2010), as restated in
-//! the project's METHOD.md. Physics only: it reads no files and draws no
+//! docs/method.md. Physics only: it reads no files and draws no
 //! progress bars; callers watch a run through [`Observer`].
 
 // Structure-of-arrays loops index several arrays by particle at once.

@@ -1,5 +1,6 @@
-//! Jacobi-preconditioned BiCGSTAB (van der Vorst 1992) over an sprs CSR
-//! matrix. The PPE matrix is not symmetric (dummy particles copy the pressure
+//! BiCGSTAB (van der Vorst 1992) over an sprs CSR matrix, preconditioned
+//! by block SSOR (`SsorBiCgStab`, the default) or Jacobi (`BiCgStab`;
+//! `numerics.ppe_preconditioner`). The PPE matrix is not symmetric (dummy particles copy the pressure
 //! of another row's unknown), so CG does not apply. Products and dot products
 //! run in parallel with a fixed chunking, so that results are bit-identical
 //! whatever the thread count.

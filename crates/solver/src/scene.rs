@@ -300,7 +300,7 @@ fn d_shift_cap() -> f64 {
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum SchemePreset {
-    /// The paper's method (Shao & Lo 2003 as restated in METHOD.md).
+    /// The paper's method (Shao & Lo 2003 as restated in docs/method.md).
     #[default]
     Paper,
     /// The stabilised scheme (docs/stabilisation.md).

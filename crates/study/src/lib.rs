@@ -2,7 +2,7 @@
 //! (TOML, `studies/<name>.toml`) declares experiments x spacings x kernels x
 //! override sweeps and the reference series each probe is scored against;
 //! this crate plans the cases, runs them in parallel into atomic, cached case
-//! folders, scores them (METHOD.md eq. 20-21), estimates convergence, and
+//! folders, scores them (docs/method.md eq. 20-21), estimates convergence, and
 //! writes `reports/<study>/` (README.md, results.csv/.parquet, figures).
 
 pub mod analysis;

@@ -176,7 +176,7 @@ pub fn measures(t: &[f64], v: &[f64], s: &PressureSettings, noise_end: f64) -> P
     }
 }
 
-/// NRMSE % (METHOD.md eq. 21) of the filtered model against the filtered
+/// NRMSE % (docs/method.md eq. 21) of the filtered model against the filtered
 /// reference, both by the same moving average, at the reference's times
 /// `at` (its window); and the number of points used. The MRE is not
 /// computed: the signal crosses zero.

@@ -176,7 +176,7 @@ pub fn section(
             "- **plateau mean**: the time mean of the raw signal over [{}, {}];",
             spec.plateau[0], spec.plateau[1]
         );
-        let _ = writeln!(md, "- **NRMSE %** (METHOD.md eq. 21): the filtered model against the filtered reference at the reference's times inside its window ({} points), over the range of the filtered reference;", wt.len());
+        let _ = writeln!(md, "- **NRMSE %** (docs/method.md eq. 21): the filtered model against the filtered reference at the reference's times inside its window ({} points), over the range of the filtered reference;", wt.len());
         let _ = writeln!(md, "- **noise**: the RMS of raw minus filtered over the signal's own samples after the impact, from the end of the peak window (arrival + {}) to the end of the reference's window (t = {}); the reference's is that of the digitised curve at its own points.\n", spec.peak_window, f(wt.last().copied().unwrap_or(f64::NAN), 3));
         if !spec.why.is_empty() {
             let _ = writeln!(md, "Why these settings: {}\n", spec.why);

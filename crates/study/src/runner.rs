@@ -1,6 +1,7 @@
-//! Running cases in parallel: rayon over cases, indicatif bars (one overall,
-//! one per running case), atomic case folders, failures recorded and never
-//! stopping the other cases.
+//! Running cases in parallel: `jobs` cases at a time through
+//! `team::fan_out` (plain threads, each case in its own rayon pool),
+//! indicatif bars (one overall, one per running case), atomic case folders,
+//! failures recorded and never stopping the other cases.
 
 use crate::case::Case;
 use crate::claim::{self, Acquired};

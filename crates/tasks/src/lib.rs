@@ -4,7 +4,8 @@
 //! the stabilisation study (`cargo xtask stabilisation`): the paper scheme,
 //! one option at a time and the stabilised preset, into
 //! `reports/stabilisation/`.
-//! Its integration tests (`tests/`) hold the fault, kill and bad-input tests.
+//! The fault and bad-scene tests are `crates/cli/tests/`, the kill, claim and
+//! bad-study tests `xtask/tests/`: each next to the binary it runs.
 
 pub mod observe;
 pub mod plots;

@@ -1052,7 +1052,7 @@ fn write_report(
                          noise**: RMS of `{}` about its centred 9-sample (45 ms) moving average \
                          for t >= {} s (the stress report's measure), over rho0 g H of the column \
                          (H = {} m); **front MRE** against `{}` ({} points short of the right \
-                         wall, the model interpolated at their times; METHOD.md eq. 20); \
+                         wall, the model interpolated at their times; docs/method.md eq. 20); \
                          **free-surface particles**: fluid particles marked free surface at each \
                          snapshot. µs per particle-step = wall time / (steps x all particles).\n",
                         c.scene,

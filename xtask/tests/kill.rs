@@ -10,7 +10,7 @@
 
 #![cfg(unix)]
 
-mod common;
+use isph_harness::testing as common;
 
 use std::collections::BTreeMap;
 use std::os::unix::process::ExitStatusExt;
@@ -49,7 +49,7 @@ fn layout() -> PathBuf {
 }
 
 fn study(root: &Path) -> Command {
-    let mut cmd = Command::new(common::binary("xtask", "xtask"));
+    let mut cmd = Command::new(PathBuf::from(env!("CARGO_BIN_EXE_xtask")));
     cmd.args(["study", "kill", "--jobs", "1"])
         .env("CARGO_MANIFEST_DIR", root.join("xtask"))
         .stdin(Stdio::null());

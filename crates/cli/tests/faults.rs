@@ -11,7 +11,7 @@
 //! failed one); a PPE divergence and a time-step collapse are found before
 //! the step counts, so the log holds `step` records.
 
-mod common;
+use isph_harness::testing as common;
 
 use isph_solver::{KernelKind, Quiet, RunOutput, RunSettings, Scene};
 use std::path::{Path, PathBuf};
@@ -71,7 +71,7 @@ fn assert_kept_until(out: &RunOutput, log_len: usize) {
 fn cli(name: &str, sets: &[&str], end: f64) -> (i32, String, PathBuf) {
     let dir = common::temp(&format!("fault-{name}"));
     let out = dir.join("out");
-    let mut cmd = Command::new(common::binary("isph-cli", "isph"));
+    let mut cmd = Command::new(PathBuf::from(env!("CARGO_BIN_EXE_isph")));
     cmd.arg("run")
         .arg(exp1_path())
         .args(["--spacing", &DR.to_string(), "--kernel", "cubic"])

@@ -8,7 +8,7 @@
 
 #![cfg(unix)]
 
-mod common;
+use isph_harness::testing as common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -43,7 +43,7 @@ fn layout() -> PathBuf {
 }
 
 fn study(root: &Path, log: &str) -> Command {
-    let mut cmd = Command::new(common::binary("xtask", "xtask"));
+    let mut cmd = Command::new(PathBuf::from(env!("CARGO_BIN_EXE_xtask")));
     cmd.args(["study", "claims", "--jobs", "1", "--threads", "1"])
         .env("CARGO_MANIFEST_DIR", root.join("xtask"))
         .stdin(Stdio::null())
@@ -136,7 +136,7 @@ fn two_runs_of_one_study_at_once_compute_every_case_exactly_once() {
     assert!(leftovers.is_empty(), "left in cases/: {leftovers:?}");
 
     // A third run finds everything complete and computes nothing.
-    let out = Command::new(common::binary("xtask", "xtask"))
+    let out = Command::new(PathBuf::from(env!("CARGO_BIN_EXE_xtask")))
         .args(["study", "claims", "--jobs", "1"])
         .env("CARGO_MANIFEST_DIR", root.join("xtask"))
         .stdin(Stdio::null())

@@ -1,0 +1,37 @@
+# Every night: the full convergence study and the regression check
+# (`cargo xtask nightly`: absolute thresholds of
+# studies/nightly_thresholds.toml, and every row against the committed
+# reports/convergence/results.csv). The reports are kept as artifacts; a
+# regression fails the job with its table in the log.
+name: nightly
+
+on:
+  schedule:
+    - cron: "17 2 * * *"
+  workflow_dispatch:
+
+permissions:
+  contents: read
+
+jobs:
+  nightly:
+    runs-on: ubuntu-latest
+    timeout-minutes: 360
+    steps:
+      - uses: actions/checkout@v4
+      - name: Toolchain (rust-toolchain.toml)
+        run: rustup show active-toolchain || rustup toolchain install
+      - name: cargo xtask nightly
+        run: cargo xtask nightly
+      - name: Keep the reports
+        if: always()
+        uses: actions/upload-artifact@v4
+        with:
+          name: nightly-reports
+          path: |
+            reports/convergence/README.md
+            reports/convergence/results.csv
+            reports/convergence/results.parquet
+            reports/convergence/figures/
+            reports/convergence/nightly.md
+          if-no-files-found: warn
