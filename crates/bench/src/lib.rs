@@ -11,7 +11,6 @@ pub mod bench;
 pub mod child;
 pub mod efficiency;
 pub mod profile;
-pub mod reference;
 pub mod scaling;
 pub mod stats;
 

@@ -176,7 +176,7 @@ pub fn section(
             "- **plateau mean**: the time mean of the raw signal over [{}, {}];",
             spec.plateau[0], spec.plateau[1]
         );
-        let _ = writeln!(md, "- **NRMSE %** (METHOD.md eq. 21): the filtered model against the filtered reference at the reference's times inside its window ({} points), over the range of the filtered reference;", wt.len());
+        let _ = writeln!(md, "- **NRMSE %** (docs/method.md eq. 21): the filtered model against the filtered reference at the reference's times inside its window ({} points), over the range of the filtered reference;", wt.len());
         let _ = writeln!(md, "- **noise**: the RMS of raw minus filtered over the signal's own samples after the impact, from the end of the peak window (arrival + {}) to the end of the reference's window (t = {}); the reference's is that of the digitised curve at its own points.\n", spec.peak_window, f(wt.last().copied().unwrap_or(f64::NAN), 3));
         if !spec.why.is_empty() {
             let _ = writeln!(md, "Why these settings: {}\n", spec.why);
@@ -255,12 +255,14 @@ pub fn section(
                         pts: mt.iter().copied().zip(mv.iter().copied()).collect(),
                         color: color(ci),
                         width: 1,
+                        dots: false,
                     });
                     full.lines.push(Line {
                         label: format!("dr = {dr} m, filtered (width {})", spec.filter_width),
                         pts: ft.into_iter().zip(fv).collect(),
                         color: color(ci),
                         width: 3,
+                        dots: false,
                     });
                 }
                 if full.lines.is_empty() {
@@ -270,13 +272,14 @@ pub fn section(
                 full.lines.push(Line {
                     label: format!("{} filtered alike", r.name),
                     pts: rft.into_iter().zip(rfv).collect(),
-                    color: plotters::style::RGBColor(0, 0, 0),
+                    color: plots::RGBColor(0, 0, 0),
                     width: 3,
+                    dots: false,
                 });
                 full.points.push(Points {
                     label: format!("{} (measured points)", r.name),
                     pts: r.t.iter().copied().zip(r.v.iter().copied()).collect(),
-                    color: plotters::style::RGBColor(0, 0, 0),
+                    color: plots::RGBColor(0, 0, 0),
                     marker: Marker::Circle,
                 });
                 let ymax = r.v.iter().copied().fold(0.0f64, f64::max);
