@@ -46,9 +46,10 @@ fn smooth_block(n: usize) -> usize {
 const UNSET: u32 = u32::MAX;
 
 /// From this many unknowns `ppe_preconditioner = "auto"` takes AMG instead
-/// of SSOR: about where the two cost the same per solve on experiment 1
-/// (`examples/ppe_preconditioners.rs`, reports/solver/ppe_solver_compare.md).
-pub const AUTO_AMG_UNKNOWNS: usize = 4000;
+/// of SSOR: where whole runs of experiment 1 on 2 threads cost the same
+/// with either (reports/bench/scaling.md: SSOR faster at dr = 0.003 m, 4,700
+/// unknowns, equal at 0.002 m, 11,000, AMG 1.45x faster at 0.0015 m).
+pub const AUTO_AMG_UNKNOWNS: usize = 10_000;
 
 /// A compressed sparse row matrix owned by the hierarchy, rows sorted by
 /// column.
