@@ -37,22 +37,24 @@ impl Default for BenchOptions {
 /// How a reference series maps onto the model's SI front position.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrontReference {
-    pub file: &'static str,
-    pub time_column: &'static str,
-    pub value_column: &'static str,
+    /// Relative to the repository.
+    pub file: String,
+    pub time_column: String,
+    pub value_column: String,
     pub time_unit: TimeUnit,
     pub value_unit: ValueUnit,
     /// The valid part (a surge front: short of the right wall).
     pub window: Window,
-    pub note: &'static str,
+    pub note: String,
 }
 
 /// One case of the fixed set.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BenchCase {
     pub key: String,
-    pub experiment: &'static str,
-    pub scene: &'static str,
+    pub experiment: String,
+    /// Relative to the repository.
+    pub scene: String,
     pub spacing_m: f64,
     pub kernel: KernelKind,
     /// None: the scene's end time.
@@ -63,85 +65,120 @@ pub struct BenchCase {
     pub overrides: Vec<String>,
 }
 
-const SHORT_OF_THE_WALL: Window = Window {
-    t_min: None,
-    t_max: None,
-    value_min: None,
-    value_max: None,
-    below_right_wall: true,
-    why: String::new(),
-};
-
-const KO_FRONT: FrontReference = FrontReference {
-    file: "reference_data/koshizuka_oka_1996_front_exp.csv",
-    time_column: "T",
-    value_column: "Z",
-    time_unit: TimeUnit::SqrtLOver2g,
-    value_unit: ValueUnit::L,
-    window: SHORT_OF_THE_WALL,
-    note: "Koshizuka & Oka (1996) experiment, T = t sqrt(2g/L), Z = x/L, while Z < 4 (right wall)",
-};
-
-const CRUCHAGA_FRONT: FrontReference = FrontReference {
-    file: "reference_data/cruchaga_2007_front_photo_estimates.csv",
-    time_column: "t_s",
-    value_column: "x_m_v1",
-    time_unit: TimeUnit::Seconds,
-    value_unit: ValueUnit::Metres,
-    window: SHORT_OF_THE_WALL,
-    note:
-        "Cruchaga et al. (2007) photo estimates x_m_v1 vs t_s, ROUGH, while x < 0.42 m (right wall)",
-};
-
-/// The fixed set (cubic spline, to the scenes' end time 1.0 s), for the
-/// paper preset (the scenes' default) and the stabilised one (keys ending
-/// in `-stabilised`).
-pub fn fixed_cases(quick: bool) -> Vec<BenchCase> {
-    let mut v = paper_cases(quick);
-    let stabilised: Vec<BenchCase> = v
-        .iter()
-        .map(|c| BenchCase {
-            key: format!("{}-stabilised", c.key),
-            overrides: vec!["numerics.scheme=\"stabilised\"".into()],
-            ..c.clone()
-        })
-        .collect();
-    v.extend(stabilised);
-    v
+/// `studies/bench.toml`: the fixed cases as data.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BenchFile {
+    #[serde(default)]
+    #[allow(dead_code)]
+    description: String,
+    presets: Vec<String>,
+    #[serde(rename = "experiment")]
+    experiments: Vec<BenchExperiment>,
 }
 
-fn paper_cases(quick: bool) -> Vec<BenchCase> {
-    let spacings: (&[f64], &[f64]) = if quick {
-        (&[0.008], &[0.008])
-    } else {
-        (&[0.006, 0.003], &[0.003])
-    };
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BenchExperiment {
+    key: String,
+    scene: String,
+    kernel: String,
+    spacings_m: Vec<f64>,
+    quick_spacings_m: Vec<f64>,
+    reference: BenchReference,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BenchReference {
+    file: String,
+    time_column: String,
+    value_column: String,
+    time_unit: String,
+    value_unit: String,
+    #[serde(default)]
+    window: Window,
+    #[serde(default)]
+    note: String,
+}
+
+/// The bench file of the repository.
+pub const BENCH_FILE: &str = "studies/bench.toml";
+
+/// A path of the bench file (relative to `studies/`) relative to the
+/// repository.
+fn from_studies(p: &str) -> String {
+    match p.strip_prefix("../") {
+        Some(rest) => rest.to_string(),
+        None => format!("studies/{p}"),
+    }
+}
+
+/// The fixed set of `studies/bench.toml` (experiments x spacings, or the
+/// quick spacings), all of them for each preset in turn: the paper preset
+/// as the scenes say, any other with `numerics.scheme` set (keys ending in
+/// `-<preset>`).
+pub fn fixed_cases(root: &Path, quick: bool) -> Result<Vec<BenchCase>, String> {
+    let path = root.join(BENCH_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    parse_cases(&text, quick).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn parse_cases(text: &str, quick: bool) -> Result<Vec<BenchCase>, String> {
+    let file: BenchFile = toml::from_str(text).map_err(|e| e.message().to_string())?;
+    let mut paper = Vec::new();
+    for e in &file.experiments {
+        let kernel: KernelKind = e.kernel.parse()?;
+        let r = &e.reference;
+        let reference = FrontReference {
+            file: from_studies(&r.file),
+            time_column: r.time_column.clone(),
+            value_column: r.value_column.clone(),
+            time_unit: TimeUnit::parse(&r.time_unit).ok_or(format!(
+                "experiment {}: time_unit '{}'; allowed: {}",
+                e.key,
+                r.time_unit,
+                TimeUnit::ALLOWED
+            ))?,
+            value_unit: ValueUnit::parse(&r.value_unit).ok_or(format!(
+                "experiment {}: value_unit '{}'; allowed: {}",
+                e.key,
+                r.value_unit,
+                ValueUnit::ALLOWED
+            ))?,
+            window: r.window.clone(),
+            note: r.note.clone(),
+        };
+        let spacings = if quick {
+            &e.quick_spacings_m
+        } else {
+            &e.spacings_m
+        };
+        for &dr in spacings {
+            paper.push(BenchCase {
+                key: format!("{}-{}-{dr}", e.key, kernel.name()),
+                experiment: e.key.clone(),
+                scene: from_studies(&e.scene),
+                spacing_m: dr,
+                kernel,
+                end_time_s: None,
+                reference: reference.clone(),
+                overrides: Vec::new(),
+            });
+        }
+    }
     let mut v = Vec::new();
-    for &dr in spacings.0 {
-        v.push(BenchCase {
-            key: format!("exp1-cubic-{dr}"),
-            experiment: "exp1",
-            scene: "studies/scenes/koshizuka_oka_1996.toml",
-            spacing_m: dr,
-            kernel: KernelKind::Cubic,
-            end_time_s: None,
-            reference: KO_FRONT,
-            overrides: Vec::new(),
-        });
+    for preset in &file.presets {
+        v.extend(paper.iter().map(|c| match preset.as_str() {
+            "paper" => c.clone(),
+            other => BenchCase {
+                key: format!("{}-{other}", c.key),
+                overrides: vec![format!("numerics.scheme=\"{other}\"")],
+                ..c.clone()
+            },
+        }));
     }
-    for &dr in spacings.1 {
-        v.push(BenchCase {
-            key: format!("exp2-cubic-{dr}"),
-            experiment: "exp2",
-            scene: "studies/scenes/cruchaga_2007.toml",
-            spacing_m: dr,
-            kernel: KernelKind::Cubic,
-            end_time_s: None,
-            reference: CRUCHAGA_FRONT,
-            overrides: Vec::new(),
-        });
-    }
-    v
+    Ok(v)
 }
 
 /// The figures of one case (a row of bench.csv).
@@ -313,8 +350,8 @@ struct WindowedReference {
 
 /// The (time, value) columns of a reference CSV.
 fn read_reference(root: &Path, refr: &FrontReference) -> Result<(Vec<f64>, Vec<f64>), String> {
-    RefTable::load(&root.join(refr.file))
-        .and_then(|t| t.series(refr.time_column, refr.value_column))
+    RefTable::load(&root.join(&refr.file))
+        .and_then(|t| t.series(&refr.time_column, &refr.value_column))
         .map_err(|e| e.to_string())
 }
 
@@ -585,7 +622,7 @@ pub fn case_row(case: &BenchCase, runs: &[ChildResult], mre: (f64, usize)) -> Ca
         .unwrap_or_else(|| "complete".into());
     CaseRow {
         case: case.key.clone(),
-        experiment: case.experiment.into(),
+        experiment: case.experiment.clone(),
         kernel: case.kernel.name().into(),
         spacing_m: case.spacing_m,
         end_time_s: s0.end_time_s,
@@ -644,11 +681,11 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
     if opts.progress {
         eprintln!("bench: load average at start {loadavg_start}");
     }
-    let cases = fixed_cases(opts.quick);
+    let cases = fixed_cases(root, opts.quick)?;
     // every scene and reference is read before any case runs
     let mut scenes = Vec::new();
     for c in &cases {
-        let scene = isph_io::load_scene(&root.join(c.scene)).map_err(|e| e.to_string())?;
+        let scene = isph_io::load_scene(&root.join(&c.scene)).map_err(|e| e.to_string())?;
         scene
             .validate_spacing(c.spacing_m)
             .map_err(|e| format!("{}: {}", c.key, e.message))?;
@@ -660,7 +697,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
     let mut gate_skips = Vec::new();
     for (case, scene) in cases.iter().zip(&scenes) {
         let spec = CaseSpec {
-            scene: root.join(case.scene),
+            scene: root.join(&case.scene),
             spacing_m: case.spacing_m,
             kernel: case.kernel,
             end_time_s: case.end_time_s,
@@ -1143,5 +1180,42 @@ fn comparison_table(
         s.push_str("\nNo case is flagged.\n");
     } else {
         let _ = writeln!(s, "\n**⚠ REGRESSION** in: {}.", reg.join(", "));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_bench_file_gives_the_fixed_cases() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let cases = fixed_cases(&root, false).unwrap();
+        let keys: Vec<&str> = cases.iter().map(|c| c.key.as_str()).collect();
+        assert_eq!(
+            keys,
+            [
+                "exp1-cubic-0.006",
+                "exp1-cubic-0.003",
+                "exp2-cubic-0.003",
+                "exp1-cubic-0.006-stabilised",
+                "exp1-cubic-0.003-stabilised",
+                "exp2-cubic-0.003-stabilised"
+            ]
+        );
+        assert_eq!(fixed_cases(&root, true).unwrap().len(), 4);
+        let c = &cases[0];
+        assert_eq!(c.scene, "studies/scenes/koshizuka_oka_1996.toml");
+        assert_eq!(
+            c.reference.file,
+            "reference_data/koshizuka_oka_1996_front_exp.csv"
+        );
+        assert_eq!(c.reference.time_unit, TimeUnit::SqrtLOver2g);
+        assert!(c.reference.window.below_right_wall);
+        assert_eq!(cases[3].overrides, ["numerics.scheme=\"stabilised\""]);
+        for c in &cases {
+            assert!(root.join(&c.scene).is_file() && root.join(&c.reference.file).is_file());
+        }
+        assert!(parse_cases("presets = []\n[[experiment]]\nkey = \"x\"\n", false).is_err());
     }
 }
