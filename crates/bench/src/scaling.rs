@@ -162,24 +162,10 @@ fn csv(rows: &[ScalingRow]) -> String {
     s
 }
 
-/// Least-squares slope of log y against log x.
+/// Least-squares slope of log y against log x (NaN below two points).
 fn loglog_slope(points: &[(f64, f64)]) -> f64 {
-    let pts: Vec<(f64, f64)> = points
-        .iter()
-        .filter(|(x, y)| *x > 0.0 && *y > 0.0)
-        .map(|(x, y)| (x.ln(), y.ln()))
-        .collect();
-    let n = pts.len() as f64;
-    if pts.len() < 2 {
-        return f64::NAN;
-    }
-    let (mx, my) = (
-        pts.iter().map(|p| p.0).sum::<f64>() / n,
-        pts.iter().map(|p| p.1).sum::<f64>() / n,
-    );
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    sxy / sxx
+    let (x, y): (Vec<f64>, Vec<f64>) = points.iter().copied().unzip();
+    isph_harness::metrics::loglog_slope(&x, &y).map_or(f64::NAN, |s| s.0)
 }
 
 fn markdown(

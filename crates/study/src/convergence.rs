@@ -13,35 +13,9 @@ pub fn pairwise_order(dr1: f64, e1: f64, dr2: f64, e2: f64) -> Option<f64> {
     p.is_finite().then_some(p)
 }
 
-/// Least-squares slope (and intercept, and R^2) of ln E against ln dr over
-/// points with E > 0. None with fewer than two usable points.
-pub fn loglog_slope(dr: &[f64], e: &[f64]) -> Option<(f64, f64, f64)> {
-    let pts: Vec<(f64, f64)> = dr
-        .iter()
-        .zip(e)
-        .filter(|(d, e)| **d > 0.0 && **e > 0.0 && e.is_finite())
-        .map(|(d, e)| (d.ln(), e.ln()))
-        .collect();
-    if pts.len() < 2 {
-        return None;
-    }
-    let n = pts.len() as f64;
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
-    if sxx == 0.0 {
-        return None;
-    }
-    let slope = sxy / sxx;
-    let r2 = if syy > 0.0 {
-        sxy * sxy / (sxx * syy)
-    } else {
-        1.0
-    };
-    Some((slope, my - slope * mx, r2))
-}
+/// Least-squares slope of ln E on ln dr: shared with the bench's scaling
+/// report (`isph_harness::metrics`).
+pub use isph_harness::metrics::loglog_slope;
 
 /// Roache's grid convergence index from three solutions, finest first.
 #[derive(Clone, Copy, Debug, PartialEq)]
