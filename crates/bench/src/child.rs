@@ -3,7 +3,7 @@
 //! disturbs the next one's heap. The parent re-executes its own binary with
 //! the hidden first argument [`CHILD_ARG`], a case file and a result file.
 
-use isph_solver::{DtBound, KernelKind, RunSettings, StepRecord, StepsByBound, Summary};
+use isph_solver::{KernelKind, RunSettings, StepRecord, StepsByBound, Summary};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -55,7 +55,7 @@ pub struct StepPhase {
 
 impl StepPhase {
     pub fn total(&self) -> usize {
-        DtBound::ALL.iter().map(|&b| self.steps.get(b)).sum()
+        self.steps.total()
     }
 }
 
@@ -229,6 +229,7 @@ pub fn run_child(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use isph_solver::DtBound;
 
     #[test]
     fn reads_the_high_water_mark() {

@@ -47,6 +47,28 @@ pub fn lattice_mass<K: Kernel>(rho0: f64, dr: f64, h: f64) -> f64 {
     rho0 / sum
 }
 
+/// The diagonal of the PPE row (paper eq. 7, rows times -1) of a particle
+/// inside a full square lattice of spacing `dr` at rest (rho = rho0, the
+/// lattice mass): sum_j 8 m / (2 rho0)^2 (-r_ij . grad W_ij) / (r^2 + eta2).
+/// An air-ghost free-surface row keeps the share of it that no particle
+/// fills (`pressure_poisson`).
+pub fn lattice_laplacian_diagonal<K: Kernel>(rho0: f64, dr: f64, h: f64, eta2: f64) -> f64 {
+    let m = lattice_mass::<K>(rho0, dr, h);
+    let reach = (K::SUPPORT * h / dr).ceil() as i64 + 1;
+    let mut sum = 0.0;
+    for a in -reach..=reach {
+        for b in -reach..=reach {
+            let r2 = ((a * a + b * b) as f64) * dr * dr;
+            if (a, b) == (0, 0) || r2 >= (K::SUPPORT * h).powi(2) {
+                continue;
+            }
+            let (_, f) = K::w_and_gradient_factor(r2.sqrt(), 1.0 / h, K::alpha(h));
+            sum += -8.0 * m * (r2 * f / (r2 + eta2)) / (4.0 * rho0 * rho0);
+        }
+    }
+    sum
+}
+
 /// Lattice points within `support_over_dr` spacings of a point, itself excluded.
 pub fn lattice_neighbours(support_over_dr: f64) -> usize {
     let reach = support_over_dr.ceil() as i64;

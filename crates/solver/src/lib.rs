@@ -27,7 +27,7 @@ pub use output::{
     Snapshot, Stage, StageTimes, Stat, StepRecord, StepsByBound, Summary,
 };
 pub use particles::ParticleKind;
-pub use scene::{InitialVelocity, Scene, SceneError, Surface};
+pub use scene::{FreeSurfacePressure, InitialVelocity, Scene, SceneError, SchemePreset, Surface};
 pub use solver::run;
 
 /// Solver version recorded in every summary and hashed into case ids.

@@ -93,6 +93,11 @@ impl StepsByBound {
         }
     }
 
+    /// Steps of every bound.
+    pub fn total(&self) -> usize {
+        DtBound::ALL.iter().map(|&b| self.get(b)).sum()
+    }
+
     fn get_mut(&mut self, b: DtBound) -> &mut usize {
         match b {
             DtBound::DtMax => &mut self.dt_max,

@@ -53,6 +53,15 @@ pub struct PpeInput<'a> {
     pub pairs: &'a [Vec<Pair>],
     /// Source of every particle's row (`scheme::ppe_source`).
     pub source: &'a [f64],
+    /// `Some(full diagonal)`: the air-ghost free surface
+    /// (`FreeSurfacePressure::AirGhost`): a marked fluid particle is an
+    /// unknown and its row keeps the full lattice's diagonal
+    /// (`geometry::lattice_laplacian_diagonal`) where its neighbours fill
+    /// less: couplings to air particles at p = 0. `None`: p = 0 on every
+    /// marked particle (eq. 17).
+    pub air_diagonal: Option<f64>,
+    /// Rest density (air-ghost rows).
+    pub rho0: f64,
 }
 
 impl PressurePoisson {
@@ -62,8 +71,10 @@ impl PressurePoisson {
         let n = inp.kind.len();
         self.unknown_of.clear();
         self.particle_of.clear();
+        let air = inp.air_diagonal.is_some();
         for i in 0..n {
-            if inp.kind[i].in_ppe() && !inp.free_surface[i] {
+            let solved_surface = air && inp.kind[i] == ParticleKind::Fluid;
+            if inp.kind[i].in_ppe() && (!inp.free_surface[i] || solved_surface) {
                 self.unknown_of.push(self.particle_of.len() as u32);
                 self.particle_of.push(i as u32);
             } else {
@@ -97,10 +108,14 @@ impl PressurePoisson {
             // couplings arrive sorted by column, with no sort; a dummy's
             // coupling goes to its wall particle's column, merged after.
             let mut has_dummy = false;
+            // The row's diagonal at rest density (air-ghost rows only): how
+            // much of a full support its neighbours fill, whatever rho.
+            let mut filled = 0.0;
             for pr in &inp.pairs[i] {
                 let j = pr.j as usize;
                 let a = coefficient(pr);
                 diag += a;
+                filled += -2.0 * inp.mass[j] * pr.lap;
                 if inp.mirror[j] as usize != j {
                     has_dummy = true;
                 } else if unknown_of[j] != NOT_UNKNOWN {
@@ -108,6 +123,14 @@ impl PressurePoisson {
                 }
             }
             debug_assert!(entries.windows(2).all(|w| w[0].0 < w[1].0));
+            if let (Some(full), true) = (inp.air_diagonal, inp.free_surface[i]) {
+                // The empty part of the support, air at p = 0: its share of
+                // the full lattice's diagonal (both at rest density), with
+                // the coefficient's density factor of eq. 7 for rho_j = rho0.
+                let rho_sum = inp.rho[i] + inp.rho0;
+                let at_rest = filled / (inp.rho0 * inp.rho0);
+                diag += (full - at_rest).max(0.0) * (2.0 * inp.rho0 / rho_sum).powi(2);
+            }
             let at = entries.partition_point(|e| e.0 < row as u32);
             entries.insert(at, (row as u32, diag));
             if has_dummy {

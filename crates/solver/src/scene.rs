@@ -366,6 +366,12 @@ pub struct Numerics {
     /// density term) or "unclamped"; unset: the preset's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wall_source: Option<WallSourceKind>,
+    /// Pressure of the free-surface particles: "zero" (eq. 17: p = 0 on
+    /// every marked particle) or "air_ghost" (marked fluid particles are
+    /// unknowns of the PPE; the empty part of their support is air at p =
+    /// 0); unset: the preset's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free_surface_pressure: Option<FreeSurfacePressure>,
     /// Periodic box only: the mean pressure (Pa), the free level of its
     /// pure-Neumann PPE. 0 by default; a positive level is a background
     /// pressure (the symmetric gradient then pushes clumping pairs apart).
@@ -433,6 +439,21 @@ pub enum WallSourceKind {
     DensityClamped,
     /// No clamp: the wall row is a fluid row.
     Unclamped,
+}
+
+/// The pressure condition at the free surface.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FreeSurfacePressure {
+    /// p = 0 on every marked particle (paper eq. 17): the surface sits on
+    /// the particles, half a spacing inside the water.
+    #[default]
+    Zero,
+    /// A marked fluid particle is an unknown; the part of its support that
+    /// no particle fills is air at p = 0 (its share of the full lattice's
+    /// Laplacian diagonal stays on the row), so p = 0 lies beyond the
+    /// particles, where the water ends (docs/stabilisation.md).
+    AirGhost,
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -534,6 +555,7 @@ impl Default for Numerics {
             shifting_velocity_correction: true,
             clamp_negative_pressure: None,
             wall_source: None,
+            free_surface_pressure: None,
             periodic_pressure_level_pa: 0.0,
         }
     }

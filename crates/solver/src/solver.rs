@@ -22,7 +22,7 @@ use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
 use crate::probes::{self, Probe};
-use crate::scene::{Outflow, PpePreconditioner, Scene, SceneError};
+use crate::scene::{FreeSurfacePressure, Outflow, PpePreconditioner, Scene, SceneError};
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
     boundary, density, free_surface, kernel_correction, ppe_source, pressure_gradient, shifting,
@@ -130,6 +130,9 @@ pub struct Simulation<K: Kernel> {
     end_time: f64,
     /// Neighbours of a particle inside a full lattice.
     lattice_neighbours: usize,
+    /// The PPE diagonal of a particle inside a full lattice (air-ghost
+    /// free surface).
+    air_diagonal: f64,
     pub t: f64,
     pub steps: usize,
     nb: Neighbourhood,
@@ -183,6 +186,12 @@ impl<K: Kernel> Simulation<K> {
             gate_present,
             end_time: settings.end_time_s.unwrap_or(scene.end_time_s),
             lattice_neighbours: geometry::lattice_neighbours(K::SUPPORT * h / dr),
+            air_diagonal: geometry::lattice_laplacian_diagonal::<K>(
+                scene.fluid.density_kg_m3,
+                dr,
+                h,
+                (0.1 * h) * (0.1 * h),
+            ),
             t: 0.0,
             steps: 0,
             nb: Neighbourhood::default(),
@@ -547,6 +556,9 @@ impl<K: Kernel> Simulation<K> {
                 p_old: &self.particles.p,
                 pairs: &self.nb.pairs,
                 source: &self.pp.source,
+                air_diagonal: (self.scheme.free_surface_pressure == FreeSurfacePressure::AirGhost)
+                    .then_some(self.air_diagonal),
+                rho0: self.c.rho0,
             },
         )
     }
@@ -648,6 +660,7 @@ impl<K: Kernel> Simulation<K> {
         pressure_gradient::correct_velocity(
             &self.team,
             self.scheme.pressure_gradient,
+            self.scheme.free_surface_pressure == FreeSurfacePressure::AirGhost,
             dt,
             &mut self.particles,
             &self.nb.pairs,
@@ -1010,8 +1023,8 @@ mod tests {
 
     /// Each bound of the time-step rule is named when it is the smallest,
     /// and the value is that bound's formula (METHOD.md).
-    #[test]
-    fn the_time_step_names_the_bound_that_set_it() {
+    /// Experiment 1 (the paper's scene) at dr = 0.008 m, cubic spline.
+    fn experiment1_at_0_008() -> (Scene, RunSettings, Simulation<CubicSpline>) {
         let path = concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../studies/scenes/koshizuka_oka_1996.toml"
@@ -1022,7 +1035,13 @@ mod tests {
             kernel: KernelKind::Cubic,
             end_time_s: None,
         };
-        let mut sim = Simulation::<CubicSpline>::new(&scene, &settings);
+        let sim = Simulation::<CubicSpline>::new(&scene, &settings);
+        (scene, settings, sim)
+    }
+
+    #[test]
+    fn the_time_step_names_the_bound_that_set_it() {
+        let (scene, settings, mut sim) = experiment1_at_0_008();
         let (h, n) = (sim.c.h, scene.numerics.clone());
         // At rest: 0.25 sqrt(h / g) = 7.8 ms and h^2 / 8 nu = 9 s exceed dt_max.
         assert_eq!(sim.time_step_and_bound(), (n.dt_max_s, DtBound::DtMax));
@@ -1050,8 +1069,7 @@ mod tests {
         let out = run(&scene, &short, &mut Quiet).unwrap();
         let by = StepsByBound::of(&out.steps);
         assert_eq!(out.summary.steps_by_dt_bound, by);
-        let total: usize = DtBound::ALL.iter().map(|&b| by.get(b)).sum();
-        assert_eq!(total, out.steps.len());
+        assert_eq!(by.total(), out.steps.len());
         assert!(by.dt_max > 0 && by.landing > 0, "{by:?}");
     }
 
@@ -1060,17 +1078,7 @@ mod tests {
     /// dam break (where the fastest particle moves a CFL's worth a step).
     #[test]
     fn reused_candidate_lists_hold_every_pair_within_the_support() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../studies/scenes/koshizuka_oka_1996.toml"
-        );
-        let scene: Scene = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-        let settings = RunSettings {
-            spacing_m: 0.008,
-            kernel: KernelKind::Cubic,
-            end_time_s: None,
-        };
-        let mut sim = Simulation::<CubicSpline>::new(&scene, &settings);
+        let (_, _, mut sim) = experiment1_at_0_008();
         sim.sort_and_search();
         let support2 = (CubicSpline::SUPPORT * sim.c.h).powi(2);
         let (mut reused, mut checked) = (0, 0);

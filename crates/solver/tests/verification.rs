@@ -386,3 +386,53 @@ fn stabilised_standing_wave_stays_in_the_tank_at_forty_spacings_deep() {
         "left-wall record residual / amplitude {residual:.3}"
     );
 }
+
+/// The air-ghost free surface puts p = 0 beyond the surface particles: the
+/// top row of still water carries a pressure of the order of rho0 g dr / 2
+/// (the water ends half a spacing above it; 19.6 Pa at dr = 4 mm) instead
+/// of eq. 17's zero, and the bottom stays hydrostatic.
+#[test]
+fn air_ghost_free_surface_carries_the_top_rows_pressure() {
+    let dr = 0.004;
+    let top_row = |free_surface_pressure: &str| {
+        let mut s = scene("hydrostatic_tank");
+        s.numerics.scheme = isph_solver::SchemePreset::Stabilised;
+        s.numerics.free_surface_pressure = Some(match free_surface_pressure {
+            "zero" => isph_solver::FreeSurfacePressure::Zero,
+            _ => isph_solver::FreeSurfacePressure::AirGhost,
+        });
+        s.snapshots.times_s = vec![0.02];
+        let settings = RunSettings {
+            spacing_m: dr,
+            kernel: KernelKind::Cubic,
+            end_time_s: Some(0.02),
+        };
+        let mut keep = Keep::default();
+        let out = run(&s, &settings, &mut keep).unwrap();
+        assert!(out.fault.is_none(), "{:?}", out.fault);
+        let snap = &keep.snapshots[0];
+        let marked: Vec<f64> = (0..snap.x.len())
+            .filter(|&i| snap.kind[i] == ParticleKind::Fluid && snap.free_surface[i])
+            .map(|i| snap.pressure[i])
+            .collect();
+        assert!(marked.len() >= 40, "{} marked", marked.len());
+        let bottom = column(&out.probe_names, &out.samples, "pressure_bottom_centre_pa");
+        let mean = marked.iter().sum::<f64>() / marked.len() as f64;
+        (mean, bottom.last().unwrap().1)
+    };
+    let rho_g = 1000.0 * 9.81;
+    let (zero, zero_bottom) = top_row("zero");
+    let (ghost, ghost_bottom) = top_row("air_ghost");
+    assert_eq!(zero, 0.0);
+    assert!(
+        ghost > 0.1 * rho_g * dr && ghost < 1.5 * rho_g * dr,
+        "mean top-row pressure {ghost:.1} Pa vs rho0 g dr = {:.1} Pa",
+        rho_g * dr
+    );
+    for b in [zero_bottom, ghost_bottom] {
+        assert!(
+            (b - rho_g * 0.1).abs() < 0.1 * rho_g * 0.1,
+            "bottom {b:.1} Pa"
+        );
+    }
+}

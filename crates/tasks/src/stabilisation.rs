@@ -904,6 +904,9 @@ fn scheme_text(d: &Done) -> String {
     let fs = match s.free_surface {
         FreeSurface::Density { beta } => format!("density (beta {beta})"),
         FreeSurface::Divergence { threshold } => format!("divergence (< {threshold})"),
+    } + match s.free_surface_pressure {
+        isph_solver::FreeSurfacePressure::Zero => "",
+        isph_solver::FreeSurfacePressure::AirGhost => ", air ghosts at p = 0",
     };
     let src = match s.ppe_source {
         PpeSource::DensityInvariant => "density_invariant".to_string(),
@@ -1532,7 +1535,7 @@ mod tests {
         assert_eq!(spec.variants[0].name, "paper");
         assert!(spec.variants[0].overrides.is_empty());
         assert_eq!(spec.variants.last().unwrap().name, "stabilised");
-        assert_eq!(spec.variants.len(), 8);
+        assert_eq!(spec.variants.len(), 10);
         for c in &spec.cases {
             let scene = root.join("studies").join(&c.scene);
             for v in &spec.variants {

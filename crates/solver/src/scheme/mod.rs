@@ -17,8 +17,8 @@ pub mod shifting;
 pub mod viscosity;
 
 use crate::scene::{
-    FreeSurfaceKind, Numerics, PpePreconditioner, PpeSourceKind, PressureGradientKind,
-    SchemePreset, ShiftingKind, WallSourceKind,
+    FreeSurfaceKind, FreeSurfacePressure, Numerics, PpePreconditioner, PpeSourceKind,
+    PressureGradientKind, SchemePreset, ShiftingKind, WallSourceKind,
 };
 use serde::{Deserialize, Serialize};
 
@@ -97,6 +97,9 @@ pub struct Scheme {
     /// Sign rule of the wall and gate rows' source (`ppe_source`).
     #[serde(default)]
     pub wall_source: WallSourceKind,
+    /// The free-surface particles' pressure (`pressure_poisson`).
+    #[serde(default)]
+    pub free_surface_pressure: FreeSurfacePressure,
 }
 
 impl Default for Scheme {
@@ -146,6 +149,7 @@ impl Scheme {
             kernel_correction: n.kernel_correction.unwrap_or(false),
             clamp_negative_pressure: n.clamp_negative_pressure.unwrap_or(false),
             wall_source: n.wall_source.unwrap_or_default(),
+            free_surface_pressure: n.free_surface_pressure.unwrap_or_default(),
             // The paper preset keeps the solver its results were made with;
             // the stabilised one takes AMG where it is faster.
             ppe_preconditioner: n.ppe_preconditioner.unwrap_or(if stabilised {
@@ -212,6 +216,12 @@ mod tests {
         // ... and an option can take a stabilised ingredient back out.
         n.shifting = Some(ShiftingKind::None);
         assert_eq!(Scheme::of(&n).shifting, Shifting::None);
+        assert_eq!(st.free_surface_pressure, FreeSurfacePressure::Zero);
+        n.free_surface_pressure = Some(FreeSurfacePressure::AirGhost);
+        assert_eq!(
+            Scheme::of(&n).free_surface_pressure,
+            FreeSurfacePressure::AirGhost
+        );
         assert_eq!(Scheme::of(&n).ppe_source, st.ppe_source);
     }
 }
@@ -370,6 +380,130 @@ mod stage_tests {
                 assert!(!ps.free_surface[i]);
             }
         }
+    }
+
+    /// The air-ghost free surface: a marked particle's row keeps the full
+    /// lattice's diagonal, which an interior row has by itself.
+    #[test]
+    fn an_air_ghost_row_keeps_the_full_lattice_diagonal() {
+        use crate::kernel::CubicSpline;
+        use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
+        let (dr, n) = (0.01, 14);
+        let (mut ps, pairs, h) = test_block(n, n, dr);
+        let team = Team::new(2);
+        let full = crate::geometry::lattice_laplacian_diagonal::<CubicSpline>(
+            1000.0,
+            dr,
+            h,
+            (0.1 * h) * (0.1 * h),
+        );
+        let top = (n - 1) as f64 * dr;
+        for i in 0..ps.len() {
+            ps.free_surface[i] = (ps.y[i] - top).abs() < 1e-12;
+        }
+        let centre = (0..ps.len())
+            .find(|&i| (ps.x[i] - 0.07).abs() < 1e-9 && (ps.y[i] - 0.06).abs() < 1e-9)
+            .unwrap();
+        let surface = (0..ps.len())
+            .find(|&i| (ps.x[i] - 0.07).abs() < 1e-9 && ps.free_surface[i])
+            .unwrap();
+        let (source, p_old) = (vec![0.0; ps.len()], vec![0.0; ps.len()]);
+        let mut ppe = PressurePoisson::default();
+        let mut assemble = |air: Option<f64>| {
+            let a = ppe.assemble(
+                &team,
+                &PpeInput {
+                    kind: &ps.kind,
+                    mass: &ps.mass,
+                    rho: &ps.rho,
+                    mirror: &ps.mirror,
+                    free_surface: &ps.free_surface,
+                    p_old: &p_old,
+                    pairs: &pairs,
+                    source: &source,
+                    air_diagonal: air,
+                    rho0: 1000.0,
+                },
+            );
+            let row = |i: usize| {
+                let r = ppe.unknown_of[i];
+                (r != NOT_UNKNOWN).then(|| {
+                    let view = a.outer_view(r as usize).unwrap();
+                    let diag = *a.get(r as usize, r as usize).unwrap();
+                    let off: f64 = view
+                        .iter()
+                        .filter(|e| e.0 != r as usize)
+                        .map(|e| -e.1)
+                        .sum();
+                    (diag, off)
+                })
+            };
+            let out = (row(centre), row(surface), a.rows());
+            ppe.recycle(a);
+            out
+        };
+        // eq. 17: the surface row is no unknown; inside, the full diagonal.
+        let (inside, none, rows) = assemble(None);
+        let (diag, off) = inside.unwrap();
+        assert!((diag - full).abs() < 1e-9 * full, "{diag} vs {full}");
+        assert!(
+            (off - diag).abs() < 1e-9 * diag,
+            "interior row sums to zero"
+        );
+        assert!(none.is_none());
+        assert_eq!(rows, ps.len() - n);
+        // Air ghosts: the surface row is an unknown with the full diagonal
+        // and couplings to its real neighbours only (about 0.68 of it).
+        let (_, surf, rows) = assemble(Some(full));
+        let (diag, off) = surf.unwrap();
+        assert_eq!(rows, ps.len());
+        assert!((diag - full).abs() < 1e-9 * full, "{diag} vs {full}");
+        assert!(off > 0.6 * full && off < 0.75 * full, "{off} of {full}");
+    }
+
+    /// With air ghosts a marked particle feels its neighbours' pressure
+    /// only: in a uniform pressure its push is half the symmetric form's
+    /// (whose p_i term doubles it), and an interior particle feels none.
+    #[test]
+    fn an_air_ghost_surface_particle_is_pushed_by_its_neighbours_pressure_only() {
+        let (dr, n) = (0.01, 14);
+        let (mut ps, pairs, _) = test_block(n, n, dr);
+        let team = Team::new(2);
+        let top = (n - 1) as f64 * dr;
+        for i in 0..ps.len() {
+            ps.free_surface[i] = (ps.y[i] - top).abs() < 1e-12;
+            ps.p[i] = 100.0;
+        }
+        let surface = (0..ps.len())
+            .find(|&i| (ps.x[i] - 0.07).abs() < 1e-9 && ps.free_surface[i])
+            .unwrap();
+        let centre = (0..ps.len())
+            .find(|&i| (ps.x[i] - 0.07).abs() < 1e-9 && (ps.y[i] - 0.06).abs() < 1e-9)
+            .unwrap();
+        let push = |air: bool| {
+            let mut q = ps.clone();
+            pressure_gradient::correct_velocity(
+                &team,
+                PressureGradientKind::Symmetric,
+                air,
+                1.0,
+                &mut q,
+                &pairs,
+                &[],
+            );
+            (q.vy[surface], q.vx[centre].hypot(q.vy[centre]))
+        };
+        let (plain, plain_inside) = push(false);
+        let (ghost, ghost_inside) = push(true);
+        assert!(
+            plain > 0.0,
+            "a uniform pressure pushes the surface out: {plain}"
+        );
+        assert!(
+            (ghost - 0.5 * plain).abs() < 1e-9 * plain,
+            "{ghost} vs {plain}"
+        );
+        assert!(plain_inside < 1e-9 * plain && ghost_inside < 1e-9 * plain);
     }
 
     #[test]

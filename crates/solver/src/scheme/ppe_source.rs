@@ -13,7 +13,9 @@
 //! A wall or gate row is partly wetted more often than not, so a density
 //! deficit or an opening flow there is missing fluid, not expansion: a wall
 //! pushes back under compression and never pulls (its source is clamped at
-//! zero; beyond the paper, stated in ARCHITECTURE.md).
+//! zero; beyond the paper, stated in ARCHITECTURE.md). A free-surface
+//! fluid row (an unknown only with the air-ghost free surface) is partly
+//! empty in the same way and takes the wall rows' rule.
 
 use super::{kernel_correction, PpeSource};
 use crate::neighbours::Pair;
@@ -38,11 +40,11 @@ pub fn source(
 ) {
     source.resize(ps.len(), 0.0);
     let inv_dt2 = 1.0 / (rho0 * dt * dt);
-    let (kind, rho) = (&ps.kind, &ps.rho);
+    let (kind, rho, fs) = (&ps.kind, &ps.rho, &ps.free_surface);
     let density_term = |i: usize| (rho[i] - rho0) * inv_dt2;
     // A wall row's divergence and density terms, combined by `wall`.
     let combine = |i: usize, div_term: f64, dens_term: f64| {
-        if kind[i] == ParticleKind::Fluid {
+        if kind[i] == ParticleKind::Fluid && !fs[i] {
             return div_term + dens_term;
         }
         match wall {

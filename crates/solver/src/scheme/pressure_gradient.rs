@@ -5,6 +5,12 @@
 //!   truncated support (free surface, spray) feels a spurious push;
 //! - difference: grad p_i = sum_j V_j (p_j - p_i) grad~W_ij, exact for a
 //!   linear p with the kernel correction (first-order consistent).
+//!
+//! With the air-ghost free surface a marked particle's support is completed
+//! by air at p = 0 of the lattice's mass; the ghosts' share of the symmetric
+//! sum, m p_i / rho_i^2 grad W over the empty part, is -p_i / rho_i^2 sum_j
+//! m_j grad W_ij (a full support's gradients sum to zero), which cancels the
+//! p_i term: such a particle is pushed by its neighbours' pressure only.
 
 use super::kernel_correction;
 use crate::neighbours::Pair;
@@ -17,19 +23,24 @@ use nalgebra::Matrix2;
 pub fn correct_velocity(
     team: &Team,
     form: PressureGradientKind,
+    air_ghost: bool,
     dt: f64,
     ps: &mut Particles,
     pairs: &[Vec<Pair>],
     l: &[Matrix2<f64>],
 ) {
-    let (kind, mass, rho, p) = (&ps.kind, &ps.mass, &ps.rho, &ps.p);
+    let (kind, mass, rho, p, fs) = (&ps.kind, &ps.mass, &ps.rho, &ps.p, &ps.free_surface);
     match form {
         PressureGradientKind::Symmetric => {
             team.for_each_mut2(&mut ps.vx, &mut ps.vy, 512, |i, vx, vy| {
                 if kind[i] != ParticleKind::Fluid {
                     return;
                 }
-                let pi = p[i] / (rho[i] * rho[i]);
+                let pi = if air_ghost && fs[i] {
+                    0.0
+                } else {
+                    p[i] / (rho[i] * rho[i])
+                };
                 let (mut gx, mut gy) = (0.0, 0.0);
                 for pr in &pairs[i] {
                     let j = pr.j as usize;

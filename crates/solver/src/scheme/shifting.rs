@@ -30,16 +30,15 @@ use crate::team::Team;
 use nalgebra::Matrix2;
 
 /// Tensile-correction constants of Lind et al. (2012).
+/// (n = 4: the square of the square below.)
 const TENSILE_R: f64 = 0.2;
-const TENSILE_N: i32 = 4;
 
-/// Scratch of the shift: per particle delta r and delta u.
+/// Scratch of the shift: per particle delta r and delta u (x, y, u, v),
+/// and the volumes m / rho.
 #[derive(Default)]
 pub struct ShiftScratch {
-    dx: Vec<f64>,
-    dy: Vec<f64>,
-    du: Vec<f64>,
-    dv: Vec<f64>,
+    delta: Vec<[f64; 4]>,
+    volume: Vec<f64>,
 }
 
 /// The diffusion coefficient D of the shift.
@@ -73,35 +72,39 @@ pub fn shift<K: Kernel>(
     s: &mut ShiftScratch,
 ) -> ShiftTally {
     let n = ps.len();
-    for v in [&mut s.dx, &mut s.dy, &mut s.du, &mut s.dv] {
-        v.clear();
-        v.resize(n, 0.0);
-    }
+    s.delta.clear();
+    s.delta.resize(n, [0.0; 4]);
+    s.volume.clear();
+    s.volume
+        .extend(ps.mass.iter().zip(&ps.rho).map(|(m, rho)| m / rho));
     let cap = max_dr * c.dr;
-    let w_dr = K::w(c.dr, c.h);
+    let (inv_h, alpha) = (1.0 / c.h, K::alpha(c.h));
+    let inv_w_dr = 1.0 / K::w(c.dr, c.h);
     let (r_peak, dw_peak) = peak_gradient::<K>(c.h);
-    let (kind, x, y, mass, rho, fs) = (&ps.kind, &ps.x, &ps.y, &ps.mass, &ps.rho, &ps.free_surface);
-    let (vx0, vy0) = (&ps.vx, &ps.vy);
+    let r_peak2 = r_peak * r_peak;
+    let (kind, x, y, fs, volume) = (&ps.kind, &ps.x, &ps.y, &ps.free_surface, &s.volume);
+    let (vx, vy) = (&ps.vx, &ps.vy);
     let (length, top, gap) = (c.tank_length, c.wall_height, 0.5 * c.dr);
-    team.for_each_mut2(&mut s.dx, &mut s.dy, 512, |i, sx, sy| {
+    team.for_each_mut(&mut s.delta, 512, |i, out| {
         if kind[i] != ParticleKind::Fluid {
             return;
         }
         let (mut cx, mut cy) = (0.0, 0.0);
-        // The surface normal from the plain kernel gradients: grad C with
-        // the tensile and peak-slope terms is dominated by a clumped pair,
-        // and its "normal" would then be the pair's axis, so the outward
-        // part removed would be the very shift that parts the pair.
         let (mut nx_sum, mut ny_sum) = (0.0, 0.0);
         let mut near_surface = fs[i];
         for pr in &pairs[i] {
             let j = pr.j as usize;
             let (dx, dy) = separation(c.period, x[i] - x[j], y[i] - y[j]);
-            let r = dx.hypot(dy);
-            let tensile = 1.0 + TENSILE_R * (K::w(r, c.h) / w_dr).powi(TENSILE_N);
-            let v = mass[j] / rho[j];
-            let (gx, gy) = if r < r_peak && r > 0.0 {
-                (dw_peak * dx / r, dw_peak * dy / r)
+            let r2 = dx * dx + dy * dy;
+            let r = r2.sqrt();
+            // 1 + R (W_ij / W(dr))^n, n = 4.
+            let ratio = alpha * K::shape(r * inv_h) * inv_w_dr;
+            let ratio2 = ratio * ratio;
+            let tensile = 1.0 + TENSILE_R * ratio2 * ratio2;
+            let v = volume[j];
+            let (gx, gy) = if r2 < r_peak2 && r2 > 0.0 {
+                let k = dw_peak / r;
+                (k * dx, k * dy)
             } else {
                 (pr.gx, pr.gy)
             };
@@ -113,14 +116,14 @@ pub fn shift<K: Kernel>(
         }
         let d = match diffusion {
             Diffusion::Constant { a } => a * c.h * c.h,
-            Diffusion::Velocity { a, dt } => a * c.h * vx0[i].hypot(vy0[i]) * dt,
+            Diffusion::Velocity { a, dt } => a * c.h * vx[i].hypot(vy[i]) * dt,
         };
         let (mut dx, mut dy) = (-d * cx, -d * cy);
         if near_surface {
+            // Lind et al. (2012): only the tangential part at the surface.
             let norm = nx_sum.hypot(ny_sum);
             if norm > 0.0 {
                 let (nx, ny) = (-nx_sum / norm, -ny_sum / norm);
-                // Lind et al. (2012): only the tangential part.
                 let normal = dx * nx + dy * ny;
                 dx -= normal * nx;
                 dy -= normal * ny;
@@ -131,45 +134,40 @@ pub fn shift<K: Kernel>(
             dx *= cap / len;
             dy *= cap / len;
         }
-        (*sx, *sy) = if c.period.is_some() {
+        let (sx, sy) = if c.period.is_some() {
             (dx, dy) // no walls
         } else {
             boundary::shift_inside_tank(x[i], y[i], (dx, dy), length, top, gap)
         };
-    });
-    if velocity_correction {
-        let (vx, vy, sx, sy) = (&ps.vx, &ps.vy, &s.dx, &s.dy);
-        team.for_each_mut2(&mut s.du, &mut s.dv, 512, |i, du, dv| {
-            if kind[i] != ParticleKind::Fluid {
-                return;
-            }
-            // (grad u)_i . delta r_i, with (grad u)_ab = sum V (u_j - u_i)_a gW_b.
-            let (mut a, mut b) = (0.0, 0.0);
+        // Xu et al. (2009), eq. 34: u_i += (grad u)_i . delta r_i, on the
+        // same pairs while they are in cache (it needs delta r_i only).
+        let (mut du, mut dv) = (0.0, 0.0);
+        if velocity_correction {
             for pr in &pairs[i] {
                 let j = pr.j as usize;
                 let (gx, gy) = kernel_correction::corrected(l, i, pr);
-                let w = mass[j] / rho[j] * (gx * sx[i] + gy * sy[i]);
-                a += (vx[j] - vx[i]) * w;
-                b += (vy[j] - vy[i]) * w;
+                let w = volume[j] * (gx * sx + gy * sy);
+                du += (vx[j] - vx[i]) * w;
+                dv += (vy[j] - vy[i]) * w;
             }
-            *du = a;
-            *dv = b;
-        });
-    }
+        }
+        *out = [sx, sy, du, dv];
+    });
     let mut tally = ShiftTally::default();
     for i in 0..n {
         if ps.kind[i] != ParticleKind::Fluid {
             continue;
         }
-        let len = s.dx[i].hypot(s.dy[i]);
+        let [sx, sy, du, dv] = s.delta[i];
+        let len = sx.hypot(sy);
         tally.largest_m = tally.largest_m.max(len);
         if len >= cap * (1.0 - 1e-12) {
             tally.capped += 1;
         }
-        ps.x[i] += s.dx[i];
-        ps.y[i] += s.dy[i];
-        ps.vx[i] += s.du[i];
-        ps.vy[i] += s.dv[i];
+        ps.x[i] += sx;
+        ps.y[i] += sy;
+        ps.vx[i] += du;
+        ps.vy[i] += dv;
     }
     tally
 }
