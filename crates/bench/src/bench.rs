@@ -300,7 +300,8 @@ pub fn parse_rows(text: &str) -> Result<Vec<CaseRow>, String> {
 }
 
 /// The reference front inside its valid window (before the front reaches
-/// the right wall), in its own units, with the factors that take the
+/// the right wall), less the points fixed by the initial condition (the
+/// studies' rule), in its own units, with the factors that take the
 /// model's seconds and metres to them.
 struct WindowedReference {
     /// Reference time = t_s * time_factor.
@@ -331,7 +332,10 @@ fn windowed_reference(
     let (t, v) = rt
         .iter()
         .zip(&rv)
-        .filter(|(t, v)| refr.window.contains(**t, **v, wall))
+        .filter(|(t, v)| {
+            refr.window.contains(**t, **v, wall)
+                && !refr.time_unit.fixed_by_initial_condition(**t, scene)
+        })
         .map(|(t, v)| (*t, *v))
         .unzip();
     Ok(WindowedReference {
@@ -351,14 +355,19 @@ pub fn front_mre(
     r: &ChildResult,
 ) -> Result<(f64, usize), String> {
     let w = windowed_reference(root, case, scene)?;
-    let (mt, mv): (Vec<f64>, Vec<f64>) = r
-        .t_s
+    Ok(score_front(&w, &r.t_s, &r.front_x_m))
+}
+
+/// The MRE % of a model front (s, m) against a windowed reference, and the
+/// number of reference points it was scored over.
+fn score_front(w: &WindowedReference, t_s: &[f64], front_x_m: &[f64]) -> (f64, usize) {
+    let (mt, mv): (Vec<f64>, Vec<f64>) = t_s
         .iter()
-        .zip(&r.front_x_m)
+        .zip(front_x_m)
         .filter(|(t, v)| t.is_finite() && v.is_finite())
         .map(|(t, v)| (t * w.time_factor, v * w.value_factor))
         .unzip();
-    Ok(stats::mre_pct(&mt, &mv, &w.t, &w.v))
+    stats::mre_pct(&mt, &mv, &w.t, &w.v)
 }
 
 /// The end of the last reference window, as `end_time_s = "auto"` of a
@@ -506,6 +515,12 @@ fn compare_rows(
                         } else {
                             x.cpu.clone()
                         });
+                    }
+                    // MREs over different reference points are different
+                    // measures (the initial-condition rule, studies/README.md).
+                    if x.mre_points != r.mre_points {
+                        c.less_accurate = false;
+                        c.other_points = Some((r.mre_points, x.mre_points));
                     }
                     c
                 })
@@ -917,7 +932,8 @@ fn readme(
          resident high-water mark, the max over repetitions; it includes the resident pages of the \
          host binary, so compare it between runs of the same command). Front MRE: docs/method.md eq. 20, the \
          model front interpolated onto the reference times while the reference front is short \
-         of the right wall.\n\n",
+         of the right wall, less the points fixed by the initial condition (at the model's t = 0, \
+         matched by construction: the studies' rule, studies/README.md).\n\n",
     );
     let _ = writeln!(
         s,
@@ -1180,9 +1196,18 @@ fn comparison_table(
                     other = format!("wall not compared: its CPU {cpu}, this run's {}", r.cpu);
                     flag.push(&other);
                 }
+                let points;
+                if let Some((now, then)) = c.other_points {
+                    points = format!(
+                        "MRE not compared: scored over {now} reference points, the {name}'s over \
+                         {then} (the points fixed by the initial condition are left out now, \
+                         studies/README.md)"
+                    );
+                    flag.push(&points);
+                }
                 let _ = writeln!(
                     s,
-                    "| {} | {} ({}) | {} | {} ({}) | {} ({}) | {:+.2} | {} |",
+                    "| {} | {} ({}) | {} | {} ({}) | {} ({}) | {} | {} |",
                     r.case,
                     fmt(r.wall_median_s, 2),
                     fmt(b.wall_median_s, 2),
@@ -1191,7 +1216,11 @@ fn comparison_table(
                     fmt(b.us_per_particle_step, 3),
                     fmt(r.mre_pct, 2),
                     fmt(b.mre_pct, 2),
-                    c.mre_change_points,
+                    if c.other_points.is_some() {
+                        "–".to_string()
+                    } else {
+                        format!("{:+.2}", c.mre_change_points)
+                    },
                     if flag.is_empty() {
                         "ok".to_string()
                     } else {
@@ -1264,6 +1293,44 @@ mod tests {
         // The front MRE is the machine's no matter the CPU: still judged.
         assert!(o.less_accurate);
         assert_eq!(c(&unknown).other_cpu.as_deref(), Some("not recorded"));
+    }
+
+    #[test]
+    fn mres_over_different_reference_points_are_not_compared() {
+        let rows = |text: &str| parse_rows(text).unwrap();
+        let head = "case,wall_median_s,front_mre_pct,front_mre_points,cpu\n";
+        let now = rows(&format!("{head}a,10,12.2,8,EPYC\n"));
+        let more_points = rows(&format!("{head}a,10,11.0,9,EPYC\n"));
+        let same_points = rows(&format!("{head}a,10,11.0,8,EPYC\n"));
+        let c = |reference: &[CaseRow]| compare_rows(&now, Some(reference))[0].1.clone().unwrap();
+        let o = c(&more_points);
+        assert!(!o.less_accurate && o.other_points == Some((8, 9)), "{o:?}");
+        let s = c(&same_points);
+        assert!(s.less_accurate && s.other_points.is_none(), "{s:?}");
+    }
+
+    #[test]
+    fn the_bench_front_leaves_out_the_points_the_initial_condition_fixes() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let cases = fixed_cases(&root, false).unwrap();
+        let c = &cases[0];
+        let scene = isph_io::load_scene(&root.join(&c.scene)).unwrap();
+        let (all_t, _) = read_reference(&root, &c.reference).unwrap();
+        let w = windowed_reference(&root, c, &scene).unwrap();
+        // Koshizuka & Oka's front starts at (T = 0, Z = 1), the column's
+        // own width: not scored; the next points are.
+        assert_eq!(all_t[0], 0.0);
+        assert!(w.t.iter().all(|&t| t > 0.0));
+        assert_eq!(w.t.len(), 8, "{:?}", w.t);
+        assert_eq!(w.t[0], all_t[1]);
+        // A model front equal to the reference at every scored point but
+        // one, off by 8 %: the MRE is 1 % over the 8 points.
+        let mt: Vec<f64> = w.t.iter().map(|t| t / w.time_factor).collect();
+        let mut mv: Vec<f64> = w.v.iter().map(|v| v / w.value_factor).collect();
+        mv[3] *= 1.08;
+        let (mre, n) = score_front(&w, &mt, &mv);
+        assert_eq!(n, 8);
+        assert!((mre - 1.0).abs() < 1e-9, "{mre}");
     }
 
     #[test]

@@ -131,6 +131,10 @@ pub struct Comparison {
     pub less_accurate: bool,
     /// The reference ran on another CPU (its model): `slower` not judged.
     pub other_cpu: Option<String>,
+    /// The two MREs were scored over different numbers of reference points
+    /// (this run's, the reference's; a scoring rule changed between them):
+    /// `less_accurate` not judged.
+    pub other_points: Option<(usize, usize)>,
 }
 
 /// Compare (wall, MRE) with the baseline's (wall, MRE).
@@ -145,6 +149,7 @@ pub fn compare(current: (f64, f64), baseline: (f64, f64), th: Thresholds) -> Com
         less_accurate: (mre_change_points.is_finite() && mre_change_points > th.mre_points)
             || (baseline.1.is_finite() && !current.1.is_finite()),
         other_cpu: None,
+        other_points: None,
     }
 }
 

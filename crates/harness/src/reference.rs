@@ -235,6 +235,14 @@ impl TimeUnit {
             TimeUnit::SqrtHOverG => (g / h).sqrt(),
         }
     }
+    /// Whether a reference point at time `t` (in this unit) is fixed by the
+    /// initial condition: at or before the model's t = 0 (the reference time
+    /// in s at most the scene's time shift), the model's value is its initial
+    /// state, which matches such a point by construction, not a prediction
+    /// (studies/README.md). Studies and the bench leave such points out.
+    pub fn fixed_by_initial_condition(self, t: f64, scene: &Scene) -> bool {
+        t / self.factor(scene) <= scene.numerics.time_shift_s + 1e-12
+    }
     pub fn label(self) -> &'static str {
         match self {
             TimeUnit::Seconds => "t (s)",

@@ -15,7 +15,8 @@ use crate::stress::{
     self, e3, f, load, machine, noise_rms, outcome, settings, still_water, utc_now, Done, Job,
     Section,
 };
-use isph_solver::{ParticleKind, Snapshot};
+use isph_harness::reference::TimeUnit;
+use isph_solver::{ParticleKind, Scene, Snapshot};
 use serde::Deserialize;
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -313,23 +314,21 @@ pub fn body_stats(s: &Snapshot, dr: f64) -> BodyStats {
 }
 
 /// A front reference CSV (comment lines `#`, header `T,Z`; T in
-/// sqrt(L/2g), Z in L) as (t s, x m), keeping the points short of the right
-/// wall (x < `wall_x`), as the convergence study's window does.
-pub fn read_front_reference(
-    path: &Path,
-    column_width: f64,
-    g: f64,
-    wall_x: f64,
-) -> Result<Vec<(f64, f64)>, String> {
+/// sqrt(L/2g), Z in L) as (t s, x m) for `scene`, keeping the points short
+/// of the right wall, as the convergence study's window does, less the
+/// points fixed by the initial condition (the studies' rule).
+pub fn read_front_reference(path: &Path, scene: &Scene) -> Result<Vec<(f64, f64)>, String> {
     let (tt, zz) = isph_harness::reference::RefTable::load(path)
         .and_then(|t| t.series("T", "Z"))
         .map_err(|e| e.to_string())?;
-    let unit_t = (column_width / (2.0 * g)).sqrt();
+    let unit = TimeUnit::SqrtLOver2g;
+    let width = scene.column.width_m;
     Ok(tt
         .iter()
         .zip(&zz)
-        .map(|(t, z)| (t * unit_t, z * column_width))
-        .filter(|(_, x)| *x < wall_x)
+        .filter(|(t, _)| !unit.fixed_by_initial_condition(**t, scene))
+        .map(|(t, z)| (t / unit.factor(scene), z * width))
+        .filter(|(_, x)| *x < scene.tank.length_m)
         .collect())
 }
 
@@ -809,15 +808,7 @@ pub fn run_stabilisation(
                 .map(|(j, _)| j)
                 .ok_or("no job")?;
             let s = j.scene.as_ref().map_err(|e| e.clone())?;
-            references.insert(
-                ci,
-                read_front_reference(
-                    &here.join(rel),
-                    s.column.width_m,
-                    s.fluid.gravity_m_s2,
-                    s.tank.length_m,
-                )?,
-            );
+            references.insert(ci, read_front_reference(&here.join(rel), s)?);
         }
     }
     let cpus = std::thread::available_parallelism()
@@ -1055,7 +1046,8 @@ fn write_report(
                          noise**: RMS of `{}` about its centred 9-sample (45 ms) moving average \
                          for t >= {} s (the stress report's measure), over rho0 g H of the column \
                          (H = {} m); **front MRE** against `{}` ({} points short of the right \
-                         wall, the model interpolated at their times; docs/method.md eq. 20); \
+                         wall, less those fixed by the initial condition as in the studies, the \
+                         model interpolated at their times; docs/method.md eq. 20); \
                          **free-surface particles**: fluid particles marked free surface at each \
                          snapshot. µs per particle-step = wall time / (steps x all particles).\n",
                         c.scene,
@@ -1490,18 +1482,28 @@ mod tests {
         assert_eq!(n, 3);
         let want = (0.2 / 2.2 + 0.4 / 4.4) / 3.0 * 100.0;
         assert!((m - want).abs() < 1e-9, "{m} vs {want}");
-        // T in sqrt(L/2g), Z in L; points at or past the wall dropped.
+        // T in sqrt(L/2g), Z in L; points at or past the wall dropped, and
+        // the point at T = 0, fixed by the initial condition.
         let dir = std::env::temp_dir().join(format!("isph-stab-ref-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("front.csv");
-        std::fs::write(&p, "# comment\nT,Z\n0.0,1.0\n2.0,3.0\n3.0,4.0\n").unwrap();
-        let (l, g) = (0.146, 9.81);
-        let r = read_front_reference(&p, l, g, 0.584).unwrap();
-        assert_eq!(r.len(), 2, "Z = 4 is the wall: dropped");
+        std::fs::write(&p, "# comment\nT,Z\n0.0,1.0\n1.0,2.0\n2.0,3.0\n3.0,4.0\n").unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let scene =
+            isph_io::load_scene(&root.join("studies/scenes/koshizuka_oka_1996.toml")).unwrap();
+        let (l, g) = (scene.column.width_m, scene.fluid.gravity_m_s2);
+        assert!((l - 0.146).abs() < 1e-12 && (scene.tank.length_m - 4.0 * l).abs() < 1e-12);
+        let r = read_front_reference(&p, &scene).unwrap();
+        assert_eq!(
+            r.len(),
+            2,
+            "T = 0 is the initial state and Z = 4 the wall: dropped"
+        );
+        assert!((r[0].0 - (l / (2.0 * g)).sqrt()).abs() < 1e-12);
         assert!((r[1].0 - 2.0 * (l / (2.0 * g)).sqrt()).abs() < 1e-12);
         assert!((r[1].1 - 3.0 * l).abs() < 1e-12);
         std::fs::write(&p, "T,X\n0,1\n").unwrap();
-        let e = read_front_reference(&p, l, g, 0.584).unwrap_err();
+        let e = read_front_reference(&p, &scene).unwrap_err();
         assert!(e.contains("no column 'Z'"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }

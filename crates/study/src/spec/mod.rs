@@ -214,11 +214,9 @@ pub struct Reference {
 
 impl Reference {
     /// Whether the point at reference time `t` is fixed by the initial
-    /// condition: at or before the model's t = 0 (the reference time in s
-    /// at most the scene's time shift), the model's value is its initial
-    /// state, which matches such a point by construction, not a prediction.
+    /// condition (`TimeUnit::fixed_by_initial_condition`).
     pub fn fixed_by_initial_condition(&self, t: f64, scene: &Scene) -> bool {
-        t / self.time_unit.factor(scene) <= scene.numerics.time_shift_s + 1e-12
+        self.time_unit.fixed_by_initial_condition(t, scene)
     }
 
     /// Whether (t, v) is inside the declared window (tank length, L).
