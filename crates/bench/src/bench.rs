@@ -328,13 +328,12 @@ fn windowed_reference(
     let (rt, rv) = read_reference(root, refr)?;
     let time_factor = refr.time_unit.factor(scene);
     let value_factor = refr.value_unit.factor(scene);
-    let wall = scene.tank.length_m * value_factor;
     let (t, v) = rt
         .iter()
         .zip(&rv)
         .filter(|(t, v)| {
-            refr.window.contains(**t, **v, wall)
-                && !refr.time_unit.fixed_by_initial_condition(**t, scene)
+            refr.window
+                .scores(**t, **v, refr.time_unit, refr.value_unit, scene)
         })
         .map(|(t, v)| (*t, *v))
         .unzip();

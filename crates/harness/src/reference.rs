@@ -194,6 +194,26 @@ impl Window {
             && self.value_max.is_none_or(|b| v <= b)
             && (!self.below_right_wall || v < wall)
     }
+
+    /// `contains` with `scene`'s tank length, in `value_unit`, as the wall.
+    pub fn contains_for(&self, t: f64, v: f64, value_unit: ValueUnit, scene: &Scene) -> bool {
+        self.contains(t, v, scene.tank.length_m * value_unit.factor(scene))
+    }
+
+    /// Whether the reference point (t, v), in `time_unit` and `value_unit`,
+    /// is scored against `scene`: inside the window and not fixed by the
+    /// initial condition. The one rule of studies, bench and tasks.
+    pub fn scores(
+        &self,
+        t: f64,
+        v: f64,
+        time_unit: TimeUnit,
+        value_unit: ValueUnit,
+        scene: &Scene,
+    ) -> bool {
+        self.contains_for(t, v, value_unit, scene)
+            && !time_unit.fixed_by_initial_condition(t, scene)
+    }
 }
 
 /// Unit of a reference's time column.

@@ -221,8 +221,7 @@ impl Reference {
 
     /// Whether (t, v) is inside the declared window (tank length, L).
     fn in_window(&self, t: f64, v: f64, scene: &Scene) -> bool {
-        let wall = scene.tank.length_m * self.value_unit.factor(scene);
-        self.window.contains(t, v, wall)
+        self.window.contains_for(t, v, self.value_unit, scene)
     }
 
     /// Reference points inside the valid window for a scene, less the
@@ -232,7 +231,8 @@ impl Reference {
             .iter()
             .zip(&self.v)
             .filter(|(t, v)| {
-                self.in_window(**t, **v, scene) && !self.fixed_by_initial_condition(**t, scene)
+                self.window
+                    .scores(**t, **v, self.time_unit, self.value_unit, scene)
             })
             .map(|(t, v)| (*t, *v))
             .unzip()
