@@ -202,7 +202,8 @@ impl Window {
 
     /// Whether the reference point (t, v), in `time_unit` and `value_unit`,
     /// is scored against `scene`: inside the window and not fixed by the
-    /// initial condition. The one rule of studies, bench and tasks.
+    /// initial condition: the one rule of the studies, the bench and the
+    /// stabilisation task.
     pub fn scores(
         &self,
         t: f64,

@@ -15,7 +15,7 @@ use crate::stress::{
     self, e3, f, load, machine, noise_rms, outcome, settings, still_water, utc_now, Done, Job,
     Section,
 };
-use isph_harness::reference::TimeUnit;
+use isph_harness::reference::{TimeUnit, ValueUnit, Window};
 use isph_solver::{ParticleKind, Scene, Snapshot};
 use serde::Deserialize;
 use std::collections::HashMap;
@@ -321,14 +321,16 @@ pub fn read_front_reference(path: &Path, scene: &Scene) -> Result<Vec<(f64, f64)
     let (tt, zz) = isph_harness::reference::RefTable::load(path)
         .and_then(|t| t.series("T", "Z"))
         .map_err(|e| e.to_string())?;
-    let unit = TimeUnit::SqrtLOver2g;
-    let width = scene.column.width_m;
+    let (time, value) = (TimeUnit::SqrtLOver2g, ValueUnit::L);
+    let window = Window {
+        below_right_wall: true,
+        ..Window::default()
+    };
     Ok(tt
         .iter()
         .zip(&zz)
-        .filter(|(t, _)| !unit.fixed_by_initial_condition(**t, scene))
-        .map(|(t, z)| (t / unit.factor(scene), z * width))
-        .filter(|(_, x)| *x < scene.tank.length_m)
+        .filter(|(t, z)| window.scores(**t, **z, time, value, scene))
+        .map(|(t, z)| (t / time.factor(scene), z * scene.column.width_m))
         .collect())
 }
 
