@@ -108,14 +108,10 @@ impl PressurePoisson {
             // couplings arrive sorted by column, with no sort; a dummy's
             // coupling goes to its wall particle's column, merged after.
             let mut has_dummy = false;
-            // The row's diagonal at rest density (air-ghost rows only): how
-            // much of a full support its neighbours fill, whatever rho.
-            let mut filled = 0.0;
             for pr in &inp.pairs[i] {
                 let j = pr.j as usize;
                 let a = coefficient(pr);
                 diag += a;
-                filled += -2.0 * inp.mass[j] * pr.lap;
                 if inp.mirror[j] as usize != j {
                     has_dummy = true;
                 } else if unknown_of[j] != NOT_UNKNOWN {
@@ -127,6 +123,12 @@ impl PressurePoisson {
                 // The empty part of the support, air at p = 0: its share of
                 // the full lattice's diagonal (both at rest density), with
                 // the coefficient's density factor of eq. 7 for rho_j = rho0.
+                // How much of a full support the neighbours fill, at rest
+                // density whatever rho (summed here only: surface rows are few).
+                let filled: f64 = inp.pairs[i]
+                    .iter()
+                    .map(|pr| -2.0 * inp.mass[pr.j as usize] * pr.lap)
+                    .sum();
                 let rho_sum = inp.rho[i] + inp.rho0;
                 let at_rest = filled / (inp.rho0 * inp.rho0);
                 diag += (full - at_rest).max(0.0) * (2.0 * inp.rho0 / rho_sum).powi(2);

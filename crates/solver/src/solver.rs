@@ -22,7 +22,7 @@ use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
 use crate::probes::{self, Probe};
-use crate::scene::{FreeSurfacePressure, Outflow, PpePreconditioner, Scene, SceneError};
+use crate::scene::{Outflow, PpePreconditioner, Scene, SceneError};
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
     boundary, density, free_surface, kernel_correction, ppe_source, pressure_gradient, shifting,
@@ -161,6 +161,8 @@ impl<K: Kernel> Simulation<K> {
         // step (2 cfl h at most); checked before each use of the lists, with
         // a new search where it does not.
         let skin = (2.2 * scene.numerics.cfl_number()).max(0.5) * h;
+        // The regulariser of the Laplacian and viscous sums, eta = 0.1 h (METHOD.md).
+        let eta2 = (0.1 * h) * (0.1 * h);
         Simulation {
             particles: layout.particles,
             probe_list: scene.probe_list(),
@@ -172,7 +174,7 @@ impl<K: Kernel> Simulation<K> {
                 rho0: scene.fluid.density_kg_m3,
                 nu: scene.fluid.kinematic_viscosity_m2_s,
                 g: scene.fluid.gravity_m_s2,
-                eta2: (0.1 * h) * (0.1 * h),
+                eta2,
                 tank_length: layout.tank_length,
                 wall_height: layout.wall_height,
                 period: scene.tank.periodic.then_some(Period {
@@ -190,7 +192,7 @@ impl<K: Kernel> Simulation<K> {
                 scene.fluid.density_kg_m3,
                 dr,
                 h,
-                (0.1 * h) * (0.1 * h),
+                eta2,
             ),
             t: 0.0,
             steps: 0,
@@ -556,8 +558,7 @@ impl<K: Kernel> Simulation<K> {
                 p_old: &self.particles.p,
                 pairs: &self.nb.pairs,
                 source: &self.pp.source,
-                air_diagonal: (self.scheme.free_surface_pressure == FreeSurfacePressure::AirGhost)
-                    .then_some(self.air_diagonal),
+                air_diagonal: self.scheme.air_ghost().then_some(self.air_diagonal),
                 rho0: self.c.rho0,
             },
         )
@@ -660,7 +661,7 @@ impl<K: Kernel> Simulation<K> {
         pressure_gradient::correct_velocity(
             &self.team,
             self.scheme.pressure_gradient,
-            self.scheme.free_surface_pressure == FreeSurfacePressure::AirGhost,
+            self.scheme.air_ghost(),
             dt,
             &mut self.particles,
             &self.nb.pairs,
@@ -1021,8 +1022,6 @@ impl<K: Kernel> Simulation<K> {
 mod tests {
     use super::*;
 
-    /// Each bound of the time-step rule is named when it is the smallest,
-    /// and the value is that bound's formula (METHOD.md).
     /// Experiment 1 (the paper's scene) at dr = 0.008 m, cubic spline.
     fn experiment1_at_0_008() -> (Scene, RunSettings, Simulation<CubicSpline>) {
         let path = concat!(
@@ -1039,6 +1038,8 @@ mod tests {
         (scene, settings, sim)
     }
 
+    /// Each bound of the time-step rule is named when it is the smallest,
+    /// and the value is that bound's formula (METHOD.md).
     #[test]
     fn the_time_step_names_the_bound_that_set_it() {
         let (scene, settings, mut sim) = experiment1_at_0_008();

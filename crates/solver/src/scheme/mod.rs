@@ -179,6 +179,12 @@ impl Scheme {
     pub fn needs_divergence(&self) -> bool {
         !matches!(self.ppe_source, PpeSource::DensityInvariant)
     }
+
+    /// Whether the free-surface particles are solved with air at p = 0 in
+    /// their empty support (`pressure_poisson`, `pressure_gradient`).
+    pub fn air_ghost(&self) -> bool {
+        self.free_surface_pressure == FreeSurfacePressure::AirGhost
+    }
 }
 
 #[cfg(test)]

@@ -29,8 +29,8 @@ use crate::particles::{ParticleKind, Particles};
 use crate::team::Team;
 use nalgebra::Matrix2;
 
-/// Tensile-correction constants of Lind et al. (2012).
-/// (n = 4: the square of the square below.)
+/// R of the tensile correction 1 + R (W_ij / W(dr))^n of Lind et al.
+/// (2012), with their n = 4 (taken in the loop as a square of a square).
 const TENSILE_R: f64 = 0.2;
 
 /// Scratch of the shift: per particle delta r and delta u (x, y, u, v),
@@ -110,6 +110,10 @@ pub fn shift<K: Kernel>(
             };
             cx += v * tensile * gx;
             cy += v * tensile * gy;
+            // The surface normal from the plain kernel gradients: grad C with
+            // the tensile and peak-slope terms is dominated by a clumped pair,
+            // whose axis would then be the "normal", and the outward part
+            // removed would be the very shift that parts the pair.
             nx_sum += v * pr.gx;
             ny_sum += v * pr.gy;
             near_surface |= fs[j] && kind[j] == ParticleKind::Fluid;
