@@ -1108,13 +1108,14 @@ fn step_sources_section(s: &mut String, sources: &[(String, Vec<crate::child::St
     }
     s.push_str(
         "\n### Where the steps come from\n\nEach step's dt is the smallest of dt_max, the CFL \
-         bound cfl h / |u|max, the viscous bound 0.125 h² / nu and the force bound \
-         0.25 sqrt(h / |f|max) (`steps.csv` column `dt_bound`, `summary.json` \
+         bound cfl h / |u|max, the viscous bound 0.125 h² / nu, the force bound \
+         0.25 sqrt(h / g) and, in the stabilised preset, the gravity-wave bound 0.5 dr / \
+         sqrt(g H) with H the column's height (`steps.csv` column `dt_bound`, `summary.json` \
          `steps_by_dt_bound`); *landing* steps are shortened to land on a sample time or the \
          end. Phases: the collapse, until the surge front is within half a spacing of the \
          right wall (the first sample there), and the impact and after. First repetition of \
-         each case.\n\n| case | phase | t (s) | steps | dt_max | CFL | viscous | force | landing \
-         | mean dt (ms) | smallest dt (ms) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+         each case.\n\n| case | phase | t (s) | steps | dt_max | CFL | viscous | force | gravity wave \
+         | landing | mean dt (ms) | smallest dt (ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for (case, phases) in sources {
         for p in phases {
@@ -1128,7 +1129,7 @@ fn step_sources_section(s: &mut String, sources: &[(String, Vec<crate::child::St
             };
             let _ = writeln!(
                 s,
-                "| {case} | {} | {:.3} - {:.3} | {n} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {case} | {} | {:.3} - {:.3} | {n} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 p.name,
                 p.t_from_s,
                 p.t_to_s,
@@ -1136,6 +1137,7 @@ fn step_sources_section(s: &mut String, sources: &[(String, Vec<crate::child::St
                 share(p.steps.cfl),
                 share(p.steps.viscous),
                 share(p.steps.force),
+                share(p.steps.gravity_wave),
                 share(p.steps.landing),
                 fmt(1e3 * p.dt_mean_s, 3),
                 fmt(1e3 * p.dt_min_s, 3),

@@ -33,18 +33,21 @@ pub enum DtBound {
     Cfl,
     /// viscous_number h^2 / nu.
     Viscous,
-    /// force_number sqrt(h / |f|max).
+    /// force_number sqrt(h / g).
     Force,
+    /// gravity_wave_number dr / sqrt(g H).
+    GravityWave,
     /// Shortened to land on a sample, snapshot or the end time.
     Landing,
 }
 
 impl DtBound {
-    pub const ALL: [DtBound; 5] = [
+    pub const ALL: [DtBound; 6] = [
         DtBound::DtMax,
         DtBound::Cfl,
         DtBound::Viscous,
         DtBound::Force,
+        DtBound::GravityWave,
         DtBound::Landing,
     ];
 
@@ -55,6 +58,7 @@ impl DtBound {
             DtBound::Cfl => "cfl",
             DtBound::Viscous => "viscous",
             DtBound::Force => "force",
+            DtBound::GravityWave => "gravity_wave",
             DtBound::Landing => "landing",
         }
     }
@@ -71,6 +75,9 @@ pub struct StepsByBound {
     pub cfl: usize,
     pub viscous: usize,
     pub force: usize,
+    /// Absent from summaries written before the bound existed.
+    #[serde(default)]
+    pub gravity_wave: usize,
     pub landing: usize,
 }
 
@@ -89,6 +96,7 @@ impl StepsByBound {
             DtBound::Cfl => self.cfl,
             DtBound::Viscous => self.viscous,
             DtBound::Force => self.force,
+            DtBound::GravityWave => self.gravity_wave,
             DtBound::Landing => self.landing,
         }
     }
@@ -104,6 +112,7 @@ impl StepsByBound {
             DtBound::Cfl => &mut self.cfl,
             DtBound::Viscous => &mut self.viscous,
             DtBound::Force => &mut self.force,
+            DtBound::GravityWave => &mut self.gravity_wave,
             DtBound::Landing => &mut self.landing,
         }
     }

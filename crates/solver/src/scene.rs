@@ -279,9 +279,15 @@ pub struct Numerics {
     /// dt <= viscous_number h^2 / nu.
     #[serde(default = "d_visc")]
     pub viscous_number: f64,
-    /// dt <= force_number sqrt(h / |f|max).
+    /// dt <= force_number sqrt(h / g) (the body force: the bound does not
+    /// see the pressure or viscous accelerations).
     #[serde(default = "d_force")]
     pub force_number: f64,
+    /// dt <= gravity_wave_number dr / sqrt(g H), H the column's height: a
+    /// CFL condition on the long-wave speed, which |u|max does not see; 0
+    /// turns it off; unset: the preset's (`Numerics::gravity_wave_bound`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity_wave_number: Option<f64>,
     /// Upper bound on dt (s).
     #[serde(default = "d_dt_max")]
     pub dt_max_s: f64,
@@ -474,12 +480,28 @@ fn d_beta() -> f64 {
 pub const PAPER_CFL: f64 = 0.2;
 /// The stabilised preset's: the paper's. The surge fronts of both
 /// experiments stay within their noise up to CFL 0.8
-/// (reports/cfl_stabilised), but the standing wave of the verification
-/// study throws water over the tank wall at CFL 0.3 (d/dr = 40) and 0.4
-/// (d/dr = 40 and 50), not at 0.2 (up to d/dr = 60; docs/stabilisation.md).
+/// (reports/cfl_stabilised). The standing wave threw water over the tank
+/// wall at CFL 0.3-0.4 with its 2 ms cap. That was a gravity-wave
+/// time-step limit, not a CFL one, and it is now bounded by
+/// `STABILISED_GRAVITY_WAVE`. Whether to raise the CFL number is weighed
+/// in docs/stabilisation.md.
 pub const STABILISED_CFL: f64 = 0.2;
+/// The stabilised preset's gravity-wave number. The standing wave (d = 0.1
+/// m) fails above a step of 0.62-0.75 dr / sqrt(g d) at d/dr = 30 to 60,
+/// whatever the CFL number; 0.5 holds it at CFL 0.4 (docs/stabilisation.md).
+/// The paper preset has none: its runs stay as they were.
+pub const STABILISED_GRAVITY_WAVE: f64 = 0.5;
 
 impl Numerics {
+    /// The gravity-wave number in force, if any.
+    pub fn gravity_wave_bound(&self) -> Option<f64> {
+        match (self.gravity_wave_number, self.scheme) {
+            (Some(c), _) => (c > 0.0).then_some(c),
+            (None, SchemePreset::Paper) => None,
+            (None, SchemePreset::Stabilised) => Some(STABILISED_GRAVITY_WAVE),
+        }
+    }
+
     /// The CFL number of the time-step rule: the scene's, else the preset's.
     pub fn cfl_number(&self) -> f64 {
         self.cfl.unwrap_or(match self.scheme {
@@ -533,6 +555,7 @@ impl Default for Numerics {
             cfl: None,
             viscous_number: d_visc(),
             force_number: d_force(),
+            gravity_wave_number: None,
             dt_max_s: d_dt_max(),
             dt_min_s: d_dt_min(),
             ppe_tolerance: d_tol(),
@@ -877,6 +900,13 @@ impl Scene {
             "numerics.force_number",
             format!("is {}; allowed: 0 < force_number <= 1", n.force_number),
         );
+        if let Some(c) = n.gravity_wave_number {
+            need(
+                (0.0..=1.0).contains(&c),
+                "numerics.gravity_wave_number",
+                format!("is {c}; allowed: 0 <= gravity_wave_number <= 1 (0: no such bound)"),
+            );
+        }
         need(
             pos(n.dt_max_s) && pos(n.dt_min_s) && n.dt_min_s < n.dt_max_s,
             "numerics.dt_min_s",

@@ -423,6 +423,10 @@ impl<K: Kernel> Simulation<K> {
         if a > 0.0 {
             bound_by(n.force_number * (h / a).sqrt(), DtBound::Force);
         }
+        if let Some(c) = n.gravity_wave_bound() {
+            let wave = (self.c.g * self.scene.column.height_m).sqrt();
+            bound_by(c * self.c.dr / wave, DtBound::GravityWave);
+        }
         (dt, bound)
     }
 
@@ -1022,6 +1026,8 @@ impl<K: Kernel> Simulation<K> {
 mod tests {
     use super::*;
 
+    use crate::scene::SchemePreset;
+
     /// Experiment 1 (the paper's scene) at dr = 0.008 m, cubic spline.
     fn experiment1_at_0_008() -> (Scene, RunSettings, Simulation<CubicSpline>) {
         let path = concat!(
@@ -1061,6 +1067,22 @@ mod tests {
         let (dt, b) = sim.time_step_and_bound();
         assert_eq!(b, DtBound::Viscous);
         assert!((dt - n.viscous_number * h * h).abs() < 1e-15);
+        // The paper preset has no gravity-wave bound; the stabilised one
+        // bounds dt by 0.5 dr / sqrt(g H) (2.4 ms here, H = 0.292 m, below
+        // the force bound's 7.8 ms; dt_max raised above both).
+        assert_eq!(n.gravity_wave_bound(), None);
+        sim.c.nu = scene.fluid.kinematic_viscosity_m2_s;
+        sim.max_accel = sim.c.g;
+        sim.particles.vx[fluid] = 0.0;
+        sim.scene.numerics.scheme = SchemePreset::Stabilised;
+        sim.scene.numerics.dt_max_s = 0.01;
+        let (dt, b) = sim.time_step_and_bound();
+        assert_eq!(b, DtBound::GravityWave);
+        let wave = (scene.fluid.gravity_m_s2 * scene.column.height_m).sqrt();
+        assert!((dt - 0.5 * sim.c.dr / wave).abs() < 1e-15, "{dt}");
+        // 0 turns it off: the force bound is next.
+        sim.scene.numerics.gravity_wave_number = Some(0.0);
+        assert_eq!(sim.time_step_and_bound().1, DtBound::Force);
         // A run's step log names a bound for every step, and lands on its
         // sample times by shortened steps.
         let short = RunSettings {

@@ -118,8 +118,8 @@ pub(super) fn set_up(ctx: &Ctx, md: &mut String) {
     }
     if let Some(e) = study.experiments.first() {
         let n = &e.scene.numerics;
-        let _ = writeln!(md, "\nSolver settings (scene `numerics`, the same in every scene unless listed as an override): h/dr = {}, free-surface beta = {}, dt <= {} h/|u|max (CFL; unless the scene sets it, the preset's: {} for the paper preset, {} for the stabilised one), dt <= {} h²/nu (viscous), dt <= {} sqrt(h/|f|max) (force), dt_max = {} s, PPE relative tolerance {}, at most {} iterations; rho0 = {} kg/m³, nu = {} m²/s, g = {} m/s².",
-            n.h_over_dr, n.free_surface_beta, n.cfl_number(), isph_solver::scene::PAPER_CFL, isph_solver::scene::STABILISED_CFL, n.viscous_number, n.force_number, n.dt_max_s, n.ppe_tolerance, n.ppe_max_iterations, e.scene.fluid.density_kg_m3, e.scene.fluid.kinematic_viscosity_m2_s, e.scene.fluid.gravity_m_s2);
+        let _ = writeln!(md, "\nSolver settings (scene `numerics`, the same in every scene unless listed as an override): h/dr = {}, free-surface beta = {}, dt <= {} h/|u|max (CFL; unless the scene sets it, the preset's: {} for the paper preset, {} for the stabilised one), dt <= {} h²/nu (viscous), dt <= {} sqrt(h/g) (force), in the stabilised preset dt <= {} dr/sqrt(g H), H the column's height (gravity wave), dt_max = {} s, PPE relative tolerance {}, at most {} iterations; rho0 = {} kg/m³, nu = {} m²/s, g = {} m/s².",
+            n.h_over_dr, n.free_surface_beta, n.cfl_number(), isph_solver::scene::PAPER_CFL, isph_solver::scene::STABILISED_CFL, n.viscous_number, n.force_number, isph_solver::scene::STABILISED_GRAVITY_WAVE, n.dt_max_s, n.ppe_tolerance, n.ppe_max_iterations, e.scene.fluid.density_kg_m3, e.scene.fluid.kinematic_viscosity_m2_s, e.scene.fluid.gravity_m_s2);
         for e in &study.experiments {
             if !e.fixed_overrides.is_empty() {
                 let _ = writeln!(
