@@ -478,14 +478,15 @@ fn d_beta() -> f64 {
 }
 /// The paper preset's CFL number (METHOD.md's time-step rule).
 pub const PAPER_CFL: f64 = 0.2;
-/// The stabilised preset's: the paper's. The surge fronts of both
+/// The stabilised preset's: twice the paper's. The surge fronts of both
 /// experiments stay within their noise up to CFL 0.8
-/// (reports/cfl_stabilised). The standing wave threw water over the tank
-/// wall at CFL 0.3-0.4 with its 2 ms cap. That was a gravity-wave
-/// time-step limit, not a CFL one, and it is now bounded by
-/// `STABILISED_GRAVITY_WAVE`. Whether to raise the CFL number is weighed
-/// in docs/stabilisation.md.
-pub const STABILISED_CFL: f64 = 0.2;
+/// (reports/cfl_stabilised), and, with the gravity-wave bound below, so
+/// does the right-wall pressure noise of experiment 1 at dr 0.003 m: 0.301
+/// / 0.354 / 0.360 rho0 g H at CFL 0.4 against 0.304 / 0.347 / 0.394 at
+/// 0.2, over relaxations 0.045 / 0.05 / 0.055 (docs/stabilisation.md).
+/// The standing wave's failure at CFL 0.3-0.4 was a gravity-wave limit,
+/// bounded by `STABILISED_GRAVITY_WAVE`, not a CFL one.
+pub const STABILISED_CFL: f64 = 0.4;
 /// The stabilised preset's gravity-wave number. The standing wave (d = 0.1
 /// m) fails above a step of 0.62-0.75 dr / sqrt(g d) at d/dr = 30 to 60,
 /// whatever the CFL number; 0.5 holds it at CFL 0.4 (docs/stabilisation.md).

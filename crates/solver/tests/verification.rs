@@ -354,11 +354,12 @@ fn cosine_fit(series: &[(f64, f64)], w_lo: f64, w_hi: f64) -> (f64, f64) {
 fn stabilised_standing_wave_stays_in_the_tank_at_forty_spacings_deep() {
     // The standing wave of the verification study (d = 0.1 m, L = 0.2 m,
     // a = 5 mm) at d/dr = 40 with the stabilised preset: linear theory's
-    // period T0 = 2 pi / sqrt(g k tanh(k d)) = 0.5285 s. With the mixed
-    // source at CFL 0.4 the wall contact line jets: 33 particles thrown out
-    // of the tank, the left-wall record noise four times the wave (fit
-    // residual / amplitude 2.9); at the preset's CFL 0.2 none, period -4.4 %
-    // and residual 0.22 (docs/stabilisation.md).
+    // period T0 = 2 pi / sqrt(g k tanh(k d)) = 0.5285 s. Without the
+    // gravity-wave bound, at CFL 0.4 and the scene's 2 ms cap, the wall
+    // contact line jets: 33 particles thrown out of the tank, the left-wall
+    // record noise four times the wave (fit residual / amplitude 2.9); with
+    // the preset's bound, none, period -3.7 % and residual 0.06
+    // (docs/stabilisation.md).
     let mut s = scene("standing_wave");
     s.numerics.scheme = isph_solver::scene::SchemePreset::Stabilised;
     let settings = RunSettings {

@@ -1539,14 +1539,21 @@ mod tests {
         assert_eq!(spec.variants[0].name, "paper");
         assert!(spec.variants[0].overrides.is_empty());
         assert_eq!(spec.variants.last().unwrap().name, "stabilised");
-        assert_eq!(spec.variants.len(), 10);
+        assert_eq!(spec.variants.len(), 11);
         for c in &spec.cases {
             let scene = root.join("studies").join(&c.scene);
             for v in &spec.variants {
                 let mut sets = c.overrides.clone();
                 sets.extend(v.overrides.iter().cloned());
-                load(&root.join("studies"), &c.scene, &sets)
+                let s = load(&root.join("studies"), &c.scene, &sets)
                     .unwrap_or_else(|e| panic!("{} {}: {e}", scene.display(), v.name));
+                // The preset's CFL against the paper's, side by side.
+                let cfl = s.numerics.cfl_number();
+                match v.name.as_str() {
+                    "stabilised" => assert_eq!(cfl, isph_solver::scene::STABILISED_CFL),
+                    "stabilised+cfl=0.2" => assert_eq!(cfl, 0.2),
+                    _ => {}
+                }
             }
         }
     }
