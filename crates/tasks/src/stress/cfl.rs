@@ -74,7 +74,8 @@ pub(super) fn section_cfl(
             never above (1 + {ENERGY_TOL}) times its initial value;\n\
          3. the PPE met its tolerance on at least {} % of the steps;\n\
          4. no escape beyond what is counted: water removed over the 0.3 m walls (counted, \
-            `tank.outflow = \"remove\"`) within {} % of the fluid particles of the reference run's count;\n\
+            `tank.outflow = \"remove\"`) at most the reference run's count plus {} % of the fluid \
+            particles (fewer is not an escape: the overtopping count scatters from run to run);\n\
          5. front within a band: |front - reference front| <= {FRONT_BAND_DR} dr = {} m at every \
             sample before the reference front reaches the right wall.\n\n\
          The **reference** (the converged result of 4-5) is the smallest CFL of the sweep that meets \
@@ -114,7 +115,7 @@ pub(super) fn section_cfl(
         };
         let (finite, energy_ok, ppe_ok, growth) = own(d);
         let front_dev = front_deviation(&d.series("front_x_m"), &ref_front, length, dr);
-        let escape_ok = (left as f64 - ref_left as f64).abs() <= ESCAPE_TOL * fluid;
+        let escape_ok = !escapes(left, ref_left, fluid);
         let front_ok = front_dev <= FRONT_BAND_DR * dr;
         let ok = finite && escape_ok && energy_ok && front_ok && ppe_ok;
         let _ = writeln!(
@@ -263,4 +264,24 @@ pub(super) fn section_cfl(
     let _ = writeln!(md, "![CFL sweep](figures/cfl_sweep.png)\n");
     let smallest = rows.iter().find(|r| r.ok).map(|r| r.cfl);
     Ok((largest, smallest))
+}
+
+/// Criterion 4: more water removed over the walls than the reference run
+/// by more than `ESCAPE_TOL` of the fluid particles. One-sided: less water
+/// over the walls is not water escaping.
+fn escapes(left: usize, reference_left: usize, fluid: f64) -> bool {
+    left as f64 - reference_left as f64 > ESCAPE_TOL * fluid
+}
+
+#[cfg(test)]
+mod escape_tests {
+    use super::*;
+
+    #[test]
+    fn only_more_water_over_the_walls_than_the_reference_is_an_escape() {
+        // 1200 fluid particles: the band is 12 particles above the reference.
+        assert!(!escapes(7, 20, 1200.0), "fewer removed is no escape");
+        assert!(!escapes(32, 20, 1200.0), "12 more is inside the band");
+        assert!(escapes(33, 20, 1200.0), "13 more is an escape");
+    }
 }

@@ -171,8 +171,8 @@ impl StressReport {
 pub const ENERGY_TOL: f64 = 0.01;
 /// Stable: front within this many spacings of the smallest-CFL run's front.
 pub const FRONT_BAND_DR: f64 = 3.0;
-/// Stable: water removed over the walls within this fraction of the fluid
-/// particles of the smallest-CFL run's count.
+/// Stable: water removed over the walls at most this fraction of the fluid
+/// particles above the smallest-CFL run's count.
 pub const ESCAPE_TOL: f64 = 0.01;
 /// Stable: the PPE met its tolerance on at least this fraction of steps.
 pub const PPE_CONVERGED_MIN: f64 = 0.99;
