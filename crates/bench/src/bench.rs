@@ -1121,16 +1121,18 @@ fn step_sources_section(s: &mut String, sources: &[(String, Vec<crate::child::St
     if sources.is_empty() {
         return;
     }
-    s.push_str(
+    let _ = write!(
+        s,
         "\n### Where the steps come from\n\nEach step's dt is the smallest of dt_max, the CFL \
          bound cfl h / |u|max, the viscous bound 0.125 h² / nu, the force bound \
-         0.25 sqrt(h / g) and, in the stabilised preset, the gravity-wave bound 0.5 dr / \
+         0.25 sqrt(h / g) and, in the stabilised preset, the gravity-wave bound {} dr / \
          sqrt(g H) with H the column's height (`steps.csv` column `dt_bound`, `summary.json` \
          `steps_by_dt_bound`); *landing* steps are shortened to land on a sample time or the \
          end. Phases: the collapse, until the surge front is within half a spacing of the \
          right wall (the first sample there), and the impact and after. First repetition of \
          each case.\n\n| case | phase | t (s) | steps | dt_max | CFL | viscous | force | gravity wave \
          | landing | mean dt (ms) | smallest dt (ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        isph_solver::scene::STABILISED_GRAVITY_WAVE,
     );
     for (case, phases) in sources {
         for p in phases {
