@@ -1177,8 +1177,10 @@ fn targets(
         "The issue's targets for the stabilised preset that these runs measure, with the \
          value of both presets{}. Targets measured elsewhere: the CFL sweep, the 4x finer \
          column, the 5 s long run (`cargo xtask stress`, both presets), the Lobovsky wall \
-         pressure (not in this repository's scenes), convergence to itself (the convergence \
-         study with `numerics.scheme` overridden), the bench's cost at dr = 0.003.\n",
+         pressure (`cargo xtask study validation`, both presets), convergence to itself (the \
+         convergence study with `numerics.scheme` overridden), the bench's cost at dr = \
+         0.003. Why the stabilised preset misses the targets it misses, measured: \
+         docs/stabilisation.md, \"The targets the stabilised preset misses, and why\".\n",
         if quick {
             " (**quick mode: shorter still water and dr = 0.006 only, so these are not the \
              issue's conditions**)"
