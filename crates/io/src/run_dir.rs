@@ -790,6 +790,8 @@ mod tests {
             kernel_correction_fallbacks: 2,
             shift_largest_m: 1.5e-5,
             shift_capped: 1,
+            ppe_amg_setups: 4,
+            ppe_amg_reuses: 5,
             threads: 2,
             solver_version: isph_solver::SOLVER_VERSION.into(),
         };

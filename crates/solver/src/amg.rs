@@ -51,6 +51,12 @@ const UNSET: u32 = u32::MAX;
 /// unknowns, equal at 0.002 m, 11,000, AMG 1.45x faster at 0.0015 m).
 pub const AUTO_AMG_UNKNOWNS: usize = 10_000;
 
+/// Whether `key` had an aggregate at the last full set-up.
+#[inline]
+fn known_row(key: u32, agg_of_key: &[u32]) -> bool {
+    agg_of_key.get(key as usize).is_some_and(|&g| g != UNSET)
+}
+
 /// A compressed sparse row matrix owned by the hierarchy, rows sorted by
 /// column.
 #[derive(Default, Clone)]
@@ -290,6 +296,9 @@ pub struct AmgBiCgStab {
     marker: Vec<usize>,
     position: Vec<usize>,
     sort_buf: Vec<(u32, f64)>,
+    /// Each key's (the caller's name of a row, e.g. a particle id) aggregate
+    /// at the last full `setup` (`UNSET`: not a row then).
+    agg_of_key: Vec<u32>,
     cycle: Cycle,
     /// Gauss-Seidel sweeps before and after the coarse correction.
     sweeps: usize,
@@ -360,22 +369,9 @@ impl AmgBiCgStab {
     /// Rebuild the hierarchy for `a` (the values and the pattern may both
     /// have changed since the last call; the buffers are reused).
     pub fn setup(&mut self, a: &CsMat<f64>) {
-        assert!(a.is_csr() && a.rows() == a.cols());
         assert!(a.rows() < UNSET as usize, "AMG indexes rows with u32");
         let n = a.rows();
-        if self.levels.is_empty() {
-            self.levels.push(Level::default());
-        }
-        {
-            let fine = &mut self.levels[0].a;
-            fine.indptr.clear();
-            fine.indptr.extend_from_slice(a.indptr().raw_storage());
-            fine.col.clear();
-            fine.col.extend(a.indices().iter().map(|&c| c as u32));
-            fine.val.clear();
-            fine.val.extend_from_slice(a.data());
-            fine.prepare();
-        }
+        self.copy_fine(a);
         let mut depth = 1;
         let mut rows = n;
         while rows > COARSEST {
@@ -414,8 +410,131 @@ impl AmgBiCgStab {
                 v.resize(m, 0.0);
             }
         }
-        // The coarsest system, dense.
-        let last = &self.levels[depth - 1].a;
+        self.factor_coarsest();
+    }
+
+    /// Rows of the fine level of the current hierarchy (0 before any set-up).
+    pub fn rows(&self) -> usize {
+        self.levels.first().map_or(0, |l| l.a.rows())
+    }
+
+    /// Name the rows of the last `setup`: row i is `keys[i]` (any u32 below
+    /// `UNSET`, each at most once), so that a later `reuse` can find each
+    /// key's aggregate whatever the row order then.
+    pub fn remember_keys(&mut self, keys: &[u32]) {
+        let agg = &self.levels[0].agg;
+        assert_eq!(keys.len(), self.rows());
+        self.agg_of_key.clear();
+        let top = keys.iter().max().map_or(0, |&k| k as usize + 1);
+        self.agg_of_key.resize(top, UNSET);
+        if agg.is_empty() {
+            return; // one level: nothing to keep
+        }
+        for (&k, &g) in keys.iter().zip(agg) {
+            self.agg_of_key[k as usize] = g;
+        }
+    }
+
+    /// The hierarchy for `a`, whose row i is `keys[i]`, from the last full
+    /// `setup`: each row takes its key's aggregate then, and a row whose key
+    /// was not a row then the aggregate of its strongest coupling to a row
+    /// that was (none if it has no such coupling: smoothing only).
+    /// `recompute`: the coarse matrices are recomputed as the Galerkin
+    /// products of `a` with those aggregates (an aggregate left with no row
+    /// becomes an identity row); otherwise the coarse levels are kept as
+    /// they were and only the fine matrix is replaced.
+    pub fn reuse(&mut self, a: &CsMat<f64>, keys: &[u32], recompute: bool) {
+        assert_eq!(a.rows(), keys.len());
+        self.copy_fine(a);
+        let last = self.levels.len() - 1;
+        let n = a.rows();
+        {
+            let level = &mut self.levels[0];
+            for v in [&mut level.b, &mut level.x, &mut level.r] {
+                v.clear();
+                v.resize(n, 0.0);
+            }
+            if last == 0 {
+                // One level: the direct solve of this matrix.
+                self.factor_coarsest();
+                return;
+            }
+            level.agg.clear();
+            let known = &self.agg_of_key;
+            level.agg.extend(
+                keys.iter()
+                    .map(|&k| known.get(k as usize).copied().unwrap_or(UNSET)),
+            );
+            // A row new to the hierarchy joins the aggregate of its strongest
+            // negative coupling among the rows that kept theirs (the smallest
+            // column on a tie); one with none gets no coarse correction.
+            let fine = &level.a;
+            for i in 0..n {
+                if level.agg[i] != UNSET {
+                    continue;
+                }
+                let mut best: Option<(f64, usize)> = None;
+                for k in fine.indptr[i]..fine.indptr[i + 1] {
+                    let j = fine.col[k] as usize;
+                    let w = -fine.val[k];
+                    if j == i || w <= 0.0 || !known_row(keys[j], known) {
+                        continue;
+                    }
+                    if best.is_none_or(|(bw, bj)| w > bw || (w == bw && j < bj)) {
+                        best = Some((w, j));
+                    }
+                }
+                if let Some((_, j)) = best {
+                    level.agg[i] = level.agg[j];
+                }
+            }
+        }
+        if recompute {
+            for l in 0..last {
+                let nc = self.levels[l + 1].a.rows();
+                let agg = std::mem::take(&mut self.levels[l].agg);
+                let mut coarse = std::mem::take(&mut self.levels[l + 1].a);
+                let fine = std::mem::take(&mut self.levels[l].a);
+                self.galerkin_of(&fine, &agg, nc, &mut coarse);
+                coarse.prepare();
+                self.levels[l].a = fine;
+                self.levels[l].agg = agg;
+                self.levels[l + 1].a = coarse;
+            }
+            self.factor_coarsest();
+        }
+    }
+
+    /// Rows among `keys` that were no row at the last full `setup` (they
+    /// would get no coarse correction from `reuse`).
+    pub fn new_keys(&self, keys: &[u32]) -> usize {
+        if self.levels.len() < 2 {
+            return 0;
+        }
+        keys.iter()
+            .filter(|&&k| !known_row(k, &self.agg_of_key))
+            .count()
+    }
+
+    /// Level 0's matrix := a, prepared for smoothing.
+    fn copy_fine(&mut self, a: &CsMat<f64>) {
+        assert!(a.is_csr() && a.rows() == a.cols());
+        if self.levels.is_empty() {
+            self.levels.push(Level::default());
+        }
+        let fine = &mut self.levels[0].a;
+        fine.indptr.clear();
+        fine.indptr.extend_from_slice(a.indptr().raw_storage());
+        fine.col.clear();
+        fine.col.extend(a.indices().iter().map(|&c| c as u32));
+        fine.val.clear();
+        fine.val.extend_from_slice(a.data());
+        fine.prepare();
+    }
+
+    /// Dense LU of the coarsest level.
+    fn factor_coarsest(&mut self) {
+        let last = &self.levels[self.levels.len() - 1].a;
         let m = last.rows();
         let mut dense = DMatrix::<f64>::zeros(m, m);
         for i in 0..m {
@@ -442,7 +561,7 @@ impl AmgBiCgStab {
         // Rows of each aggregate, by counting sort.
         self.member_start.clear();
         self.member_start.resize(nc + 1, 0);
-        for &g in agg {
+        for &g in agg.iter().filter(|&&g| g != UNSET) {
             self.member_start[g as usize + 1] += 1;
         }
         for g in 0..nc {
@@ -453,6 +572,9 @@ impl AmgBiCgStab {
         self.position.clear();
         self.position.extend_from_slice(&self.member_start[..nc]);
         for (i, &g) in agg.iter().enumerate() {
+            if g == UNSET {
+                continue;
+            }
             let g = g as usize;
             self.members[self.position[g]] = i as u32;
             self.position[g] += 1;
@@ -469,7 +591,11 @@ impl AmgBiCgStab {
             for &i in &self.members[self.member_start[g]..self.member_start[g + 1]] {
                 let i = i as usize;
                 for k in a.indptr[i]..a.indptr[i + 1] {
-                    let cg = agg[a.col[k] as usize] as usize;
+                    let cg = agg[a.col[k] as usize];
+                    if cg == UNSET {
+                        continue;
+                    }
+                    let cg = cg as usize;
                     if self.marker[cg] != g {
                         self.marker[cg] = g;
                         self.position[cg] = out.col.len();
@@ -479,6 +605,12 @@ impl AmgBiCgStab {
                         out.val[self.position[cg]] += a.val[k];
                     }
                 }
+            }
+            if self.member_start[g] == self.member_start[g + 1] {
+                // An aggregate with no row (after `reuse`): a decoupled
+                // identity row, so that the coarse matrix stays regular.
+                out.col.push(g as u32);
+                out.val.push(1.0);
             }
             // Sorted columns: the smoother's in-block range is one slice.
             let row = *out.indptr.last().unwrap()..out.col.len();
@@ -603,13 +735,19 @@ impl AmgBiCgStab {
             }
             coarse.b.iter_mut().for_each(|v| *v = 0.0);
             for i in 0..n {
-                coarse.b[fine.agg[i] as usize] += fine.r[i];
+                // UNSET (a row without an aggregate, after `reuse`) sits
+                // past the end: the `get` leaves it out.
+                if let Some(b) = coarse.b.get_mut(fine.agg[i] as usize) {
+                    *b += fine.r[i];
+                }
             }
             self.cycle_at(team, l + 1, scratch);
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let (fine, coarse) = (&mut fine[l], &coarse[0]);
             for i in 0..n {
-                fine.x[i] += coarse.x[fine.agg[i] as usize];
+                if let Some(c) = coarse.x.get(fine.agg[i] as usize) {
+                    fine.x[i] += c;
+                }
             }
         }
         let level = &mut self.levels[l];
@@ -925,6 +1063,119 @@ mod tests {
             fine.gauss_seidel_block(&b, &outer, &mut y[lo..hi], lo, true);
         }
         assert!(x.iter().zip(&y).all(|(p, q)| (p - q).abs() < 1e-12));
+    }
+
+    /// A solution of `a` x = b with a known x.
+    fn known_solution(a: &CsMat<f64>) -> (Vec<f64>, Vec<f64>) {
+        let n = a.rows();
+        let exact: Vec<f64> = (0..n).map(|i| ((i * 7919) % 101) as f64 / 101.0).collect();
+        let mut b = vec![0.0; n];
+        crate::linear_solver::mat_vec(a, &exact, &mut b);
+        (exact, b)
+    }
+
+    fn max_error(x: &[f64], exact: &[f64]) -> f64 {
+        x.iter()
+            .zip(exact)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn recomputed_coarse_matrices_are_the_galerkin_products_of_the_new_matrix() {
+        // Set up on one matrix, reuse the aggregates on another with the
+        // rows in reverse order (keys follow the rows): each coarse entry
+        // (I, J) must be the sum of the new a_ij over i in I, j in J.
+        let old = poisson(40, 0.0);
+        let n = old.rows();
+        let new_natural = poisson(40, 0.3);
+        // The new matrix with its rows and columns reversed: row r is key n-1-r.
+        let mut t = TriMat::new((n, n));
+        for (v, (i, j)) in new_natural.iter() {
+            t.add_triplet(n - 1 - i, n - 1 - j, *v);
+        }
+        let new: CsMat<f64> = t.to_csr();
+        let keys_old: Vec<u32> = (0..n as u32).collect();
+        let keys_new: Vec<u32> = (0..n as u32).rev().collect();
+        let mut amg = AmgBiCgStab::default();
+        amg.setup(&old);
+        amg.remember_keys(&keys_old);
+        let old_agg = amg.levels[0].agg.clone();
+        let before = amg.levels[1].a.val.clone();
+        assert_eq!(amg.new_keys(&keys_new), 0);
+        amg.reuse(&new, &keys_new, true);
+        let fine = &amg.levels[0];
+        for r in 0..n {
+            assert_eq!(
+                fine.agg[r],
+                old_agg[n - 1 - r],
+                "row {r} keeps its key's aggregate"
+            );
+        }
+        let coarse = &amg.levels[1].a;
+        assert_ne!(before, coarse.val, "the coarse values must change");
+        let mut want = std::collections::HashMap::new();
+        for (v, (i, j)) in new.iter() {
+            *want.entry((fine.agg[i], fine.agg[j])).or_insert(0.0) += *v;
+        }
+        let mut entries = 0;
+        for g in 0..coarse.rows() {
+            for k in coarse.indptr[g]..coarse.indptr[g + 1] {
+                let w = want[&(g as u32, coarse.col[k])];
+                assert!(
+                    (coarse.val[k] - w).abs() < 1e-12,
+                    "({g}, {})",
+                    coarse.col[k]
+                );
+                entries += 1;
+            }
+        }
+        assert_eq!(entries, want.len(), "every aggregate pair is an entry");
+    }
+
+    #[test]
+    fn a_reused_hierarchy_still_solves_the_new_system() {
+        // The new system lost some rows and gained others (keys never seen):
+        // kept or recomputed, the preconditioner must still give the exact
+        // solution, in at most 1.5x the iterations of a fresh set-up.
+        let team = Team::new(1);
+        // A small change of the values, as between two steps.
+        let old = poisson(60, 0.0);
+        let new = poisson(60, 0.05);
+        let n = new.rows();
+        let mut amg = AmgBiCgStab::default();
+        amg.setup(&old);
+        // Old row i was key i; new row i is key i, except every 40th row,
+        // which is a key the old system did not have.
+        let keys_old: Vec<u32> = (0..n as u32).collect();
+        let keys_new: Vec<u32> = (0..n as u32)
+            .map(|i| if i % 40 == 0 { n as u32 + i } else { i })
+            .collect();
+        amg.remember_keys(&keys_old);
+        assert_eq!(amg.new_keys(&keys_new), n.div_ceil(40));
+        let (exact, b) = known_solution(&new);
+        let fresh = {
+            let mut amg = AmgBiCgStab::default();
+            amg.setup(&new);
+            let mut x = vec![0.0; n];
+            amg.solve(&team, &b, &mut x, 1e-10, 500).iterations
+        };
+        for recompute in [true, false] {
+            let mut amg = AmgBiCgStab::default();
+            amg.setup(&old);
+            amg.remember_keys(&keys_old);
+            amg.reuse(&new, &keys_new, recompute);
+            let mut x = vec![0.0; n];
+            let report = amg.solve(&team, &b, &mut x, 1e-10, 500);
+            assert!(report.converged, "recompute {recompute}: {report:?}");
+            assert!(max_error(&x, &exact) < 1e-7, "recompute {recompute}");
+            // Without the new rows' aggregates: 18 and 39 iterations here.
+            assert!(
+                2 * report.iterations <= 3 * fresh + 2,
+                "recompute {recompute}: {} iterations, fresh {fresh}",
+                report.iterations
+            );
+        }
     }
 
     #[test]

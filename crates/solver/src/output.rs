@@ -315,6 +315,12 @@ pub struct Summary {
     pub shift_largest_m: f64,
     #[serde(default)]
     pub shift_capped: usize,
+    /// Steps that built a new AMG hierarchy, and steps that reused one
+    /// (`numerics.ppe_amg_reuse`).
+    #[serde(default)]
+    pub ppe_amg_setups: usize,
+    #[serde(default)]
+    pub ppe_amg_reuses: usize,
     pub threads: usize,
     pub solver_version: String,
 }

@@ -308,6 +308,16 @@ pub struct Numerics {
     /// SSOR relaxation factor, 0 < omega < 2.
     #[serde(default = "d_omega")]
     pub ppe_ssor_omega: f64,
+    /// What a step takes over of an earlier step's AMG hierarchy while the
+    /// PPE's rows are the same particles in the same order: "none" (rebuilt
+    /// every step), "aggregates" (the coarse matrices recomputed from the
+    /// kept aggregates) or "hierarchy" (the coarse levels kept, only the
+    /// fine matrix replaced); see `amg::AmgBiCgStab::refresh_values`.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub ppe_amg_reuse: AmgReuse,
+    /// Steps one full AMG set-up serves at most under `ppe_amg_reuse`.
+    #[serde(default = "d_amg_reuse_steps")]
+    pub ppe_amg_reuse_steps: usize,
     /// Time shift added to the simulated time when probes are written (s):
     /// an explicit, reported gate-release delay; 0 by default.
     #[serde(default)]
@@ -533,6 +543,26 @@ fn d_omega() -> f64 {
     1.4
 }
 
+fn d_amg_reuse_steps() -> usize {
+    10
+}
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
+}
+
+/// What a step reuses of the AMG hierarchy built at an earlier step.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum AmgReuse {
+    /// A new hierarchy every step.
+    #[default]
+    None,
+    /// The aggregates kept, the coarse matrices recomputed.
+    Aggregates,
+    /// The coarse levels kept, only the fine matrix replaced.
+    Hierarchy,
+}
+
 /// Preconditioner of the PPE solve (see `linear_solver`).
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -563,6 +593,8 @@ impl Default for Numerics {
             ppe_max_iterations: d_maxit(),
             ppe_preconditioner: None,
             ppe_ssor_omega: d_omega(),
+            ppe_amg_reuse: AmgReuse::None,
+            ppe_amg_reuse_steps: d_amg_reuse_steps(),
             time_shift_s: 0.0,
             wall_reflection: true,
             drop_clear_gate: true,
@@ -927,6 +959,11 @@ impl Scene {
             "allowed: >= 1".into(),
         );
         need(
+            n.ppe_amg_reuse_steps >= 1,
+            "numerics.ppe_amg_reuse_steps",
+            "allowed: >= 1 (1: a new AMG hierarchy every step)".into(),
+        );
+        need(
             n.ppe_ssor_omega > 0.0 && n.ppe_ssor_omega < 2.0,
             "numerics.ppe_ssor_omega",
             format!("is {}; allowed: 0 < ppe_ssor_omega < 2", n.ppe_ssor_omega),
@@ -1075,10 +1112,12 @@ mod tests {
         s.end_time_s = -1.0;
         s.numerics.cfl = Some(1.5);
         s.probes.gauges_x_m = vec![0.9];
+        s.numerics.ppe_amg_reuse_steps = 0;
         let errs = s.validate().unwrap_err();
         let fields: Vec<_> = errs.iter().map(|e| e.field.as_str()).collect();
         assert!(fields.contains(&"end_time_s"));
         assert!(fields.contains(&"numerics.cfl"));
+        assert!(fields.contains(&"numerics.ppe_amg_reuse_steps"));
         assert!(fields.contains(&"probes.gauges_x_m[0]"));
     }
 

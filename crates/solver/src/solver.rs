@@ -22,7 +22,7 @@ use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
 use crate::probes::{self, Probe};
-use crate::scene::{Outflow, PpePreconditioner, Scene, SceneError};
+use crate::scene::{AmgReuse, Outflow, PpePreconditioner, Scene, SceneError};
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
     boundary, density, free_surface, kernel_correction, ppe_source, pressure_gradient, shifting,
@@ -88,6 +88,10 @@ struct PressureSolve {
     krylov: BiCgStab,
     ssor: SsorBiCgStab,
     amg: AmgBiCgStab,
+    /// Each PPE row's particle id (the AMG's keys), and the steps the last
+    /// AMG hierarchy has served (`numerics.ppe_amg_reuse`).
+    amg_keys: Vec<u32>,
+    amg_age: usize,
     /// Per-particle source of the step (`scheme::ppe_source`).
     source: Vec<f64>,
 }
@@ -112,6 +116,8 @@ struct Tallies {
     kernel_correction_fallbacks: usize,
     shift_largest: f64,
     shift_capped: usize,
+    amg_setups: usize,
+    amg_reuses: usize,
 }
 
 /// Solver state of one run, monomorphised per kernel.
@@ -597,7 +603,33 @@ impl<K: Kernel> Simulation<K> {
                     .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
             }
             PpePreconditioner::Amg | PpePreconditioner::Auto => {
-                pp.amg.setup(&a);
+                // A hierarchy serves later steps, its aggregates found by
+                // particle id, up to ppe_amg_reuse_steps steps and while at
+                // most 1/16 of the rows are particles it did not have.
+                let keep = n.ppe_amg_reuse != AmgReuse::None;
+                if keep {
+                    pp.amg_keys.clear();
+                    let ids = &self.particles.id;
+                    pp.amg_keys
+                        .extend(pp.ppe.particle_of.iter().map(|&i| ids[i as usize]));
+                }
+                let reusable = keep
+                    && pp.amg_age < n.ppe_amg_reuse_steps
+                    && pp.amg.rows() > 0
+                    && 16 * pp.amg.new_keys(&pp.amg_keys) <= a.rows();
+                if reusable {
+                    let recompute = n.ppe_amg_reuse == AmgReuse::Aggregates;
+                    pp.amg.reuse(&a, &pp.amg_keys, recompute);
+                    pp.amg_age += 1;
+                    self.tally.amg_reuses += 1;
+                } else {
+                    pp.amg.setup(&a);
+                    if keep {
+                        pp.amg.remember_keys(&pp.amg_keys);
+                    }
+                    pp.amg_age = 1;
+                    self.tally.amg_setups += 1;
+                }
                 pp.amg
                     .solve(&self.team, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
             }
@@ -1009,6 +1041,8 @@ impl<K: Kernel> Simulation<K> {
             kernel_correction_fallbacks: self.tally.kernel_correction_fallbacks,
             shift_largest_m: self.tally.shift_largest,
             shift_capped: self.tally.shift_capped,
+            ppe_amg_setups: self.tally.amg_setups,
+            ppe_amg_reuses: self.tally.amg_reuses,
             threads: self.team.threads(),
             solver_version: crate::SOLVER_VERSION.to_string(),
         };
