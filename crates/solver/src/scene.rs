@@ -316,7 +316,10 @@ pub struct Numerics {
     #[serde(default, skip_serializing_if = "is_default")]
     pub ppe_amg_reuse: AmgReuse,
     /// Steps one full AMG set-up serves at most under `ppe_amg_reuse`.
-    #[serde(default = "d_amg_reuse_steps")]
+    #[serde(
+        default = "d_amg_reuse_steps",
+        skip_serializing_if = "is_default_amg_reuse_steps"
+    )]
     pub ppe_amg_reuse_steps: usize,
     /// Time shift added to the simulated time when probes are written (s):
     /// an explicit, reported gate-release delay; 0 by default.
@@ -545,6 +548,11 @@ fn d_omega() -> f64 {
 
 fn d_amg_reuse_steps() -> usize {
     10
+}
+// Defaults are left out of a scene's serialised form, so that the case
+// hashes of scenes that do not set them stay what they were.
+fn is_default_amg_reuse_steps(v: &usize) -> bool {
+    *v == d_amg_reuse_steps()
 }
 fn is_default<T: Default + PartialEq>(v: &T) -> bool {
     *v == T::default()
