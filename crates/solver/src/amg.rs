@@ -51,10 +51,10 @@ const UNSET: u32 = u32::MAX;
 /// unknowns, equal at 0.002 m, 11,000, AMG 1.45x faster at 0.0015 m).
 pub const AUTO_AMG_UNKNOWNS: usize = 10_000;
 
-/// Whether `key` had an aggregate at the last full set-up.
+/// `key`'s aggregate at the last full set-up (`UNSET`: it was no row then).
 #[inline]
-fn known_row(key: u32, agg_of_key: &[u32]) -> bool {
-    agg_of_key.get(key as usize).is_some_and(|&g| g != UNSET)
+fn aggregate_of(key: u32, agg_of_key: &[u32]) -> u32 {
+    agg_of_key.get(key as usize).copied().unwrap_or(UNSET)
 }
 
 /// A compressed sparse row matrix owned by the hierarchy, rows sorted by
@@ -461,10 +461,9 @@ impl AmgBiCgStab {
             }
             level.agg.clear();
             let known = &self.agg_of_key;
-            level.agg.extend(
-                keys.iter()
-                    .map(|&k| known.get(k as usize).copied().unwrap_or(UNSET)),
-            );
+            level
+                .agg
+                .extend(keys.iter().map(|&k| aggregate_of(k, known)));
             // A row new to the hierarchy joins the aggregate of its strongest
             // negative coupling among the rows that kept theirs (the smallest
             // column on a tie); one with none gets no coarse correction.
@@ -477,7 +476,7 @@ impl AmgBiCgStab {
                 for k in fine.indptr[i]..fine.indptr[i + 1] {
                     let j = fine.col[k] as usize;
                     let w = -fine.val[k];
-                    if j == i || w <= 0.0 || !known_row(keys[j], known) {
+                    if j == i || w <= 0.0 || aggregate_of(keys[j], known) == UNSET {
                         continue;
                     }
                     if best.is_none_or(|(bw, bj)| w > bw || (w == bw && j < bj)) {
@@ -494,10 +493,8 @@ impl AmgBiCgStab {
                 let nc = self.levels[l + 1].a.rows();
                 let agg = std::mem::take(&mut self.levels[l].agg);
                 let mut coarse = std::mem::take(&mut self.levels[l + 1].a);
-                let fine = std::mem::take(&mut self.levels[l].a);
-                self.galerkin_of(&fine, &agg, nc, &mut coarse);
+                self.galerkin(l, &agg, nc, &mut coarse);
                 coarse.prepare();
-                self.levels[l].a = fine;
                 self.levels[l].agg = agg;
                 self.levels[l + 1].a = coarse;
             }
@@ -505,14 +502,14 @@ impl AmgBiCgStab {
         }
     }
 
-    /// Rows among `keys` that were no row at the last full `setup` (they
-    /// would get no coarse correction from `reuse`).
+    /// Rows among `keys` that were no row at the last full `setup` (`reuse`
+    /// gives them a neighbour's aggregate, or none).
     pub fn new_keys(&self, keys: &[u32]) -> usize {
         if self.levels.len() < 2 {
             return 0;
         }
         keys.iter()
-            .filter(|&&k| !known_row(k, &self.agg_of_key))
+            .filter(|&&k| aggregate_of(k, &self.agg_of_key) == UNSET)
             .count()
     }
 

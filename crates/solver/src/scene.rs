@@ -308,11 +308,11 @@ pub struct Numerics {
     /// SSOR relaxation factor, 0 < omega < 2.
     #[serde(default = "d_omega")]
     pub ppe_ssor_omega: f64,
-    /// What a step takes over of an earlier step's AMG hierarchy while the
-    /// PPE's rows are the same particles in the same order: "none" (rebuilt
-    /// every step), "aggregates" (the coarse matrices recomputed from the
-    /// kept aggregates) or "hierarchy" (the coarse levels kept, only the
-    /// fine matrix replaced); see `amg::AmgBiCgStab::refresh_values`.
+    /// What a step takes over of an earlier step's AMG hierarchy (rows
+    /// matched by particle id, while at most 1/16 of them are new): "none"
+    /// (rebuilt every step), "aggregates" (the coarse matrices recomputed
+    /// from the kept aggregates) or "hierarchy" (the coarse levels kept,
+    /// only the fine matrix replaced); see `amg::AmgBiCgStab::reuse`.
     #[serde(default, skip_serializing_if = "is_default")]
     pub ppe_amg_reuse: AmgReuse,
     /// Steps one full AMG set-up serves at most under `ppe_amg_reuse`.
