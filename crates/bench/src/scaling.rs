@@ -36,10 +36,10 @@ const VARIANTS: [Variant; 4] = [
         overrides: &["numerics.scheme=\"stabilised\""],
     },
     Variant {
-        name: "stabilised, AMG hierarchy reused (up to 10 steps)",
+        name: "stabilised, AMG rebuilt every step",
         overrides: &[
             "numerics.scheme=\"stabilised\"",
-            "numerics.ppe_amg_reuse=\"hierarchy\"",
+            "numerics.ppe_amg_reuse=\"none\"",
         ],
     },
 ];
@@ -193,7 +193,7 @@ fn markdown(
     );
     let _ = writeln!(
         s,
-        "Experiment 1 (`koshizuka_oka_1996.toml`), cubic spline, from rest to t = 0.05 s (dr >= 0.0015 m) or 0.015 s (finer: the paper preset faults at t = 0.019 s at dr = 0.00075 m, reports/stress), the solver's default threads. Each case runs in its own process (peak memory = its VmHWM). Time: the step loop's wall time (`summary.json` `wall_time.total_s`); per particle-step: divided by steps x all particles (fluid, wall, dummy). PPE iterations: BiCGSTAB iterations per step, mean. Variants: the paper preset (SSOR-BiCGSTAB, as the paper's results were made), the paper preset with the AMG preconditioner (`numerics.ppe_preconditioner = \"amg\"`: the preconditioner alone), the stabilised preset (preconditioner `auto`: SSOR below 10,000 unknowns, AMG from there), and the stabilised preset with `numerics.ppe_amg_reuse = \"hierarchy\"` (a full AMG set-up at most every 10 steps; the steps between keep its coarse levels, each row finding its aggregate by particle id, and replace only the fine matrix; `summary.json` counts `ppe_amg_setups` and `ppe_amg_reuses`; the same runs as the row above where SSOR is taken). The first 0.05 s is the column starting to fall: the systems are the hydrostatic-like ones of the start, so read the iteration counts as those of that phase.\n"
+        "Experiment 1 (`koshizuka_oka_1996.toml`), cubic spline, from rest to t = 0.05 s (dr >= 0.0015 m) or 0.015 s (finer: the paper preset faults at t = 0.019 s at dr = 0.00075 m, reports/stress), the solver's default threads. Each case runs in its own process (peak memory = its VmHWM). Time: the step loop's wall time (`summary.json` `wall_time.total_s`); per particle-step: divided by steps x all particles (fluid, wall, dummy). PPE iterations: BiCGSTAB iterations per step, mean. Variants: the paper preset (SSOR-BiCGSTAB, as the paper's results were made), the paper preset with the AMG preconditioner (`numerics.ppe_preconditioner = \"amg\"`: the preconditioner alone), the stabilised preset (preconditioner `auto`: SSOR below 10,000 unknowns, AMG from there, with `numerics.ppe_amg_reuse = \"hierarchy\"`: a full AMG set-up at most every 10 steps, the steps between keeping its coarse levels, each row finding its aggregate by particle id, and replacing only the fine matrix; `summary.json` counts `ppe_amg_setups` and `ppe_amg_reuses`), and the stabilised preset with `numerics.ppe_amg_reuse = \"none\"` (a new hierarchy every step, the stabilised preset's earlier default; the same runs as the row above where SSOR is taken). The first 0.05 s is the column starting to fall: the systems are the hydrostatic-like ones of the start, so read the iteration counts as those of that phase.\n"
     );
     let _ = writeln!(s, "| variant | dr (m) | t end (s) | particles | steps | wall s | us / step | us / particle-step | PPE its / step | solve share | peak RSS MB | fault |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");

@@ -45,6 +45,38 @@ fn smooth_block(n: usize) -> usize {
 
 const UNSET: u32 = u32::MAX;
 
+/// Rows per part of the restriction and prolongation: above one part they
+/// run on the team (each row is computed alike either way).
+const TRANSFER_PART: usize = 4096;
+
+/// The rows of each of `nc` aggregates, ascending, by counting sort:
+/// members[start[g] .. start[g + 1]] are the rows i with agg[i] = g (rows
+/// without an aggregate, UNSET, are in none).
+fn index_members(agg: &[u32], nc: usize, start: &mut Vec<usize>, members: &mut Vec<u32>) {
+    start.clear();
+    start.resize(nc + 1, 0);
+    for &g in agg.iter().filter(|&&g| (g as usize) < nc) {
+        start[g as usize + 1] += 1;
+    }
+    for g in 0..nc {
+        start[g + 1] += start[g];
+    }
+    members.clear();
+    members.resize(start[nc], 0);
+    // start[g] serves as aggregate g's cursor, which leaves it at start[g +
+    // 1]; the shift afterwards restores the starts.
+    for (i, &g) in agg.iter().enumerate() {
+        if (g as usize) < nc {
+            members[start[g as usize]] = i as u32;
+            start[g as usize] += 1;
+        }
+    }
+    for g in (1..=nc).rev() {
+        start[g] = start[g - 1];
+    }
+    start[0] = 0;
+}
+
 /// From this many unknowns `ppe_preconditioner = "auto"` takes AMG instead
 /// of SSOR: where whole runs of experiment 1 on 2 threads cost the same
 /// with either (reports/bench/scaling.md: SSOR faster at dr = 0.003 m, 4,700
@@ -64,7 +96,13 @@ struct Csr {
     indptr: Vec<usize>,
     col: Vec<u32>,
     val: Vec<f64>,
-    /// 1 / a_ii, or 0 where a_ii <= 0 (left unsmoothed).
+    /// The values rounded to f32, which the cycle's sweeps and residuals
+    /// read (8 bytes an entry to stream instead of 12); the cycle stays a
+    /// fixed linear operator, and BiCGSTAB's products and the true
+    /// residual use `val`.
+    val32: Vec<f32>,
+    /// 1 / a_ii of the rounded values, or 0 where a_ii <= 0 (left
+    /// unsmoothed).
     inv_diag: Vec<f64>,
     /// Row i's entries with columns in its smoothing block are
     /// block_lo[i] .. block_hi[i] (sorted rows: one range).
@@ -90,14 +128,16 @@ impl Csr {
         self.block_hi.clear();
         self.diag_pos.clear();
         self.block = smooth_block(n);
+        self.val32.clear();
+        self.val32.extend(self.val.iter().map(|&v| v as f32));
         for i in 0..n {
             let (s, e) = (self.indptr[i], self.indptr[i + 1]);
             let row = &self.col[s..e];
             debug_assert!(row.windows(2).all(|w| w[0] < w[1]), "sorted rows");
             match row.binary_search(&(i as u32)) {
                 Ok(k) => {
-                    if self.val[s + k] > 0.0 {
-                        self.inv_diag[i] = 1.0 / self.val[s + k];
+                    if self.val32[s + k] > 0.0 {
+                        self.inv_diag[i] = 1.0 / f64::from(self.val32[s + k]);
                     }
                     self.diag_pos.push(s + k);
                 }
@@ -110,39 +150,61 @@ impl Csr {
         }
     }
 
-    /// sum over k in s..e of val[k] x[col[k] - offset], with two
+    /// sum over k in s..e of vals[k] x[col[k] - offset], with two
     /// accumulators so that the additions do not wait on one another.
     ///
     /// # Safety
     /// s..e lies in the matrix's entries and every col[k] - offset indexes x.
     #[inline(always)]
-    unsafe fn row_sum(&self, s: usize, e: usize, x: &[f64], offset: usize) -> f64 {
+    unsafe fn row_sum<V: Copy + Into<f64>>(
+        &self,
+        vals: &[V],
+        s: usize,
+        e: usize,
+        x: &[f64],
+        offset: usize,
+    ) -> f64 {
         let (mut a0, mut a1) = (0.0, 0.0);
         let mut k = s;
         while k + 1 < e {
-            a0 += *self.val.get_unchecked(k)
+            a0 += (*vals.get_unchecked(k)).into()
                 * *x.get_unchecked(*self.col.get_unchecked(k) as usize - offset);
-            a1 += *self.val.get_unchecked(k + 1)
+            a1 += (*vals.get_unchecked(k + 1)).into()
                 * *x.get_unchecked(*self.col.get_unchecked(k + 1) as usize - offset);
             k += 2;
         }
         if k < e {
-            a0 += *self.val.get_unchecked(k)
+            a0 += (*vals.get_unchecked(k)).into()
                 * *x.get_unchecked(*self.col.get_unchecked(k) as usize - offset);
         }
         a0 + a1
     }
 
-    /// y = A x over rows lo..lo + y.len().
+    /// y = A x over rows lo..lo + y.len(), with the f64 values.
     #[inline]
     fn product_rows(&self, x: &[f64], y: &mut [f64], lo: usize) {
+        self.product_rows_of(&self.val, x, y, lo)
+    }
+
+    /// y = A x over rows lo..lo + y.len(), with the values `vals` (`val`,
+    /// or the cycle's `val32`).
+    #[inline]
+    fn product_rows_of<V: Copy + Into<f64>>(
+        &self,
+        vals: &[V],
+        x: &[f64],
+        y: &mut [f64],
+        lo: usize,
+    ) {
         assert!(lo + y.len() <= self.rows() && x.len() >= self.rows());
+        assert_eq!(vals.len(), self.col.len());
         for (li, yi) in y.iter_mut().enumerate() {
             let i = lo + li;
-            // SAFETY: indptr is non-decreasing and bounded by nnz, and
-            // every column is below rows() <= x.len() (built so).
+            // SAFETY: indptr is non-decreasing and bounded by nnz = vals.len()
+            // (asserted), and every column is below rows() <= x.len().
             *yi = unsafe {
                 self.row_sum(
+                    vals,
                     *self.indptr.get_unchecked(i),
                     *self.indptr.get_unchecked(i + 1),
                     x,
@@ -187,9 +249,10 @@ impl Csr {
                     *self.block_lo.get_unchecked(i),
                     *self.block_hi.get_unchecked(i),
                 );
-                let mut acc = *b.get_unchecked(i) - self.row_sum(bl, bh, x_block, lo);
+                let v = &self.val32;
+                let mut acc = *b.get_unchecked(i) - self.row_sum(v, bl, bh, x_block, lo);
                 if s < bl || bh < e {
-                    acc -= self.row_sum(s, bl, x_outer, 0) + self.row_sum(bh, e, x_outer, 0);
+                    acc -= self.row_sum(v, s, bl, x_outer, 0) + self.row_sum(v, bh, e, x_outer, 0);
                 }
                 *x_block.get_unchecked_mut(li) += acc * d;
             }
@@ -218,7 +281,7 @@ impl Csr {
                     *self.block_lo.get_unchecked(i),
                     *self.diag_pos.get_unchecked(i),
                 );
-                let acc = *b.get_unchecked(i) - self.row_sum(bl, dp, x_block, lo);
+                let acc = *b.get_unchecked(i) - self.row_sum(&self.val32, bl, dp, x_block, lo);
                 *x_block.get_unchecked_mut(li) = acc * d;
             }
         }
@@ -243,10 +306,11 @@ impl Csr {
                     *self.block_lo.get_unchecked(i),
                     *self.diag_pos.get_unchecked(i),
                 );
+                let v = &self.val32;
                 *ri = if *self.inv_diag.get_unchecked(i) == 0.0 {
-                    *b.get_unchecked(i) - self.row_sum(s, e, x, 0)
+                    *b.get_unchecked(i) - self.row_sum(v, s, e, x, 0)
                 } else {
-                    -(self.row_sum(s, bl, x, 0) + self.row_sum(dp + 1, e, x, 0))
+                    -(self.row_sum(v, s, bl, x, 0) + self.row_sum(v, dp + 1, e, x, 0))
                 };
             }
         }
@@ -260,6 +324,11 @@ struct Level {
     a: Csr,
     /// Row -> aggregate (the next level's row); empty on the coarsest level.
     agg: Vec<u32>,
+    /// The rows of aggregate g, ascending: members[member_start[g] ..
+    /// member_start[g + 1]] (`index_members`), so that the restriction runs
+    /// over the coarse rows in parallel.
+    members: Vec<u32>,
+    member_start: Vec<usize>,
     b: Vec<f64>,
     x: Vec<f64>,
     r: Vec<f64>,
@@ -312,6 +381,8 @@ pub struct AmgBiCgStab {
     s_hat: Vec<f64>,
     /// The block smoother's snapshot of x.
     scratch: Vec<f64>,
+    /// Per-block partial sums of BiCGSTAB's dot products.
+    sums: Vec<[f64; 2]>,
 }
 
 /// Pairwise aggregation of `a` into `agg` (row -> pair index); returns the
@@ -403,6 +474,7 @@ impl AmgBiCgStab {
         }
         self.levels.truncate(depth);
         self.levels[depth - 1].agg.clear();
+        self.index_levels();
         for level in &mut self.levels {
             let m = level.a.rows();
             for v in [&mut level.b, &mut level.x, &mut level.r] {
@@ -488,6 +560,7 @@ impl AmgBiCgStab {
                 }
             }
         }
+        self.index_levels();
         if recompute {
             for l in 0..last {
                 let nc = self.levels[l + 1].a.rows();
@@ -499,6 +572,20 @@ impl AmgBiCgStab {
                 self.levels[l + 1].a = coarse;
             }
             self.factor_coarsest();
+        }
+    }
+
+    /// Each level's aggregate members, from its `agg` (`index_members`).
+    fn index_levels(&mut self) {
+        for l in 0..self.levels.len().saturating_sub(1) {
+            let nc = self.levels[l + 1].a.rows();
+            let Level {
+                agg,
+                members,
+                member_start,
+                ..
+            } = &mut self.levels[l];
+            index_members(agg, nc, member_start, members);
         }
     }
 
@@ -554,28 +641,7 @@ impl AmgBiCgStab {
     /// entry (I, J) sums a_ij over i in I, j in J. Rows of out list columns
     /// in first-met order (deterministic).
     fn galerkin_of(&mut self, a: &Csr, agg: &[u32], nc: usize, out: &mut Csr) {
-        let n = a.rows();
-        // Rows of each aggregate, by counting sort.
-        self.member_start.clear();
-        self.member_start.resize(nc + 1, 0);
-        for &g in agg.iter().filter(|&&g| g != UNSET) {
-            self.member_start[g as usize + 1] += 1;
-        }
-        for g in 0..nc {
-            self.member_start[g + 1] += self.member_start[g];
-        }
-        self.members.clear();
-        self.members.resize(n, 0);
-        self.position.clear();
-        self.position.extend_from_slice(&self.member_start[..nc]);
-        for (i, &g) in agg.iter().enumerate() {
-            if g == UNSET {
-                continue;
-            }
-            let g = g as usize;
-            self.members[self.position[g]] = i as u32;
-            self.position[g] += 1;
-        }
+        index_members(agg, nc, &mut self.member_start, &mut self.members);
         self.marker.clear();
         self.marker.resize(nc, usize::MAX);
         self.position.clear();
@@ -635,6 +701,7 @@ impl AmgBiCgStab {
                 l.a.indptr.len() * 8
                     + l.a.col.len() * 4
                     + l.a.val.len() * 8
+                    + l.a.val32.len() * 4
                     + l.a.inv_diag.len() * 24
                     + l.agg.len() * 4
                     + 3 * l.b.len() * 8
@@ -674,9 +741,11 @@ impl AmgBiCgStab {
             let level = &mut self.levels[l];
             match &self.coarse_lu {
                 Some(lu) => {
-                    let rhs = nalgebra::DVector::from_column_slice(&level.b);
-                    let x = lu.solve(&rhs).expect("invertible");
-                    level.x.copy_from_slice(x.as_slice());
+                    // In place (no allocation; `LU::solve` is this on a copy).
+                    level.x.copy_from_slice(&level.b);
+                    let m = level.x.len();
+                    let mut x = nalgebra::DVectorViewMut::from_slice(&mut level.x, m);
+                    assert!(lu.solve_mut(&mut x), "invertible");
                 }
                 None => {
                     level.x.iter_mut().for_each(|v| *v = 0.0);
@@ -719,7 +788,7 @@ impl AmgBiCgStab {
                 if first {
                     a.residual_after_first_sweep(b, x, rb, lo)
                 } else {
-                    a.product_rows(x, rb, lo);
+                    a.product_rows_of(&a.val32, x, rb, lo);
                     for (li, r) in rb.iter_mut().enumerate() {
                         *r = b[lo + li] - *r;
                     }
@@ -730,21 +799,41 @@ impl AmgBiCgStab {
             } else {
                 residual(0, &mut fine.r);
             }
-            coarse.b.iter_mut().for_each(|v| *v = 0.0);
-            for i in 0..n {
-                // UNSET (a row without an aggregate, after `reuse`) sits
-                // past the end: the `get` leaves it out.
-                if let Some(b) = coarse.b.get_mut(fine.agg[i] as usize) {
-                    *b += fine.r[i];
+            // Restriction, b_c = P^T r: each coarse row sums its rows in
+            // ascending order, as a scatter over the fine rows would.
+            let (r, members, start) = (&fine.r, &fine.members, &fine.member_start);
+            let restrict = |lo: usize, bb: &mut [f64]| {
+                for (lg, b) in bb.iter_mut().enumerate() {
+                    let g = lo + lg;
+                    let mut acc = 0.0;
+                    for &i in &members[start[g]..start[g + 1]] {
+                        acc += r[i as usize];
+                    }
+                    *b = acc;
                 }
+            };
+            if coarse.b.len() > TRANSFER_PART {
+                team.chunks_mut(&mut coarse.b, TRANSFER_PART, restrict);
+            } else {
+                restrict(0, &mut coarse.b);
             }
             self.cycle_at(team, l + 1, scratch);
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let (fine, coarse) = (&mut fine[l], &coarse[0]);
-            for i in 0..n {
-                if let Some(c) = coarse.x.get(fine.agg[i] as usize) {
-                    fine.x[i] += c;
+            // Prolongation, x += P x_c. UNSET (a row without an aggregate,
+            // after `reuse`) sits past the end: the `get` leaves it out.
+            let (agg, xc) = (&fine.agg, &coarse.x);
+            let prolong = |lo: usize, xb: &mut [f64]| {
+                for (li, x) in xb.iter_mut().enumerate() {
+                    if let Some(c) = xc.get(agg[lo + li] as usize) {
+                        *x += c;
+                    }
                 }
+            };
+            if n > TRANSFER_PART {
+                team.chunks_mut(&mut fine.x, TRANSFER_PART, prolong);
+            } else {
+                prolong(0, &mut fine.x);
             }
         }
         let level = &mut self.levels[l];
@@ -753,11 +842,22 @@ impl AmgBiCgStab {
         }
     }
 
-    /// out = M^-1 v, one cycle from zero.
-    fn precondition(&mut self, team: &Team, v: &[f64], out: &mut [f64], scratch: &mut [f64]) {
-        self.levels[0].b.copy_from_slice(v);
+    /// out = M^-1 v, one cycle from zero. v and out are lent to the fine
+    /// level as its b and x (the cycle reads b and overwrites all of x), so
+    /// nothing is copied.
+    fn precondition(
+        &mut self,
+        team: &Team,
+        v: &mut Vec<f64>,
+        out: &mut Vec<f64>,
+        scratch: &mut [f64],
+    ) {
+        debug_assert!(v.len() == self.levels[0].b.len() && out.len() == v.len());
+        std::mem::swap(&mut self.levels[0].b, v);
+        std::mem::swap(&mut self.levels[0].x, out);
         self.cycle_at(team, 0, scratch);
-        out.copy_from_slice(&self.levels[0].x);
+        std::mem::swap(&mut self.levels[0].b, v);
+        std::mem::swap(&mut self.levels[0].x, out);
     }
 
     /// Solve A x = b (A the matrix of the last `setup`) from the guess in x
@@ -820,6 +920,9 @@ impl AmgBiCgStab {
         report
     }
 
+    /// BiCGSTAB's loop. Every vector operation runs in the team's jobs over
+    /// the fine level's blocks of rows, each dot product as per-block sums
+    /// added in block order: the results do not depend on the thread count.
     fn iterate(
         &mut self,
         team: &Team,
@@ -830,97 +933,150 @@ impl AmgBiCgStab {
         work: [&mut Vec<f64>; 9],
     ) -> SolveReport {
         let [r, r_hat, p, v, s, t, p_hat, s_hat, scratch] = work;
-        let dot = |a: &[f64], b: &[f64]| -> f64 { block_dot(a, b) };
-        let b_norm = dot(b, b).sqrt();
-        if b_norm == 0.0 {
-            x.iter_mut().for_each(|v| *v = 0.0);
-            return SolveReport {
-                iterations: 0,
-                relative_residual: 0.0,
-                converged: true,
-            };
-        }
-        self.product(team, x, t);
-        for i in 0..r.len() {
-            r[i] = b[i] - t[i];
-        }
-        let mut res = dot(r, r).sqrt() / b_norm;
-        if res <= tol {
-            return SolveReport {
-                iterations: 0,
-                relative_residual: res,
-                converged: true,
-            };
-        }
-        r_hat.copy_from_slice(r);
-        let (mut rho_old, mut alpha, mut omega) = (1.0, 1.0, 1.0);
-        let mut report = SolveReport {
-            iterations: max_iter,
-            relative_residual: res,
-            converged: false,
-        };
-        for it in 1..=max_iter {
-            let rho = dot(r_hat, r);
-            if rho == 0.0 || !rho.is_finite() {
-                report = SolveReport {
-                    iterations: it - 1,
-                    relative_residual: res,
-                    converged: false,
-                };
-                break;
-            }
-            let beta = (rho / rho_old) * (alpha / omega);
-            for i in 0..p.len() {
-                p[i] = r[i] + beta * (p[i] - omega * v[i]);
-            }
-            self.precondition(team, p, p_hat, scratch);
-            self.product(team, p_hat, v);
-            alpha = rho / dot(r_hat, v);
-            for i in 0..s.len() {
-                s[i] = r[i] - alpha * v[i];
-            }
-            let s_norm = dot(s, s).sqrt() / b_norm;
-            if s_norm <= tol {
-                for i in 0..x.len() {
-                    x[i] += alpha * p_hat[i];
+        let n = b.len();
+        let block = self.levels[0].a.block.max(1);
+        let mut sums = std::mem::take(&mut self.sums);
+        sums.clear();
+        sums.resize(n.div_ceil(block), [0.0; 2]);
+        let total = |sums: &[[f64; 2]], k: usize| sums.iter().map(|s| s[k]).sum::<f64>();
+        // r = b - A x; r . r and b . b.
+        {
+            let fine = &self.levels[0].a;
+            let xx = &*x;
+            team.chunks_mut_many([&mut r[..]], block, &mut sums, |lo, [rb]| {
+                fine.product_rows(xx, rb, lo);
+                let bb = &b[lo..lo + rb.len()];
+                for (e, bi) in rb.iter_mut().zip(bb) {
+                    *e = bi - *e;
                 }
-                report = SolveReport {
-                    iterations: it,
-                    relative_residual: s_norm,
+                [block_dot(rb, rb), block_dot(bb, bb)]
+            });
+        }
+        let b_norm = total(&sums, 1).sqrt();
+        let report = 'solve: {
+            if b_norm == 0.0 {
+                x.iter_mut().for_each(|v| *v = 0.0);
+                break 'solve SolveReport {
+                    iterations: 0,
+                    relative_residual: 0.0,
                     converged: true,
                 };
-                break;
             }
-            self.precondition(team, s, s_hat, scratch);
-            self.product(team, s_hat, t);
-            let tt = dot(t, t);
-            omega = if tt > 0.0 { dot(t, s) / tt } else { 0.0 };
-            for i in 0..x.len() {
-                x[i] += alpha * p_hat[i] + omega * s_hat[i];
-                r[i] = s[i] - omega * t[i];
-            }
-            res = dot(r, r).sqrt() / b_norm;
-            if res <= tol || omega == 0.0 {
-                report = SolveReport {
-                    iterations: it,
+            let mut rho = total(&sums, 0); // r_hat . r with r_hat = r
+            let mut res = rho.sqrt() / b_norm;
+            if res <= tol {
+                break 'solve SolveReport {
+                    iterations: 0,
                     relative_residual: res,
-                    converged: res <= tol,
+                    converged: true,
                 };
-                break;
             }
-            rho_old = rho;
-        }
+            r_hat.copy_from_slice(r);
+            let (mut rho_old, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+            for it in 1..=max_iter {
+                if rho == 0.0 || !rho.is_finite() {
+                    break 'solve SolveReport {
+                        iterations: it - 1,
+                        relative_residual: res,
+                        converged: false,
+                    };
+                }
+                let beta = (rho / rho_old) * (alpha / omega);
+                {
+                    let (rr, vv) = (&*r, &*v);
+                    team.chunks_mut(p, block, |lo, pb| {
+                        for (li, e) in pb.iter_mut().enumerate() {
+                            *e = rr[lo + li] + beta * (*e - omega * vv[lo + li]);
+                        }
+                    });
+                }
+                self.precondition(team, p, p_hat, scratch);
+                // v = A p_hat; r_hat . v.
+                {
+                    let (fine, ph, rh) = (&self.levels[0].a, &*p_hat, &*r_hat);
+                    team.chunks_mut_many([&mut v[..]], block, &mut sums, |lo, [vb]| {
+                        fine.product_rows(ph, vb, lo);
+                        [block_dot(&rh[lo..lo + vb.len()], vb), 0.0]
+                    });
+                }
+                alpha = rho / total(&sums, 0);
+                // s = r - alpha v; s . s.
+                {
+                    let (rr, vv) = (&*r, &*v);
+                    team.chunks_mut_many([&mut s[..]], block, &mut sums, |lo, [sb]| {
+                        for (li, e) in sb.iter_mut().enumerate() {
+                            *e = rr[lo + li] - alpha * vv[lo + li];
+                        }
+                        [block_dot(sb, sb), 0.0]
+                    });
+                }
+                let s_norm = total(&sums, 0).sqrt() / b_norm;
+                if s_norm <= tol {
+                    let ph = &*p_hat;
+                    team.chunks_mut(x, block, |lo, xb| {
+                        for (li, e) in xb.iter_mut().enumerate() {
+                            *e += alpha * ph[lo + li];
+                        }
+                    });
+                    break 'solve SolveReport {
+                        iterations: it,
+                        relative_residual: s_norm,
+                        converged: true,
+                    };
+                }
+                self.precondition(team, s, s_hat, scratch);
+                // t = A s_hat; t . t and t . s.
+                {
+                    let (fine, sh, ss) = (&self.levels[0].a, &*s_hat, &*s);
+                    team.chunks_mut_many([&mut t[..]], block, &mut sums, |lo, [tb]| {
+                        fine.product_rows(sh, tb, lo);
+                        let sb = &ss[lo..lo + tb.len()];
+                        [block_dot(tb, tb), block_dot(tb, sb)]
+                    });
+                }
+                let tt = total(&sums, 0);
+                omega = if tt > 0.0 { total(&sums, 1) / tt } else { 0.0 };
+                // x += alpha p_hat + omega s_hat; r = s - omega t; r . r and
+                // r_hat . r.
+                {
+                    let (ph, sh, ss, tv, rh) = (&*p_hat, &*s_hat, &*s, &*t, &*r_hat);
+                    team.chunks_mut_many(
+                        [&mut x[..], &mut r[..]],
+                        block,
+                        &mut sums,
+                        |lo, [xb, rb]| {
+                            for li in 0..xb.len() {
+                                let i = lo + li;
+                                xb[li] += alpha * ph[i] + omega * sh[i];
+                                rb[li] = ss[i] - omega * tv[i];
+                            }
+                            [block_dot(rb, rb), block_dot(&rh[lo..lo + rb.len()], rb)]
+                        },
+                    );
+                }
+                res = total(&sums, 0).sqrt() / b_norm;
+                if res <= tol || omega == 0.0 {
+                    break 'solve SolveReport {
+                        iterations: it,
+                        relative_residual: res,
+                        converged: res <= tol,
+                    };
+                }
+                rho_old = rho;
+                rho = total(&sums, 1);
+            }
+            SolveReport {
+                iterations: max_iter,
+                relative_residual: res,
+                converged: false,
+            }
+        };
+        self.sums = sums;
         report
-    }
-
-    /// y = A x with the fine level's matrix, rows in fixed blocks on the team.
-    fn product(&self, team: &Team, x: &[f64], y: &mut [f64]) {
-        let a = &self.levels[0].a;
-        team.chunks_mut(y, a.block, |lo, yb| a.product_rows(x, yb, lo));
     }
 }
 
-/// Sum of x_i y_i in index order (sequential: deterministic).
+/// Sum of x_i y_i over one block, in index order.
 #[inline]
 fn block_dot(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(a, b)| a * b).sum()
@@ -968,6 +1124,19 @@ mod tests {
         let mut x = vec![0.0; n];
         let report = amg.solve(team, &b, &mut x, 1e-10, 500);
         (report, x, exact)
+    }
+
+    #[test]
+    fn members_list_each_aggregates_rows_in_ascending_order() {
+        let agg = [2, 0, UNSET, 2, 1, 0, 2, UNSET];
+        let (mut start, mut members) = (vec![7], vec![9, 9]);
+        index_members(&agg, 3, &mut start, &mut members);
+        assert_eq!(start, [0, 2, 3, 6]);
+        assert_eq!(members, [1, 5, 4, 0, 3, 6]);
+        // An aggregate without rows has an empty range.
+        index_members(&[1, 1], 3, &mut start, &mut members);
+        assert_eq!(start, [0, 0, 2, 2]);
+        assert_eq!(members, [0, 1]);
     }
 
     #[test]
@@ -1042,8 +1211,9 @@ mod tests {
         }
         let mut half = vec![0.0; n];
         fine.residual_after_first_sweep(&b, &x, &mut half, 0);
+        // The cycle's matrix: the rounded values its sweeps read.
         let mut ax = vec![0.0; n];
-        fine.product_rows(&x, &mut ax, 0);
+        fine.product_rows_of(&fine.val32, &x, &mut ax, 0);
         for i in 0..n {
             let full = b[i] - ax[i];
             assert!(
@@ -1177,8 +1347,10 @@ mod tests {
 
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
-        let one = solve(120, Cycle::W, &Team::new(1));
-        let two = solve(120, Cycle::W, &Team::new(2));
+        // 25,600 rows: the restriction (6,400 coarse rows) and the
+        // prolongation run in parts on the team (TRANSFER_PART).
+        let one = solve(160, Cycle::W, &Team::new(1));
+        let two = solve(160, Cycle::W, &Team::new(2));
         assert_eq!(one.0, two.0);
         assert!(one
             .1

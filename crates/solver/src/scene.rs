@@ -312,9 +312,11 @@ pub struct Numerics {
     /// matched by particle id, while at most 1/16 of them are new): "none"
     /// (rebuilt every step), "aggregates" (the coarse matrices recomputed
     /// from the kept aggregates) or "hierarchy" (the coarse levels kept,
-    /// only the fine matrix replaced); see `amg::AmgBiCgStab::reuse`.
-    #[serde(default, skip_serializing_if = "is_default")]
-    pub ppe_amg_reuse: AmgReuse,
+    /// only the fine matrix replaced); see `amg::AmgBiCgStab::reuse`;
+    /// unset: the preset's ("none" for the paper preset, "hierarchy" for
+    /// the stabilised one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ppe_amg_reuse: Option<AmgReuse>,
     /// Steps one full AMG set-up serves at most under `ppe_amg_reuse`.
     #[serde(
         default = "d_amg_reuse_steps",
@@ -554,9 +556,6 @@ fn d_amg_reuse_steps() -> usize {
 fn is_default_amg_reuse_steps(v: &usize) -> bool {
     *v == d_amg_reuse_steps()
 }
-fn is_default<T: Default + PartialEq>(v: &T) -> bool {
-    *v == T::default()
-}
 
 /// What a step reuses of the AMG hierarchy built at an earlier step.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
@@ -601,7 +600,7 @@ impl Default for Numerics {
             ppe_max_iterations: d_maxit(),
             ppe_preconditioner: None,
             ppe_ssor_omega: d_omega(),
-            ppe_amg_reuse: AmgReuse::None,
+            ppe_amg_reuse: None,
             ppe_amg_reuse_steps: d_amg_reuse_steps(),
             time_shift_s: 0.0,
             wall_reflection: true,

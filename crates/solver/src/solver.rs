@@ -606,7 +606,8 @@ impl<K: Kernel> Simulation<K> {
                 // A hierarchy serves later steps, its aggregates found by
                 // particle id, up to ppe_amg_reuse_steps steps and while at
                 // most 1/16 of the rows are particles it did not have.
-                let keep = n.ppe_amg_reuse != AmgReuse::None;
+                let reuse = self.scheme.ppe_amg_reuse;
+                let keep = reuse != AmgReuse::None;
                 if keep {
                     pp.amg_keys.clear();
                     let ids = &self.particles.id;
@@ -618,7 +619,7 @@ impl<K: Kernel> Simulation<K> {
                     && pp.amg.rows() > 0
                     && 16 * pp.amg.new_keys(&pp.amg_keys) <= a.rows();
                 if reusable {
-                    let recompute = n.ppe_amg_reuse == AmgReuse::Aggregates;
+                    let recompute = reuse == AmgReuse::Aggregates;
                     pp.amg.reuse(&a, &pp.amg_keys, recompute);
                     pp.amg_age += 1;
                     self.tally.amg_reuses += 1;

@@ -17,7 +17,7 @@ pub mod shifting;
 pub mod viscosity;
 
 use crate::scene::{
-    FreeSurfaceKind, FreeSurfacePressure, Numerics, PpePreconditioner, PpeSourceKind,
+    AmgReuse, FreeSurfaceKind, FreeSurfacePressure, Numerics, PpePreconditioner, PpeSourceKind,
     PressureGradientKind, SchemePreset, ShiftingKind, WallSourceKind,
 };
 use serde::{Deserialize, Serialize};
@@ -94,6 +94,10 @@ pub struct Scheme {
     /// physics; every choice solves to the same tolerance.
     #[serde(default)]
     pub ppe_preconditioner: PpePreconditioner,
+    /// What a step reuses of an earlier step's AMG hierarchy (numerics:
+    /// every choice solves to the same tolerance).
+    #[serde(default)]
+    pub ppe_amg_reuse: AmgReuse,
     /// Sign rule of the wall and gate rows' source (`ppe_source`).
     #[serde(default)]
     pub wall_source: WallSourceKind,
@@ -156,6 +160,14 @@ impl Scheme {
                 PpePreconditioner::Auto
             } else {
                 PpePreconditioner::Ssor
+            }),
+            // The stabilised preset keeps the coarse levels between full
+            // set-ups (docs/stabilisation.md: the set-up is a sixth of a
+            // solve at 76,000 unknowns, the reuse costs 0-4 % iterations).
+            ppe_amg_reuse: n.ppe_amg_reuse.unwrap_or(if stabilised {
+                AmgReuse::Hierarchy
+            } else {
+                AmgReuse::None
             }),
             shifting: match shifting {
                 ShiftingKind::None => Shifting::None,
