@@ -8,12 +8,12 @@
 //! `MAX_CYCLES`. Prints a Markdown table (medians of the repetitions).
 //! `cargo run --release -p isph-solver --features nalgebra-sparse-linalg
 //!     --example ppe_amg_crate -- [reps] [dr@t1,t2 ...]`
+mod common;
+
+use common::{cases, experiment_1, for_each_system, median};
 use isph_solver::amg::{AmgBiCgStab, Cycle};
-use isph_solver::kernel::CubicSpline;
 use isph_solver::scene::SchemePreset;
-use isph_solver::solver::Simulation;
 use isph_solver::team::Team;
-use isph_solver::{KernelKind, RunSettings, Scene};
 use nalgebra_sparse_linalg::iteratives::amg::level::{setup, Hierarchy};
 use nalgebra_sparse_linalg::na_sparse::na::DVector;
 use nalgebra_sparse_linalg::CsrMatrix;
@@ -21,11 +21,6 @@ use std::time::Instant;
 
 /// Stand-alone cycles or BiCGSTAB iterations at most.
 const MAX_CYCLES: usize = 300;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn relative_residual(a: &CsrMatrix<f64>, b: &DVector<f64>, x: &DVector<f64>) -> f64 {
     (b - a * x).norm() / b.norm()
@@ -120,139 +115,111 @@ fn its(n: usize, converged: bool) -> String {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let reps: usize = args.get(1).map_or(3, |s| s.parse().unwrap());
-    let cases: Vec<(f64, Vec<f64>)> = if args.len() > 2 {
-        args[2..]
-            .iter()
-            .map(|c| {
-                let (dr, ts) = c.split_once('@').expect("dr@t1,t2");
-                (
-                    dr.parse().unwrap(),
-                    ts.split(',').map(|t| t.parse().unwrap()).collect(),
-                )
-            })
-            .collect()
+    let cases = if args.len() > 2 {
+        cases(&args[2..])
     } else {
         vec![(0.006, vec![0.05]), (0.003, vec![0.05])]
     };
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../studies/scenes/koshizuka_oka_1996.toml"
-    );
-    let mut scene: Scene = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    scene.numerics.scheme = SchemePreset::Stabilised;
+    let scene = experiment_1(SchemePreset::Stabilised);
     let tol = scene.numerics.ppe_tolerance;
     let threads = rayon::current_num_threads();
     let (one, team) = (Team::new(1), Team::new(threads));
     println!("| dr (m) | t (s) | unknowns | nnz | start | solver | iterations | set-up ms | solve ms | total ms | levels | operator complexity | hierarchy MB |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for (dr, times) in cases {
-        let settings = RunSettings {
-            spacing_m: dr,
-            kernel: KernelKind::Cubic,
-            end_time_s: None,
-        };
-        let mut sim = Simulation::<CubicSpline>::new(&scene, &settings);
-        sim.keep_system = true;
-        for t_probe in times {
-            while sim.t < t_probe {
-                let dt = sim.time_step();
-                sim.step(dt).expect("no fault");
-            }
-            let (a, b, warm) = sim.last_system.clone().unwrap();
-            let n = b.len();
-            let an = CsrMatrix::try_from_csr_data(
-                n,
-                n,
-                a.indptr().to_proper().to_vec(),
-                a.indices().to_vec(),
-                a.data().to_vec(),
-            )
-            .expect("sorted CSR rows");
-            let bn = DVector::from_column_slice(&b);
-            let row = |start: &str, name: &str, its: String, s: f64, v: f64, tail: String| {
-                println!(
+    for_each_system(&scene, &cases, |dr, t, a, b, warm| {
+        let n = b.len();
+        let an = CsrMatrix::try_from_csr_data(
+            n,
+            n,
+            a.indptr().to_proper().to_vec(),
+            a.indices().to_vec(),
+            a.data().to_vec(),
+        )
+        .expect("sorted CSR rows");
+        let bn = DVector::from_column_slice(b);
+        let row = |start: &str, name: &str, its: String, s: f64, v: f64, tail: String| {
+            println!(
                     "| {dr} | {:.2} | {n} | {} | {start} | {name} | {its} | {s:.2} | {v:.2} | {:.2} | {tail} |",
-                    sim.t,
+                    t,
                     a.nnz(),
                     s + v
                 );
-            };
-            for (start, x0) in [("zero", vec![0.0; n]), ("warm", warm.clone())] {
-                // The crate: set-up (strength, coarsening, P, R, RAP) once
-                // per repetition, then each way of solving.
-                let (mut set, mut alone, mut krylov) = (Vec::new(), Vec::new(), Vec::new());
-                let (mut alone_its, mut krylov_its) = ((0, false), (0, false));
-                let mut shape = String::new();
+        };
+        for (start, x0) in [("zero", vec![0.0; n]), ("warm", warm.to_vec())] {
+            // The crate: set-up (strength, coarsening, P, R, RAP) once
+            // per repetition, then each way of solving.
+            let (mut set, mut alone, mut krylov) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut alone_its, mut krylov_its) = ((0, false), (0, false));
+            let mut shape = String::new();
+            for _ in 0..reps {
+                let t0 = Instant::now();
+                let h = setup(an.clone(), 0.25, 100);
+                set.push(t0.elapsed().as_secs_f64() * 1e3);
+                let mut x = DVector::from_column_slice(&x0);
+                let t1 = Instant::now();
+                alone_its = cycles(&h, &an, &bn, &mut x, tol);
+                alone.push(t1.elapsed().as_secs_f64() * 1e3);
+                let mut x = DVector::from_column_slice(&x0);
+                let t2 = Instant::now();
+                krylov_its = bicgstab(&h, &an, &bn, &mut x, tol);
+                krylov.push(t2.elapsed().as_secs_f64() * 1e3);
+                let nnz: usize = h.levels.iter().map(|l| l.a.nnz()).sum();
+                shape = format!(
+                    "{} | {:.2} | {:.2}",
+                    h.levels.len(),
+                    nnz as f64 / an.nnz() as f64,
+                    hierarchy_bytes(&h) as f64 / 1e6
+                );
+            }
+            let s = median(set);
+            let name = "nalgebra-sparse-linalg V(1,1) cycles, 1 thread";
+            let v = median(alone);
+            row(
+                start,
+                name,
+                its(alone_its.0, alone_its.1),
+                s,
+                v,
+                shape.clone(),
+            );
+            let name = "BiCGSTAB + nalgebra-sparse-linalg V(1,1), 1 thread";
+            let v = median(krylov);
+            row(start, name, its(krylov_its.0, krylov_its.1), s, v, shape);
+            // amg.rs W(1,1) on one thread and on the team.
+            for (label, team_of) in [("1 thread", &one), ("team", &team)] {
+                let mut amg = AmgBiCgStab::new(Cycle::W, 1);
+                let (mut set, mut sol) = (Vec::new(), Vec::new());
+                let mut rep_its = String::new();
                 for _ in 0..reps {
+                    let mut x = x0.clone();
                     let t0 = Instant::now();
-                    let h = setup(an.clone(), 0.25, 100);
-                    set.push(t0.elapsed().as_secs_f64() * 1e3);
-                    let mut x = DVector::from_column_slice(&x0);
+                    amg.setup(a);
                     let t1 = Instant::now();
-                    alone_its = cycles(&h, &an, &bn, &mut x, tol);
-                    alone.push(t1.elapsed().as_secs_f64() * 1e3);
-                    let mut x = DVector::from_column_slice(&x0);
-                    let t2 = Instant::now();
-                    krylov_its = bicgstab(&h, &an, &bn, &mut x, tol);
-                    krylov.push(t2.elapsed().as_secs_f64() * 1e3);
-                    let nnz: usize = h.levels.iter().map(|l| l.a.nnz()).sum();
-                    shape = format!(
-                        "{} | {:.2} | {:.2}",
-                        h.levels.len(),
-                        nnz as f64 / an.nnz() as f64,
-                        hierarchy_bytes(&h) as f64 / 1e6
-                    );
+                    let rep = amg.solve(team_of, b, &mut x, tol, MAX_CYCLES);
+                    sol.push(t1.elapsed().as_secs_f64() * 1e3);
+                    set.push((t1 - t0).as_secs_f64() * 1e3);
+                    rep_its = its(rep.iterations, rep.converged);
                 }
-                let s = median(set);
-                let name = "nalgebra-sparse-linalg V(1,1) cycles, 1 thread";
-                let v = median(alone);
+                let info = amg.info();
+                let label = if label == "team" {
+                    format!("amg.rs W(1,1), {threads} threads")
+                } else {
+                    format!("amg.rs W(1,1), {label}")
+                };
                 row(
                     start,
-                    name,
-                    its(alone_its.0, alone_its.1),
-                    s,
-                    v,
-                    shape.clone(),
+                    &label,
+                    rep_its,
+                    median(set),
+                    median(sol),
+                    format!(
+                        "{} | {:.2} | {:.2}",
+                        info.rows.len(),
+                        info.operator_complexity,
+                        info.bytes as f64 / 1e6
+                    ),
                 );
-                let name = "BiCGSTAB + nalgebra-sparse-linalg V(1,1), 1 thread";
-                let v = median(krylov);
-                row(start, name, its(krylov_its.0, krylov_its.1), s, v, shape);
-                // amg.rs W(1,1) on one thread and on the team.
-                for (label, t) in [("1 thread", &one), ("team", &team)] {
-                    let mut amg = AmgBiCgStab::new(Cycle::W, 1);
-                    let (mut set, mut sol) = (Vec::new(), Vec::new());
-                    let mut rep_its = String::new();
-                    for _ in 0..reps {
-                        let mut x = x0.clone();
-                        let t0 = Instant::now();
-                        amg.setup(&a);
-                        let t1 = Instant::now();
-                        let rep = amg.solve(t, &b, &mut x, tol, MAX_CYCLES);
-                        sol.push(t1.elapsed().as_secs_f64() * 1e3);
-                        set.push((t1 - t0).as_secs_f64() * 1e3);
-                        rep_its = its(rep.iterations, rep.converged);
-                    }
-                    let info = amg.info();
-                    let label = if label == "team" {
-                        format!("amg.rs W(1,1), {threads} threads")
-                    } else {
-                        format!("amg.rs W(1,1), {label}")
-                    };
-                    row(
-                        start,
-                        &label,
-                        rep_its,
-                        median(set),
-                        median(sol),
-                        format!(
-                            "{} | {:.2} | {:.2}",
-                            info.rows.len(),
-                            info.operator_complexity,
-                            info.bytes as f64 / 1e6
-                        ),
-                    );
-                }
             }
         }
-    }
+    });
 }

@@ -7,111 +7,76 @@
 //! hierarchy levels, operator complexity and memory.
 //! `cargo run --release -p isph-solver --example ppe_preconditioners --
 //!     [scheme paper|stabilised] [reps] [dr@t1,t2 ...]`
+mod common;
+
+use common::{cases, experiment_1, for_each_system, median};
 use isph_solver::amg::{AmgBiCgStab, Cycle};
-use isph_solver::kernel::CubicSpline;
 use isph_solver::linear_solver::SsorBiCgStab;
 use isph_solver::scene::SchemePreset;
-use isph_solver::solver::Simulation;
-use isph_solver::{KernelKind, RunSettings, Scene};
 use std::time::Instant;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let scheme = args.get(1).map_or("paper", |s| s.as_str()).to_string();
     let reps: usize = args.get(2).map_or(3, |s| s.parse().unwrap());
-    let cases: Vec<(f64, Vec<f64>)> = if args.len() > 3 {
-        args[3..]
-            .iter()
-            .map(|c| {
-                let (dr, ts) = c.split_once('@').expect("dr@t1,t2");
-                (
-                    dr.parse().unwrap(),
-                    ts.split(',').map(|t| t.parse().unwrap()).collect(),
-                )
-            })
-            .collect()
+    let cases = if args.len() > 3 {
+        cases(&args[3..])
     } else {
         vec![(0.006, vec![0.05, 0.4]), (0.003, vec![0.05, 0.4])]
     };
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../studies/scenes/koshizuka_oka_1996.toml"
-    );
-    let mut scene: Scene = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    scene.numerics.scheme = match scheme.as_str() {
+    let scene = experiment_1(match scheme.as_str() {
         "paper" => SchemePreset::Paper,
         "stabilised" => SchemePreset::Stabilised,
         other => panic!("scheme {other}: paper or stabilised"),
-    };
+    });
     let tol = scene.numerics.ppe_tolerance;
     let team = &isph_solver::team::Team::new(rayon::current_num_threads());
     println!(
         "| dr (m) | t (s) | unknowns | nnz | start | preconditioner | iterations | set-up ms | solve ms | total ms | levels | operator complexity | hierarchy MB |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for (dr, times) in cases {
-        let settings = RunSettings {
-            spacing_m: dr,
-            kernel: KernelKind::Cubic,
-            end_time_s: None,
-        };
-        let mut sim = Simulation::<CubicSpline>::new(&scene, &settings);
-        sim.keep_system = true;
-        for t_probe in times {
-            while sim.t < t_probe {
-                let dt = sim.time_step();
-                sim.step(dt).expect("no fault");
+    for_each_system(&scene, &cases, |dr, t, a, b, warm| {
+        let zero = vec![0.0; b.len()];
+        for (start, x0) in [("zero", &zero[..]), ("warm", warm)] {
+            let mut ssor = SsorBiCgStab::default();
+            let mut ms = Vec::new();
+            let mut its = 0;
+            for _ in 0..reps {
+                let mut x = x0.to_vec();
+                let t0 = Instant::now();
+                its = ssor.solve(team, a, b, &mut x, tol, 10_000, 1.4).iterations;
+                ms.push(t0.elapsed().as_secs_f64() * 1e3);
             }
-            let (a, b, warm) = sim.last_system.clone().unwrap();
-            let zero = vec![0.0; b.len()];
-            for (start, x0) in [("zero", &zero), ("warm", &warm)] {
-                let mut ssor = SsorBiCgStab::default();
-                let mut ms = Vec::new();
-                let mut its = 0;
-                for _ in 0..reps {
-                    let mut x = x0.clone();
-                    let t0 = Instant::now();
-                    its = ssor
-                        .solve(team, &a, &b, &mut x, tol, 10_000, 1.4)
-                        .iterations;
-                    ms.push(t0.elapsed().as_secs_f64() * 1e3);
-                }
-                let m = median(ms);
-                println!(
+            let m = median(ms);
+            println!(
                     "| {dr} | {:.2} | {} | {} | {start} | SSOR omega 1.4 | {its} | - | {m:.2} | {m:.2} | - | - | - |",
-                    sim.t,
+                    t,
                     b.len(),
                     a.nnz()
                 );
-                for (cycle, sweeps) in [(Cycle::V, 1), (Cycle::V, 2), (Cycle::W, 1), (Cycle::W, 2)]
-                {
-                    let mut amg = AmgBiCgStab::new(cycle, sweeps);
-                    let (mut set, mut sol) = (Vec::new(), Vec::new());
-                    let mut its = String::new();
-                    for _ in 0..reps {
-                        let mut x = x0.clone();
-                        let t0 = Instant::now();
-                        amg.setup(&a);
-                        let t1 = Instant::now();
-                        let rep = amg.solve(team, &b, &mut x, tol, 10_000);
-                        sol.push(t1.elapsed().as_secs_f64() * 1e3);
-                        set.push((t1 - t0).as_secs_f64() * 1e3);
-                        its = if rep.converged {
-                            rep.iterations.to_string()
-                        } else {
-                            format!("{} (not converged)", rep.iterations)
-                        };
-                    }
-                    let info = amg.info();
-                    let (s, v) = (median(set), median(sol));
-                    println!(
+            for (cycle, sweeps) in [(Cycle::V, 1), (Cycle::V, 2), (Cycle::W, 1), (Cycle::W, 2)] {
+                let mut amg = AmgBiCgStab::new(cycle, sweeps);
+                let (mut set, mut sol) = (Vec::new(), Vec::new());
+                let mut its = String::new();
+                for _ in 0..reps {
+                    let mut x = x0.to_vec();
+                    let t0 = Instant::now();
+                    amg.setup(a);
+                    let t1 = Instant::now();
+                    let rep = amg.solve(team, b, &mut x, tol, 10_000);
+                    sol.push(t1.elapsed().as_secs_f64() * 1e3);
+                    set.push((t1 - t0).as_secs_f64() * 1e3);
+                    its = if rep.converged {
+                        rep.iterations.to_string()
+                    } else {
+                        format!("{} (not converged)", rep.iterations)
+                    };
+                }
+                let info = amg.info();
+                let (s, v) = (median(set), median(sol));
+                println!(
                         "| {dr} | {:.2} | {} | {} | {start} | AMG {cycle:?}({sweeps},{sweeps}) | {its} | {s:.2} | {v:.2} | {:.2} | {} | {:.2} | {:.2} |",
-                        sim.t,
+                        t,
                         b.len(),
                         a.nnz(),
                         s + v,
@@ -119,8 +84,7 @@ fn main() {
                         info.operator_complexity,
                         info.bytes as f64 / 1e6
                     );
-                }
             }
         }
-    }
+    });
 }
