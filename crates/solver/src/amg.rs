@@ -474,7 +474,9 @@ impl AmgBiCgStab {
         }
         self.levels.truncate(depth);
         self.levels[depth - 1].agg.clear();
-        self.index_levels();
+        for l in 0..depth - 1 {
+            self.index_level(l);
+        }
         for level in &mut self.levels {
             let m = level.a.rows();
             for v in [&mut level.b, &mut level.x, &mut level.r] {
@@ -560,7 +562,9 @@ impl AmgBiCgStab {
                 }
             }
         }
-        self.index_levels();
+        // Only the fine rows' aggregates changed; the coarser levels keep
+        // theirs, and their members with them.
+        self.index_level(0);
         if recompute {
             for l in 0..last {
                 let nc = self.levels[l + 1].a.rows();
@@ -575,18 +579,17 @@ impl AmgBiCgStab {
         }
     }
 
-    /// Each level's aggregate members, from its `agg` (`index_members`).
-    fn index_levels(&mut self) {
-        for l in 0..self.levels.len().saturating_sub(1) {
-            let nc = self.levels[l + 1].a.rows();
-            let Level {
-                agg,
-                members,
-                member_start,
-                ..
-            } = &mut self.levels[l];
-            index_members(agg, nc, member_start, members);
-        }
+    /// Level l's aggregate members, from its `agg` (`index_members`); l is
+    /// not the coarsest level.
+    fn index_level(&mut self, l: usize) {
+        let nc = self.levels[l + 1].a.rows();
+        let Level {
+            agg,
+            members,
+            member_start,
+            ..
+        } = &mut self.levels[l];
+        index_members(agg, nc, member_start, members);
     }
 
     /// Rows among `keys` that were no row at the last full `setup` (`reuse`
