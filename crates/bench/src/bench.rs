@@ -974,20 +974,24 @@ fn readme(
          Neighbours: cell sort, permutation of the arrays, candidate search. Density: pair \
          kernels (grad W, F_ij) with the summation density, at r^n and at r*, and the \
          free-surface marks. Assembly: PPE matrix and source. Solve: the PPE solve with its \
-         preconditioner's set-up. Rest: predictor, corrector, pressure scatter, checks, gate.\n\n\
-         | case | neighbours % | density % | assembly % | solve % | rest % |\n\
-         |---|---|---|---|---|---|\n",
+         preconditioner's set-up. Rest: predictor, corrector, pressure scatter, checks, gate. \
+         *Without the solve*: the median wall time times (1 - the solve's share), what the \
+         case would take at the same steps were the PPE solve free: a floor that no \
+         faster solver can go below.\n\n\
+         | case | neighbours % | density % | assembly % | solve % | rest % | without the solve s |\n\
+         |---|---|---|---|---|---|---|\n",
     );
     for r in &rep.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} |",
             r.case,
             pct(r.share_neighbours),
             pct(r.share_density),
             pct(r.share_assembly),
             pct(r.share_solve),
-            pct(r.share_rest)
+            pct(r.share_rest),
+            r.wall_median_s * (1.0 - r.share_solve)
         );
     }
     if let [a, b, ..] = &rep.rows[..] {
