@@ -10,7 +10,7 @@
 //!     --example ppe_amg_crate -- [reps] [dr@t1,t2 ...]`
 mod common;
 
-use common::{cases, experiment_1, for_each_system, median};
+use common::{cases, experiment_1, for_each_system, its, median, time_amg};
 use isph_solver::amg::{AmgBiCgStab, Cycle};
 use isph_solver::scene::SchemePreset;
 use isph_solver::team::Team;
@@ -104,14 +104,6 @@ fn hierarchy_bytes(h: &Hierarchy<f64>) -> usize {
         .sum()
 }
 
-fn its(n: usize, converged: bool) -> String {
-    if converged {
-        n.to_string()
-    } else {
-        format!("{n} (not converged)")
-    }
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let reps: usize = args.get(1).map_or(3, |s| s.parse().unwrap());
@@ -188,18 +180,8 @@ fn main() {
             // amg.rs W(1,1) on one thread and on the team.
             for (label, team_of) in [("1 thread", &one), ("team", &team)] {
                 let mut amg = AmgBiCgStab::new(Cycle::W, 1);
-                let (mut set, mut sol) = (Vec::new(), Vec::new());
-                let mut rep_its = String::new();
-                for _ in 0..reps {
-                    let mut x = x0.clone();
-                    let t0 = Instant::now();
-                    amg.setup(a);
-                    let t1 = Instant::now();
-                    let rep = amg.solve(team_of, b, &mut x, tol, MAX_CYCLES);
-                    sol.push(t1.elapsed().as_secs_f64() * 1e3);
-                    set.push((t1 - t0).as_secs_f64() * 1e3);
-                    rep_its = its(rep.iterations, rep.converged);
-                }
+                let (set, sol, rep_its) =
+                    time_amg(&mut amg, team_of, a, b, &x0, tol, MAX_CYCLES, reps);
                 let info = amg.info();
                 let label = if label == "team" {
                     format!("amg.rs W(1,1), {threads} threads")
@@ -210,8 +192,8 @@ fn main() {
                     start,
                     &label,
                     rep_its,
-                    median(set),
-                    median(sol),
+                    set,
+                    sol,
                     format!(
                         "{} | {:.2} | {:.2}",
                         info.rows.len(),

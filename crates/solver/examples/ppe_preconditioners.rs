@@ -9,7 +9,7 @@
 //!     [scheme paper|stabilised] [reps] [dr@t1,t2 ...]`
 mod common;
 
-use common::{cases, experiment_1, for_each_system, median};
+use common::{cases, experiment_1, for_each_system, median, time_amg};
 use isph_solver::amg::{AmgBiCgStab, Cycle};
 use isph_solver::linear_solver::SsorBiCgStab;
 use isph_solver::scene::SchemePreset;
@@ -56,24 +56,8 @@ fn main() {
                 );
             for (cycle, sweeps) in [(Cycle::V, 1), (Cycle::V, 2), (Cycle::W, 1), (Cycle::W, 2)] {
                 let mut amg = AmgBiCgStab::new(cycle, sweeps);
-                let (mut set, mut sol) = (Vec::new(), Vec::new());
-                let mut its = String::new();
-                for _ in 0..reps {
-                    let mut x = x0.to_vec();
-                    let t0 = Instant::now();
-                    amg.setup(a);
-                    let t1 = Instant::now();
-                    let rep = amg.solve(team, b, &mut x, tol, 10_000);
-                    sol.push(t1.elapsed().as_secs_f64() * 1e3);
-                    set.push((t1 - t0).as_secs_f64() * 1e3);
-                    its = if rep.converged {
-                        rep.iterations.to_string()
-                    } else {
-                        format!("{} (not converged)", rep.iterations)
-                    };
-                }
+                let (s, v, its) = time_amg(&mut amg, team, a, b, x0, tol, 10_000, reps);
                 let info = amg.info();
-                let (s, v) = (median(set), median(sol));
                 println!(
                         "| {dr} | {:.2} | {} | {} | {start} | AMG {cycle:?}({sweeps},{sweeps}) | {its} | {s:.2} | {v:.2} | {:.2} | {} | {:.2} | {:.2} |",
                         t,

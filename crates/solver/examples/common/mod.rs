@@ -1,14 +1,55 @@
 //! What the PPE examples share: their `dr@t1,t2` arguments, experiment 1's
 //! scene and the real systems of a run at given times.
+use isph_solver::amg::AmgBiCgStab;
 use isph_solver::kernel::CubicSpline;
 use isph_solver::scene::SchemePreset;
 use isph_solver::solver::Simulation;
+use isph_solver::team::Team;
 use isph_solver::{KernelKind, RunSettings, Scene};
 use sprs::CsMat;
+use std::time::Instant;
 
 pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// An iteration count as the reports print it.
+pub fn its(n: usize, converged: bool) -> String {
+    if converged {
+        n.to_string()
+    } else {
+        format!("{n} (not converged)")
+    }
+}
+
+/// `reps` times: set `amg` up for `a` and solve A x = b from `x0` on
+/// `team`; the median set-up and solve times (ms) and the last solve's
+/// iterations (`its`).
+#[allow(clippy::too_many_arguments)]
+pub fn time_amg(
+    amg: &mut AmgBiCgStab,
+    team: &Team,
+    a: &CsMat<f64>,
+    b: &[f64],
+    x0: &[f64],
+    tol: f64,
+    max_iter: usize,
+    reps: usize,
+) -> (f64, f64, String) {
+    let (mut set, mut sol) = (Vec::new(), Vec::new());
+    let mut iterations = String::new();
+    for _ in 0..reps {
+        let mut x = x0.to_vec();
+        let t0 = Instant::now();
+        amg.setup(a);
+        let t1 = Instant::now();
+        let rep = amg.solve(team, b, &mut x, tol, max_iter);
+        sol.push(t1.elapsed().as_secs_f64() * 1e3);
+        set.push((t1 - t0).as_secs_f64() * 1e3);
+        iterations = its(rep.iterations, rep.converged);
+    }
+    (median(set), median(sol), iterations)
 }
 
 /// `dr@t1,t2 ...` arguments: each spacing with the times of its systems.
