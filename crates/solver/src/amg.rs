@@ -13,7 +13,8 @@
 //!   which unsmoothed aggregation needs to be scalable), Gauss-Seidel
 //!   smoothing, forward before and backward after the coarse correction, so
 //!   that the cycle is a fixed linear operator BiCGSTAB can be preconditioned
-//!   with; the coarsest system (at most `COARSEST` rows) by dense LU.
+//!   with; the coarsest system (at most `COARSEST` rows) by dense LU, or,
+//!   when it is singular, by its pseudo-inverse (`CoarseSolve`).
 //! - Determinism: the set-up is sequential and the fine level's smoothing
 //!   runs in blocks of rows whose size depends on n only (Gauss-Seidel
 //!   inside a block, Jacobi between blocks), so results do not depend on the
@@ -24,6 +25,17 @@
 //! dominant, strictly near the free surface), for which aggregation keeps
 //! every coarse diagonal positive; a row whose diagonal is not positive is
 //! left unsmoothed rather than divided by.
+//!
+//! A periodic box's PPE is pure Neumann: A 1 = 0, so every Galerkin product
+//! P^T A P is singular too (P 1_c = 1), the coarsest included. Its LU does
+//! not break down, rounding leaves a last pivot of ~1e-16 of the matrix's
+//! scale instead of 0, and the solve with it multiplies the coarse
+//! right-hand side's component along the null space, rounding noise (and
+//! the f32 smoother's inconsistency), by ~1e15: the cycle returned a huge
+//! constant that swamped BiCGSTAB (2,000 iterations at residual 0.1 on the
+//! Taylor-Green vortex). Such a level is solved in the least-squares sense
+//! instead, x = A^+ b, which drops that component and gives x no null-space
+//! part; a regular level keeps its LU, so nothing changes there.
 
 use crate::linear_solver::SolveReport;
 use crate::team::Team;
@@ -34,6 +46,12 @@ use sprs::CsMat;
 const STRONG: f64 = 0.25;
 /// Systems of at most this many rows are solved directly.
 const COARSEST: usize = 48;
+/// The coarsest level counts as singular when its LU has a pivot of at most
+/// this times its largest |entry| (pure Neumann: ~1e-16; the regular
+/// coarsest levels of the dam-break, tank and standing-wave scenes at the
+/// spacings tried: above 1e-2), and its pseudo-inverse drops the singular
+/// values of at most this times the largest.
+const SINGULAR: f64 = 1e-10;
 /// A level that shrinks by less than this factor ends the hierarchy.
 const MIN_COARSENING: f64 = 1.5;
 /// Rows per smoothing block of an n-row level: the SSOR path's blocks (one
@@ -334,6 +352,20 @@ struct Level {
     r: Vec<f64>,
 }
 
+/// How the cycle solves the coarsest level.
+#[derive(Default)]
+enum CoarseSolve {
+    /// Gauss-Seidel sweeps (no factorisation: the SVD failed).
+    #[default]
+    Smooth,
+    /// Dense LU of a regular level.
+    Lu(nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>),
+    /// The pseudo-inverse A^+ of a singular level (pure Neumann: A 1 = 0):
+    /// x = A^+ b is the minimum-norm least-squares solution, with no
+    /// component along the null space whatever b's rounding.
+    PseudoInverse(DMatrix<f64>),
+}
+
 /// The cycle applied as the preconditioner.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Cycle {
@@ -358,7 +390,7 @@ pub struct HierarchyInfo {
 #[derive(Default)]
 pub struct AmgBiCgStab {
     levels: Vec<Level>,
-    coarse_lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    coarse: CoarseSolve,
     pair: Vec<u32>,
     members: Vec<u32>,
     member_start: Vec<usize>,
@@ -619,8 +651,8 @@ impl AmgBiCgStab {
         fine.prepare();
     }
 
-    /// Dense LU of the coarsest level.
-    fn factor_coarsest(&mut self) {
+    /// The coarsest level's matrix, dense.
+    fn coarsest_dense(&self) -> DMatrix<f64> {
         let last = &self.levels[self.levels.len() - 1].a;
         let m = last.rows();
         let mut dense = DMatrix::<f64>::zeros(m, m);
@@ -629,8 +661,28 @@ impl AmgBiCgStab {
                 dense[(i, last.col[k] as usize)] += last.val[k];
             }
         }
+        dense
+    }
+
+    /// Dense LU of the coarsest level, or its pseudo-inverse if the LU
+    /// shows it singular (a pivot of at most `SINGULAR` times the largest
+    /// |entry|).
+    fn factor_coarsest(&mut self) {
+        let dense = self.coarsest_dense();
+        let m = dense.nrows();
+        let scale = dense.amax();
         let lu = dense.lu();
-        self.coarse_lu = lu.is_invertible().then_some(lu);
+        let regular = lu.is_invertible() && (m == 0 || lu.u().diagonal().amin() > SINGULAR * scale);
+        self.coarse = if regular {
+            CoarseSolve::Lu(lu)
+        } else {
+            let svd = nalgebra::SVD::try_new(self.coarsest_dense(), true, true, f64::EPSILON, 0);
+            svd.and_then(|svd| {
+                let eps = SINGULAR * svd.singular_values.max();
+                svd.pseudo_inverse(eps).ok()
+            })
+            .map_or(CoarseSolve::Smooth, CoarseSolve::PseudoInverse)
+        };
     }
 
     /// The Galerkin product of level `l`'s matrix with aggregates `agg`.
@@ -742,15 +794,21 @@ impl AmgBiCgStab {
         let last = self.levels.len() - 1;
         if l == last {
             let level = &mut self.levels[l];
-            match &self.coarse_lu {
-                Some(lu) => {
+            let m = level.x.len();
+            match &self.coarse {
+                CoarseSolve::Lu(lu) => {
                     // In place (no allocation; `LU::solve` is this on a copy).
                     level.x.copy_from_slice(&level.b);
-                    let m = level.x.len();
                     let mut x = nalgebra::DVectorViewMut::from_slice(&mut level.x, m);
                     assert!(lu.solve_mut(&mut x), "invertible");
                 }
-                None => {
+                CoarseSolve::PseudoInverse(pinv) => {
+                    let b = nalgebra::DVectorView::from_slice(&level.b, m);
+                    let mut x = nalgebra::DVectorViewMut::from_slice(&mut level.x, m);
+                    // beta = 0: x is only written.
+                    x.gemv(1.0, pinv, &b, 0.0);
+                }
+                CoarseSolve::Smooth => {
                     level.x.iter_mut().for_each(|v| *v = 0.0);
                     for _ in 0..10 {
                         Self::smooth(team, level, true, scratch);
@@ -1127,6 +1185,159 @@ mod tests {
         let mut x = vec![0.0; n];
         let report = amg.solve(team, &b, &mut x, 1e-10, 500);
         (report, x, exact)
+    }
+
+    /// The 5-point Laplacian on a periodic m x m grid: pure Neumann,
+    /// symmetric, A 1 = 0 (singular).
+    fn periodic_poisson(m: usize) -> CsMat<f64> {
+        let n = m * m;
+        let mut t = TriMat::new((n, n));
+        for iy in 0..m {
+            for ix in 0..m {
+                let i = iy * m + ix;
+                t.add_triplet(i, i, 4.0);
+                t.add_triplet(i, iy * m + (ix + m - 1) % m, -1.0);
+                t.add_triplet(i, iy * m + (ix + 1) % m, -1.0);
+                t.add_triplet(i, (iy + m - 1) % m * m + ix, -1.0);
+                t.add_triplet(i, (iy + 1) % m * m + ix, -1.0);
+            }
+        }
+        t.to_csr()
+    }
+
+    /// An SPH-like Laplacian on a periodic m x m lattice (m >= 5), like the
+    /// PPE of a periodic box: every node couples to the nodes within two
+    /// spacings with a kernel-like weight of the distance, scaled by a
+    /// symmetric factor that varies from row to row; the diagonal is the
+    /// sum of the couplings. Symmetric, A 1 = 0 up to rounding, and entries
+    /// that f32 does not hold exactly.
+    fn periodic_sph_like(m: usize) -> CsMat<f64> {
+        let n = m * m;
+        let factor = |i: usize| 1.0 + 0.3 * ((i * 37) % 101) as f64 / 101.0;
+        let mut t = TriMat::new((n, n));
+        for iy in 0..m {
+            for ix in 0..m {
+                let i = iy * m + ix;
+                let mut diag = 0.0;
+                for dy in -2i64..=2 {
+                    for dx in -2i64..=2 {
+                        let r2 = (dx * dx + dy * dy) as f64;
+                        if r2 == 0.0 || r2 > 4.0 {
+                            continue;
+                        }
+                        let jx = (ix as i64 + dx).rem_euclid(m as i64) as usize;
+                        let jy = (iy as i64 + dy).rem_euclid(m as i64) as usize;
+                        let j = jy * m + jx;
+                        let w = (1.0 - r2.sqrt() / 2.4).powi(3) / r2;
+                        let c = w * (factor(i) + factor(j));
+                        t.add_triplet(i, j, -c);
+                        diag += c;
+                    }
+                }
+                t.add_triplet(i, i, diag);
+            }
+        }
+        t.to_csr()
+    }
+
+    fn minus_mean(x: &[f64]) -> Vec<f64> {
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        x.iter().map(|v| v - mean).collect()
+    }
+
+    #[test]
+    fn solves_singular_periodic_systems_as_ssor_does() {
+        // Pure Neumann (a periodic box's PPE): A 1 = 0, so every Galerkin
+        // product P^T A P is singular too, the coarsest level included. With
+        // a consistent right-hand side (zero mean) the preconditioned solve
+        // must converge as on a regular system, to SSOR's solution up to
+        // the free constant.
+        let team = Team::new(1);
+        let tol = 1e-10;
+        let cases = [
+            ("5-point 6^2 (one level)", periodic_poisson(6)),
+            ("5-point 16^2", periodic_poisson(16)),
+            ("5-point 40^2", periodic_poisson(40)),
+            ("SPH-like 24^2", periodic_sph_like(24)),
+            ("SPH-like 40^2", periodic_sph_like(40)),
+        ];
+        for (name, a) in cases {
+            let n = a.rows();
+            let raw: Vec<f64> = (0..n).map(|i| ((i * 7919) % 101) as f64 / 101.0).collect();
+            let b = minus_mean(&raw);
+            let mut amg = AmgBiCgStab::default();
+            amg.setup(&a);
+            let mut x = vec![0.0; n];
+            let report = amg.solve(&team, &b, &mut x, tol, 200);
+            assert!(report.converged, "{name}: {report:?}");
+            assert!(report.relative_residual <= tol, "{name}: {report:?}");
+            assert!(report.iterations <= 25, "{name}: {report:?}");
+            // The true residual, not only BiCGSTAB's.
+            let mut ax = vec![0.0; n];
+            crate::linear_solver::mat_vec(&a, &x, &mut ax);
+            let res = ax.iter().zip(&b).map(|(p, q)| (p - q).powi(2)).sum::<f64>();
+            let b_norm = b.iter().map(|v| v * v).sum::<f64>();
+            assert!(
+                res.sqrt() <= 2.0 * tol * b_norm.sqrt(),
+                "{name}: true residual"
+            );
+            let mut y = vec![0.0; n];
+            let ssor = crate::linear_solver::SsorBiCgStab::default()
+                .solve(&team, &a, &b, &mut y, tol, 2000, 1.4);
+            assert!(ssor.converged, "{name}: SSOR {ssor:?}");
+            let (x, y) = (minus_mean(&x), minus_mean(&y));
+            let scale = y.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+            let err = max_error(&x, &y);
+            assert!(
+                err <= 1e-7 * scale,
+                "{name}: max |AMG - SSOR| {err:e}, max |x| {scale:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn taylor_green_ppe_converges_every_step_with_amg() {
+        // The periodic box of the verification (pure-Neumann PPE) at L/dr =
+        // 50, stabilised scheme, AMG with each way of reusing the hierarchy:
+        // before the singular coarsest level was solved by its
+        // pseudo-inverse, every step ran out of iterations (2,000, residual
+        // 0.09 at the first step); now 5 to 6 per step to 0.05 s, where
+        // SSOR takes 13 to 19.
+        use crate::scene::{AmgReuse, PpePreconditioner, Scene, SchemePreset};
+        let path = format!(
+            "{}/../../studies/scenes/taylor_green.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let text = std::fs::read_to_string(&path).unwrap();
+        for reuse in [AmgReuse::None, AmgReuse::Aggregates, AmgReuse::Hierarchy] {
+            let mut scene: Scene = toml::from_str(&text).unwrap();
+            scene.numerics.scheme = SchemePreset::Stabilised;
+            scene.numerics.ppe_preconditioner = Some(PpePreconditioner::Amg);
+            scene.numerics.ppe_amg_reuse = Some(reuse);
+            let settings = crate::RunSettings {
+                spacing_m: 0.02,
+                kernel: crate::KernelKind::Cubic,
+                end_time_s: Some(0.03),
+            };
+            let out = crate::run(&scene, &settings, &mut crate::output::Quiet).unwrap();
+            assert!(out.fault.is_none(), "{reuse:?}: {:?}", out.fault);
+            assert!(out.steps.len() >= 3, "{reuse:?}: {} steps", out.steps.len());
+            for s in &out.steps {
+                assert!(
+                    s.ppe_converged && s.ppe_residual <= scene.numerics.ppe_tolerance,
+                    "{reuse:?}, step {}: {} iterations, residual {:e}",
+                    s.step,
+                    s.ppe_iterations,
+                    s.ppe_residual
+                );
+                assert!(
+                    s.ppe_iterations <= 20,
+                    "{reuse:?}, step {}: {}",
+                    s.step,
+                    s.ppe_iterations
+                );
+            }
+        }
     }
 
     #[test]
