@@ -69,6 +69,45 @@ pub fn lattice_laplacian_diagonal<K: Kernel>(rho0: f64, dr: f64, h: f64, eta2: f
     sum
 }
 
+/// The lift of the symmetric pressure gradient (paper eq. 15) on the p = 0
+/// top row of a flat, hydrostatic, semi-infinite square lattice, over rho0 g:
+/// sum_j m p_j / rho_j^2 dW/dy with p_j = rho0 g (y_0 - y_j) and the
+/// summation densities of the truncated lattice. A full support would give
+/// about 1; the half-empty one about B_yy = 0.5 (0.498 for the cubic spline at
+/// h = 1.2 dr): the top row of still water sinks at the remaining fraction of g.
+pub fn flat_surface_lift<K: Kernel>(dr: f64, h: f64) -> f64 {
+    let m = lattice_mass::<K>(1.0, dr, h);
+    let reach = (K::SUPPORT * h / dr).ceil() as i64 + 1;
+    // Summation density of the row `depth` rows below the top (rho0 = 1).
+    let density = |depth: i64| -> f64 {
+        let mut sum = 0.0;
+        for a in -reach..=reach {
+            for b in -reach..=reach {
+                if depth + b >= 0 {
+                    let r = ((a * a + b * b) as f64).sqrt() * dr;
+                    sum += m * K::w(r, h);
+                }
+            }
+        }
+        sum
+    };
+    let mut lift = 0.0;
+    for a in -reach..=reach {
+        for depth in 1..=reach {
+            let r = ((a * a + depth * depth) as f64).sqrt() * dr;
+            if r >= K::SUPPORT * h {
+                continue;
+            }
+            // dW/dy at the top particle for a neighbour `depth` rows below:
+            // (y_i - y_j) / r dW/dr, y_i - y_j = depth dr; p_j = depth dr (g = 1).
+            let rho_j = density(depth);
+            let dw_dy = depth as f64 * dr / r * K::dw_dr(r, h);
+            lift -= m * (depth as f64 * dr) / (rho_j * rho_j) * dw_dy;
+        }
+    }
+    lift
+}
+
 /// Lattice points within `support_over_dr` spacings of a point, itself excluded.
 pub fn lattice_neighbours(support_over_dr: f64) -> usize {
     let reach = support_over_dr.ceil() as i64;
@@ -290,6 +329,22 @@ fn finish<K: Kernel>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The lift on a p = 0 top row is about half of g (B_yy of a half-empty
+    /// support): 0.498 for the cubic spline at h = 1.2 dr (an independent
+    /// sum over a 30 x 16 lattice gives the same), and it does not depend
+    /// on the spacing.
+    #[test]
+    fn a_p0_top_row_is_lifted_by_about_half_of_g() {
+        use crate::kernel::{CubicSpline, WendlandC2};
+        let a = flat_surface_lift::<CubicSpline>(0.01, 0.012);
+        assert!((a - 0.498).abs() < 0.002, "{a}");
+        let b = flat_surface_lift::<CubicSpline>(0.002, 0.0024);
+        assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        let w = flat_surface_lift::<WendlandC2>(0.01, 0.012);
+        assert!(w > 0.4 && w < 0.6, "{w}");
+    }
+
     use crate::kernel::{CubicSpline, QuinticSpline};
 
     fn scene(toml_text: &str) -> Scene {

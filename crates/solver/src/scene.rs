@@ -371,9 +371,16 @@ pub struct Numerics {
     /// "fickian_velocity" when not given).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shifting_coefficient: Option<f64>,
-    /// Largest shift of one step, in particle spacings.
-    #[serde(default = "d_shift_cap")]
-    pub shifting_max_dr: f64,
+    /// In the surface layer (a free-surface particle or a fluid neighbour
+    /// of one) the velocity-scaled shift takes D = A_s h^2 with this A_s
+    /// instead (a shift that follows the speed stirs a p = 0 top row, whose
+    /// particles do not repel each other); unset: the interior's rule.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shifting_surface_coefficient: Option<f64>,
+    /// Largest shift of one step, in particle spacings; unset: 0.05 for
+    /// "fickian", 0.5 for "fickian_velocity".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shifting_max_dr: Option<f64>,
     /// Taylor correction of the velocity at the shifted position.
     #[serde(default = "yes")]
     pub shifting_velocity_correction: bool,
@@ -393,6 +400,12 @@ pub struct Numerics {
     /// 0); unset: the preset's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub free_surface_pressure: Option<FreeSurfacePressure>,
+    /// The free-surface particles' pressure gradient: "as_interior" (the
+    /// `pressure_gradient` form) or "lift_scaled" (its normal part over
+    /// `geometry::flat_surface_lift`: eq. 15 lifts a flat p = 0 top row by
+    /// only half of g); unset: the preset's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free_surface_gradient: Option<FreeSurfaceGradient>,
     /// Periodic box only: the mean pressure (Pa), the free level of its
     /// pure-Neumann PPE. 0 by default; a positive level is a background
     /// pressure (the symmetric gradient then pushes clumping pairs apart).
@@ -410,9 +423,6 @@ fn d_div_r() -> f64 {
 fn d_relax() -> f64 {
     0.05
 }
-fn d_shift_cap() -> f64 {
-    0.05
-}
 
 /// A named set of scheme options.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
@@ -423,6 +433,22 @@ pub enum SchemePreset {
     Paper,
     /// The stabilised scheme (docs/stabilisation.md).
     Stabilised,
+}
+
+/// The pressure gradient of the free-surface particles.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FreeSurfaceGradient {
+    /// The interior's form (`pressure_gradient`).
+    #[default]
+    AsInterior,
+    /// The interior's form with its normal part (n from sum_j V_j grad
+    /// W_ij) divided by the lift it gives a flat p = 0 top row
+    /// (`geometry::flat_surface_lift`, 0.498 for the cubic spline): a flat
+    /// surface is held at g, and a particle that leaves the surface still
+    /// loses lift (its support empties), which the renormalised form
+    /// does not (neutral: the surface rises and stirs).
+    LiftScaled,
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -445,6 +471,24 @@ pub enum PpeSourceKind {
 pub enum PressureGradientKind {
     Symmetric,
     Difference,
+    /// The difference form where the support is full, the symmetric one
+    /// in the surface layer (a free-surface particle or a fluid neighbour
+    /// of one): blind to the pressure level inside, the missing support's
+    /// p = 0 at the surface.
+    Hybrid,
+    /// Sun et al. (2017, delta+-SPH) tensile-instability control: the
+    /// symmetric form where p_i >= 0 or in the surface layer, the
+    /// difference form where p_i < 0 (negative pressure then cannot pull
+    /// particles into pairs).
+    TensileSwitch,
+    /// The symmetric form of the pressure above the lowest pressure of the
+    /// particle's support (itself included), p_ref,i: sum_j m_j ((p_i -
+    /// p_ref,i) / rho_i^2 + (p_j - p_ref,i) / rho_j^2) grad W_ij. The
+    /// difference form plus 2 (p_i - p_ref,i) sum_j V_j grad W_ij: a
+    /// repulsion that keeps the particles apart (never tensile) whose
+    /// strength is the local pressure range, O(h), not the pressure level;
+    /// at a surface (p_ref = 0) the paper's form.
+    LocalReference,
 }
 
 /// What a wall or gate particle's PPE source keeps of its sign.
@@ -614,11 +658,13 @@ impl Default for Numerics {
             kernel_correction: None,
             shifting: None,
             shifting_coefficient: None,
-            shifting_max_dr: d_shift_cap(),
+            shifting_surface_coefficient: None,
+            shifting_max_dr: None,
             shifting_velocity_correction: true,
             clamp_negative_pressure: None,
             wall_source: None,
             free_surface_pressure: None,
+            free_surface_gradient: None,
             periodic_pressure_level_pa: 0.0,
         }
     }
@@ -1003,11 +1049,20 @@ impl Scene {
                 format!("is {a}; allowed: 0 ..= 10"),
             );
         }
-        need(
-            n.shifting_max_dr > 0.0 && n.shifting_max_dr <= 0.5,
-            "numerics.shifting_max_dr",
-            format!("is {}; allowed: 0 < cap <= 0.5 spacings", n.shifting_max_dr),
-        );
+        if let Some(a) = n.shifting_surface_coefficient {
+            need(
+                (0.0..=1.0).contains(&a),
+                "numerics.shifting_surface_coefficient",
+                format!("is {a}; allowed: 0 ..= 1"),
+            );
+        }
+        if let Some(cap) = n.shifting_max_dr {
+            need(
+                cap > 0.0 && cap <= 0.5,
+                "numerics.shifting_max_dr",
+                format!("is {cap}; allowed: 0 < cap <= 0.5 spacings"),
+            );
+        }
         need(
             n.periodic_pressure_level_pa.is_finite()
                 && (n.periodic_pressure_level_pa == 0.0 || self.tank.periodic),

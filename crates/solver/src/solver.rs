@@ -22,7 +22,7 @@ use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
 use crate::probes::{self, Probe};
-use crate::scene::{AmgReuse, Outflow, PpePreconditioner, Scene, SceneError};
+use crate::scene::{AmgReuse, FreeSurfaceGradient, Outflow, PpePreconditioner, Scene, SceneError};
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
     boundary, density, free_surface, kernel_correction, ppe_source, pressure_gradient, shifting,
@@ -102,6 +102,7 @@ struct SchemeWork {
     div_r: Vec<f64>,
     /// Renormalisation matrices (empty when the correction is off).
     l: Vec<Matrix2<f64>>,
+    surface_velocity: Vec<(u32, [f64; 4])>,
     shift: ShiftScratch,
 }
 
@@ -139,6 +140,9 @@ pub struct Simulation<K: Kernel> {
     /// The PPE diagonal of a particle inside a full lattice (air-ghost
     /// free surface).
     air_diagonal: f64,
+    /// The symmetric gradient's lift on a flat p = 0 top row, over g
+    /// (`FreeSurfaceGradient::LiftScaled`).
+    flat_surface_lift: f64,
     pub t: f64,
     pub steps: usize,
     nb: Neighbourhood,
@@ -200,6 +204,7 @@ impl<K: Kernel> Simulation<K> {
                 h,
                 eta2,
             ),
+            flat_surface_lift: geometry::flat_surface_lift::<K>(dr, h),
             t: 0.0,
             steps: 0,
             nb: Neighbourhood::default(),
@@ -366,6 +371,7 @@ impl<K: Kernel> Simulation<K> {
         let Shifting::Fickian {
             coefficient,
             velocity_scaled,
+            surface_coefficient,
             max_dr,
             velocity_correction,
         } = self.scheme.shifting
@@ -380,7 +386,13 @@ impl<K: Kernel> Simulation<K> {
         let tally = shifting::shift::<K>(
             &self.team,
             &self.c,
-            if velocity_scaled {
+            if let (true, Some(surface)) = (velocity_scaled, surface_coefficient) {
+                shifting::Diffusion::VelocityInside {
+                    a: coefficient,
+                    dt,
+                    surface,
+                }
+            } else if velocity_scaled {
                 shifting::Diffusion::Velocity { a: coefficient, dt }
             } else {
                 shifting::Diffusion::Constant { a: coefficient }
@@ -707,6 +719,13 @@ impl<K: Kernel> Simulation<K> {
             } else {
                 &[]
             },
+            match self.scheme.free_surface_gradient {
+                FreeSurfaceGradient::AsInterior => pressure_gradient::SurfaceGradient::AsInterior,
+                FreeSurfaceGradient::LiftScaled => pressure_gradient::SurfaceGradient::LiftScaled {
+                    lift: self.flat_surface_lift,
+                },
+            },
+            &mut self.work.surface_velocity,
         );
         // The pressure acceleration is implicit in the projection; only body
         // and viscous forces enter the force bound (feeding the pressure

@@ -263,32 +263,27 @@ fn bad_spacing_and_end_time_are_refused_before_any_step() {
     }
 }
 
-#[test]
-fn stabilised_scheme_keeps_still_water_still() {
-    // The stabilised preset on the still-water tank of the test above, 1 s
-    // at dr = 0.004: every bottom-pressure sample after 0.1 s within 10 % of
-    // rho0 g H (the paper scheme needs "90 % of samples" there: it spikes to
-    // ~40 %), the RMS speed at 1 s under 1 % of sqrt(g H) (paper scheme:
-    // 3.2 %) and the fastest particle under 10 % (paper scheme: 89 % over
-    // 10 s in reports/stress). Not 5 %: the fastest particles are in the
-    // over-full top row, whose horizontal zig-zag mode is chaotic (0.046 to
-    // 0.096 sqrt(gH) over 10 s, docs/stabilisation.md); at 1 s it reads
-    // 0.058 or below 0.05 depending on the neighbour skin alone.
+/// Still water to `end` s at dr = 0.004 with the stabilised preset and
+/// `surface` as its free-surface gradient: (worst bottom-pressure sample
+/// error after 0.1 s, RMS and fastest fluid speed over sqrt(gH), closest
+/// fluid pair over dr, the top row's mean sinking over dr) at the end.
+fn stabilised_still_water(
+    surface: isph_solver::scene::FreeSurfaceGradient,
+    end: f64,
+) -> (f64, f64, f64, f64, f64) {
+    let dr = 0.004;
     let mut s = scene("hydrostatic_tank");
     s.numerics.scheme = isph_solver::scene::SchemePreset::Stabilised;
-    s.snapshots.times_s = vec![1.0];
+    s.numerics.free_surface_gradient = Some(surface);
+    s.snapshots.times_s = vec![0.0, end];
     let settings = RunSettings {
-        spacing_m: 0.004,
+        spacing_m: dr,
         kernel: KernelKind::Cubic,
-        end_time_s: None,
+        end_time_s: Some(end),
     };
     let mut keep = Keep::default();
     let out = run(&s, &settings, &mut keep).unwrap();
     assert!(out.fault.is_none(), "{:?}", out.fault);
-    assert!(matches!(
-        out.summary.scheme.shifting,
-        isph_solver::scheme::Shifting::Fickian { .. }
-    ));
     let expected = 1000.0 * 9.81 * 0.1;
     let p = column(&out.probe_names, &out.samples, "pressure_bottom_centre_pa");
     let worst = p
@@ -296,27 +291,73 @@ fn stabilised_scheme_keeps_still_water_still() {
         .filter(|(t, _)| *t >= 0.1)
         .map(|(_, v)| (v - expected).abs() / expected)
         .fold(0.0, f64::max);
+    let (first, last) = (&keep.snapshots[0], &keep.snapshots[1]);
+    let fluid = |snap: &Snapshot| -> Vec<usize> {
+        (0..snap.x.len())
+            .filter(|&i| snap.kind[i] == ParticleKind::Fluid)
+            .collect()
+    };
+    let speeds: Vec<f64> = fluid(last)
+        .iter()
+        .map(|&i| last.vx[i].hypot(last.vy[i]))
+        .collect();
+    let c = (9.81f64 * 0.1).sqrt();
+    let rms = (speeds.iter().map(|u| u * u).sum::<f64>() / speeds.len() as f64).sqrt();
+    let fastest = speeds.iter().cloned().fold(0.0, f64::max);
+    let pts = fluid(last);
+    let mut closest = f64::INFINITY;
+    for (a, &i) in pts.iter().enumerate() {
+        for &j in &pts[a + 1..] {
+            closest = closest.min((last.x[i] - last.x[j]).hypot(last.y[i] - last.y[j]));
+        }
+    }
+    // The top row at t = 0 (its lattice height), followed by id.
+    let top = fluid(first)
+        .iter()
+        .map(|&i| first.y[i])
+        .fold(f64::MIN, f64::max);
+    let row: Vec<u32> = fluid(first)
+        .into_iter()
+        .filter(|&i| first.y[i] > top - 0.25 * dr)
+        .map(|i| first.id[i])
+        .collect();
+    let now: Vec<f64> = (0..last.x.len())
+        .filter(|&i| row.contains(&last.id[i]))
+        .map(|i| last.y[i])
+        .collect();
+    let sinking = (top - now.iter().sum::<f64>() / now.len() as f64) / dr;
+    (worst, rms / c, fastest / c, closest / dr, sinking)
+}
+
+#[test]
+fn stabilised_scheme_keeps_still_water_still() {
+    // The stabilised preset on the still-water tank, 1 s at dr = 0.004:
+    // every bottom-pressure sample after 0.1 s within 10 % of rho0 g H, the
+    // RMS speed under 0.5 % and the fastest particle under 5 % of sqrt(g H)
+    // (issue 27's still-water bounds are 1 % and 5 %; measured 0.05 % and
+    // 0.9 %), no pair closer than 0.5 dr, and the top row where it started
+    // (within 0.1 dr).
+    use isph_solver::scene::FreeSurfaceGradient;
+    let (worst, rms, fastest, closest, sinking) =
+        stabilised_still_water(FreeSurfaceGradient::LiftScaled, 1.0);
+    println!(
+        "worst {:.2} %, rms {rms:.4}, fastest {fastest:.4} sqrt(gH), closest {closest:.3} dr, top row down {sinking:.3} dr",
+        100.0 * worst
+    );
     assert!(
         worst < 0.10,
         "worst bottom-pressure sample {:.1} % off",
         100.0 * worst
     );
-    let snap = &keep.snapshots[0];
-    let speeds: Vec<f64> = (0..snap.x.len())
-        .filter(|&i| snap.kind[i] == ParticleKind::Fluid)
-        .map(|i| snap.vx[i].hypot(snap.vy[i]))
-        .collect();
-    let rms = (speeds.iter().map(|u| u * u).sum::<f64>() / speeds.len() as f64).sqrt();
-    let fastest = speeds.iter().cloned().fold(0.0, f64::max);
-    let c = (9.81f64 * 0.1).sqrt();
-    println!(
-        "worst {:.2} %, rms {:.4}, fastest {:.4} sqrt(gH)",
-        100.0 * worst,
-        rms / c,
-        fastest / c
-    );
-    assert!(rms < 0.01 * c, "RMS speed {:.4} sqrt(gH)", rms / c);
-    assert!(fastest < 0.10 * c, "fastest {:.4} sqrt(gH)", fastest / c);
+    assert!(rms < 0.005, "RMS speed {rms:.4} sqrt(gH)");
+    assert!(fastest < 0.05, "fastest {fastest:.4} sqrt(gH)");
+    assert!(closest > 0.5, "closest pair {closest:.3} dr");
+    assert!(sinking.abs() < 0.1, "top row moved down {sinking:.3} dr");
+    // Without the flat surface's lift (eq. 15 lifts a p = 0 top row by half
+    // of g) the same row sinks into the second within 0.3 s.
+    let (_, _, _, _, sunk) = stabilised_still_water(FreeSurfaceGradient::AsInterior, 0.3);
+    println!("as_interior: top row down {sunk:.3} dr at 0.3 s");
+    assert!(sunk > 0.15, "top row moved down only {sunk:.3} dr");
 }
 
 /// Least-squares fit of y = a cos(w t) + b sin(w t) + c over a scan of w

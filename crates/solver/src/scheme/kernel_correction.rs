@@ -4,7 +4,10 @@
 //! few neighbours (|det B| below `MIN_DET`, e.g. a splash droplet) keeps the
 //! uncorrected gradient (L = I), counted. Free-surface particles keep it too
 //! (not counted): their support is truncated by construction, and the
-//! inverse of a half-empty B amplifies the gradient along the normal.
+//! inverse of a half-empty B amplifies the gradient along the normal. (That
+//! amplification is exact for a linear pressure, but it takes away the lift
+//! a particle loses when it leaves the surface: with it, still water's top
+//! row rises and stirs; docs/stabilisation.md.)
 
 use crate::neighbours::{separation, Pair, Period};
 use crate::particles::{ParticleKind, Particles};
@@ -25,9 +28,10 @@ pub fn renormalise(
 ) -> usize {
     l.resize(ps.len(), Matrix2::identity());
     let (kind, x, y, mass, rho, fs) = (&ps.kind, &ps.x, &ps.y, &ps.mass, &ps.rho, &ps.free_surface);
+    let skip = |i: usize| kind[i] != ParticleKind::Fluid || fs[i];
     team.for_each_mut(l, 512, |i, li| {
         *li = Matrix2::identity();
-        if kind[i] != ParticleKind::Fluid || fs[i] {
+        if skip(i) {
             return;
         }
         let mut b = Matrix2::<f64>::zeros();
@@ -47,7 +51,7 @@ pub fn renormalise(
         }
     });
     (0..ps.len())
-        .filter(|&i| kind[i] == ParticleKind::Fluid && !fs[i] && l[i] == Matrix2::identity())
+        .filter(|&i| !skip(i) && l[i] == Matrix2::identity())
         .count()
 }
 

@@ -17,8 +17,9 @@ pub mod shifting;
 pub mod viscosity;
 
 use crate::scene::{
-    AmgReuse, FreeSurfaceKind, FreeSurfacePressure, Numerics, PpePreconditioner, PpeSourceKind,
-    PressureGradientKind, SchemePreset, ShiftingKind, WallSourceKind,
+    AmgReuse, FreeSurfaceGradient, FreeSurfaceKind, FreeSurfacePressure, Numerics,
+    PpePreconditioner, PpeSourceKind, PressureGradientKind, SchemePreset, ShiftingKind,
+    WallSourceKind,
 };
 use serde::{Deserialize, Serialize};
 
@@ -69,10 +70,13 @@ pub enum Shifting {
     None,
     /// delta r = -D grad C (Lind et al. 2012), D = A h^2, or with
     /// `velocity_scaled` D = A h |u_i| dt (Skillen et al. 2013, eq. 13);
-    /// capped at `max_dr` dr.
+    /// capped at `max_dr` dr; with `surface_coefficient` the velocity-scaled
+    /// shift takes D = A_s h^2 in the surface layer.
     Fickian {
         coefficient: f64,
         velocity_scaled: bool,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        surface_coefficient: Option<f64>,
         max_dr: f64,
         velocity_correction: bool,
     },
@@ -104,6 +108,13 @@ pub struct Scheme {
     /// The free-surface particles' pressure (`pressure_poisson`).
     #[serde(default)]
     pub free_surface_pressure: FreeSurfacePressure,
+    /// The free-surface particles' pressure gradient (`pressure_gradient`).
+    #[serde(default, skip_serializing_if = "is_as_interior")]
+    pub free_surface_gradient: FreeSurfaceGradient,
+}
+
+fn is_as_interior(g: &FreeSurfaceGradient) -> bool {
+    *g == FreeSurfaceGradient::AsInterior
 }
 
 impl Default for Scheme {
@@ -116,9 +127,11 @@ impl Scheme {
     /// The preset's choices, each replaced by the option the scene sets.
     pub fn of(n: &Numerics) -> Scheme {
         let stabilised = n.scheme == SchemePreset::Stabilised;
-        // The stabilised preset keeps the paper's free surface, gradient and
-        // uncorrected kernels: each was measured alone and in combination
-        // and did not help (docs/stabilisation.md).
+        // The stabilised preset keeps the paper's free-surface test and
+        // uncorrected kernels; its gradient switches to the difference form
+        // where p < 0, its surface particles get the flat surface's lift,
+        // and its shift follows the speed (docs/stabilisation.md has the
+        // measurements behind each).
         let free_surface = n.free_surface.unwrap_or(FreeSurfaceKind::Density);
         let ppe_source = n.ppe_source.unwrap_or(if stabilised {
             PpeSourceKind::Mixed
@@ -126,7 +139,7 @@ impl Scheme {
             PpeSourceKind::DensityInvariant
         });
         let shifting = n.shifting.unwrap_or(if stabilised {
-            ShiftingKind::Fickian
+            ShiftingKind::FickianVelocity
         } else {
             ShiftingKind::None
         });
@@ -147,13 +160,20 @@ impl Scheme {
                     relaxation: n.ppe_relaxation,
                 },
             },
-            pressure_gradient: n
-                .pressure_gradient
-                .unwrap_or(PressureGradientKind::Symmetric),
+            pressure_gradient: n.pressure_gradient.unwrap_or(if stabilised {
+                PressureGradientKind::TensileSwitch
+            } else {
+                PressureGradientKind::Symmetric
+            }),
             kernel_correction: n.kernel_correction.unwrap_or(false),
             clamp_negative_pressure: n.clamp_negative_pressure.unwrap_or(false),
             wall_source: n.wall_source.unwrap_or_default(),
             free_surface_pressure: n.free_surface_pressure.unwrap_or_default(),
+            free_surface_gradient: n.free_surface_gradient.unwrap_or(if stabilised {
+                FreeSurfaceGradient::LiftScaled
+            } else {
+                FreeSurfaceGradient::AsInterior
+            }),
             // The paper preset keeps the solver its results were made with;
             // the stabilised one takes AMG where it is faster.
             ppe_preconditioner: n.ppe_preconditioner.unwrap_or(if stabilised {
@@ -174,13 +194,19 @@ impl Scheme {
                 ShiftingKind::Fickian => Shifting::Fickian {
                     coefficient: n.shifting_coefficient.unwrap_or(0.01),
                     velocity_scaled: false,
-                    max_dr: n.shifting_max_dr,
+                    surface_coefficient: None,
+                    max_dr: n.shifting_max_dr.unwrap_or(0.05),
                     velocity_correction: n.shifting_velocity_correction,
                 },
                 ShiftingKind::FickianVelocity => Shifting::Fickian {
                     coefficient: n.shifting_coefficient.unwrap_or(2.0),
                     velocity_scaled: true,
-                    max_dr: n.shifting_max_dr,
+                    // The preset's surface layer keeps the constant shift
+                    // (a speed-scaled one stirs a p = 0 top row).
+                    surface_coefficient: n
+                        .shifting_surface_coefficient
+                        .or(stabilised.then_some(0.01)),
+                    max_dr: n.shifting_max_dr.unwrap_or(0.5),
                     velocity_correction: n.shifting_velocity_correction,
                 },
             },
@@ -222,15 +248,36 @@ mod tests {
         n.scheme = SchemePreset::Stabilised;
         let st = Scheme::of(&n);
         assert_eq!(st.ppe_source, PpeSource::Mixed { relaxation: 0.05 });
-        assert!(matches!(
+        assert_eq!(
             st.shifting,
             Shifting::Fickian {
-                coefficient: 0.01,
-                velocity_scaled: false,
+                coefficient: 2.0,
+                velocity_scaled: true,
+                surface_coefficient: Some(0.01),
+                max_dr: 0.5,
+                velocity_correction: true,
+            }
+        );
+        assert_eq!(st.pressure_gradient, PressureGradientKind::TensileSwitch);
+        assert_eq!(st.free_surface_gradient, FreeSurfaceGradient::LiftScaled);
+        assert_eq!(paper.free_surface_gradient, FreeSurfaceGradient::AsInterior);
+        assert_eq!(st.free_surface, paper.free_surface);
+        // The constant shift keeps its own cap; the speed-scaled one on the
+        // paper preset has no surface rule unless asked.
+        n.shifting = Some(ShiftingKind::Fickian);
+        assert!(
+            matches!(Scheme::of(&n).shifting, Shifting::Fickian { max_dr, surface_coefficient: None, .. } if max_dr == 0.05)
+        );
+        n.scheme = SchemePreset::Paper;
+        n.shifting = Some(ShiftingKind::FickianVelocity);
+        assert!(matches!(
+            Scheme::of(&n).shifting,
+            Shifting::Fickian {
+                surface_coefficient: None,
                 ..
             }
         ));
-        assert_eq!(st.free_surface, paper.free_surface);
+        n.scheme = SchemePreset::Stabilised;
         // ... and an option can take a stabilised ingredient back out.
         n.shifting = Some(ShiftingKind::None);
         assert_eq!(Scheme::of(&n).shifting, Shifting::None);
@@ -298,6 +345,37 @@ pub(crate) fn test_block(
 mod stage_tests {
     use super::*;
     use crate::team::Team;
+
+    /// Pairs at the particles' current positions (the arrays sorted by
+    /// cell again, as the search needs).
+    fn pairs_of(
+        ps: &mut crate::particles::Particles,
+        dr: f64,
+    ) -> Vec<Vec<crate::neighbours::Pair>> {
+        use crate::kernel::{CubicSpline, Kernel};
+        let h = 1.2 * dr;
+        let team = Team::new(1);
+        let mut grid = crate::neighbours::CellGrid::default();
+        let (mut order, mut cand) = (Vec::new(), Vec::new());
+        let radius = CubicSpline::SUPPORT * h * 1.01;
+        grid.sort(&team, &ps.x, &ps.y, radius, &mut order);
+        ps.permute(&order, &mut Default::default());
+        grid.search(&team, &ps.x, &ps.y, radius, |_| true, &mut cand);
+        let (mut pairs, mut rho) = (Vec::new(), vec![0.0; ps.len()]);
+        crate::neighbours::pairs_and_density::<CubicSpline>(
+            &team,
+            &ps.x,
+            &ps.y,
+            h,
+            0.01 * h * h,
+            &ps.mass,
+            &cand,
+            None,
+            &mut pairs,
+            &mut rho,
+        );
+        pairs
+    }
 
     /// Interior particles: at least 3 support radii (2.4 h = 2.88 dr) from
     /// every edge of the block.
@@ -508,6 +586,8 @@ mod stage_tests {
                 &mut q,
                 &pairs,
                 &[],
+                pressure_gradient::SurfaceGradient::AsInterior,
+                &mut Vec::new(),
             );
             (q.vy[surface], q.vx[centre].hypot(q.vy[centre]))
         };
@@ -522,6 +602,135 @@ mod stage_tests {
             "{ghost} vs {plain}"
         );
         assert!(plain_inside < 1e-9 * plain && ghost_inside < 1e-9 * plain);
+    }
+
+    /// One corrector step of `form` (dt = 1, rho = 1000) from rest; the
+    /// velocity it gives each particle.
+    fn pushed(
+        ps: &crate::particles::Particles,
+        pairs: &[Vec<crate::neighbours::Pair>],
+        form: PressureGradientKind,
+        surface: pressure_gradient::SurfaceGradient,
+    ) -> crate::particles::Particles {
+        let mut q = ps.clone();
+        q.vx.iter_mut().for_each(|v| *v = 0.0);
+        q.vy.iter_mut().for_each(|v| *v = 0.0);
+        pressure_gradient::correct_velocity(
+            &Team::new(2),
+            form,
+            false,
+            1.0,
+            &mut q,
+            pairs,
+            &[],
+            surface,
+            &mut Vec::new(),
+        );
+        q
+    }
+
+    /// Sun et al.'s switch: a uniform negative pressure on a disturbed
+    /// lattice pulls its particles (the symmetric form's 2 p_i sum V grad W,
+    /// the tensile instability) but pushes nobody with the switch, which
+    /// takes the difference form there; a positive one acts as in eq. 15.
+    #[test]
+    fn the_tensile_switch_takes_the_pull_out_of_negative_pressure() {
+        let (dr, n) = (0.01, 14);
+        let (mut ps, _, _) = test_block(n, n, dr);
+        // Disturb the lattice (a fixed pattern), then pairs again.
+        for i in 0..ps.len() {
+            ps.x[i] += 0.1 * dr * ((i * 7 % 11) as f64 / 11.0 - 0.5);
+            ps.y[i] += 0.1 * dr * ((i * 5 % 13) as f64 / 13.0 - 0.5);
+        }
+        let pairs = pairs_of(&mut ps, dr);
+        let inner = interior(&ps, n, dr);
+        for level in [-100.0, 100.0] {
+            ps.p.iter_mut().for_each(|p| *p = level);
+            let sym = pushed(
+                &ps,
+                &pairs,
+                PressureGradientKind::Symmetric,
+                pressure_gradient::SurfaceGradient::AsInterior,
+            );
+            let sw = pushed(
+                &ps,
+                &pairs,
+                PressureGradientKind::TensileSwitch,
+                pressure_gradient::SurfaceGradient::AsInterior,
+            );
+            let biggest = |q: &crate::particles::Particles| {
+                inner
+                    .iter()
+                    .map(|&i| q.vx[i].hypot(q.vy[i]))
+                    .fold(0.0, f64::max)
+            };
+            assert!(biggest(&sym) > 1e-3, "{level}: symmetric {}", biggest(&sym));
+            if level < 0.0 {
+                assert!(biggest(&sw) < 1e-12, "switch {}", biggest(&sw));
+            } else {
+                for &i in &inner {
+                    assert_eq!((sw.vx[i], sw.vy[i]), (sym.vx[i], sym.vy[i]));
+                }
+            }
+        }
+    }
+
+    /// Hydrostatic pressure under a p = 0 top row: eq. 15 lifts the row by
+    /// about half of g; scaled by the flat surface's lift it is held at g
+    /// (and the rows below are left as they were).
+    #[test]
+    fn a_lift_scaled_top_row_is_held_at_g() {
+        use crate::kernel::{CubicSpline, Kernel};
+        let (dr, n, g) = (0.01, 14, 9.81);
+        let (mut ps, pairs, h) = test_block(n, n, dr);
+        // Densities of the truncated lattice (test_block sets rho0).
+        let m = ps.mass[0];
+        for i in 0..ps.len() {
+            ps.rho[i] = m * CubicSpline::w(0.0, h)
+                + pairs[i]
+                    .iter()
+                    .map(|pr| {
+                        let j = pr.j as usize;
+                        m * CubicSpline::w((ps.x[i] - ps.x[j]).hypot(ps.y[i] - ps.y[j]), h)
+                    })
+                    .sum::<f64>();
+        }
+        let top = (n - 1) as f64 * dr;
+        for i in 0..ps.len() {
+            ps.free_surface[i] = (ps.y[i] - top).abs() < 1e-12;
+            ps.p[i] = 1000.0 * g * (top - ps.y[i]);
+        }
+        let lift = crate::geometry::flat_surface_lift::<CubicSpline>(dr, h);
+        let mid = |y: f64| {
+            (0..ps.len())
+                .find(|&i| (ps.x[i] - 0.07).abs() < 1e-9 && (ps.y[i] - y).abs() < 1e-9)
+                .unwrap()
+        };
+        let (surface, below) = (mid(top), mid(top - 3.0 * dr));
+        let plain = pushed(
+            &ps,
+            &pairs,
+            PressureGradientKind::Symmetric,
+            pressure_gradient::SurfaceGradient::AsInterior,
+        );
+        let scaled = pushed(
+            &ps,
+            &pairs,
+            PressureGradientKind::Symmetric,
+            pressure_gradient::SurfaceGradient::LiftScaled { lift },
+        );
+        assert!(
+            (plain.vy[surface] / g - 0.5).abs() < 0.05,
+            "{}",
+            plain.vy[surface] / g
+        );
+        assert!(
+            (scaled.vy[surface] / g - 1.0).abs() < 0.02,
+            "{}",
+            scaled.vy[surface] / g
+        );
+        assert!(scaled.vx[surface].abs() < 1e-9 * g);
+        assert_eq!(scaled.vy[below], plain.vy[below]);
     }
 
     #[test]

@@ -50,6 +50,8 @@ pub enum Diffusion {
     /// distance a particle travels in the step, so still water is not
     /// stirred by its own shifting.
     Velocity { a: f64, dt: f64 },
+    /// D = a h |u_i| dt inside, D = surface h^2 in the surface layer.
+    VelocityInside { a: f64, dt: f64, surface: f64 },
 }
 
 /// What one shift did, for the run's summary.
@@ -121,6 +123,8 @@ pub fn shift<K: Kernel>(
         let d = match diffusion {
             Diffusion::Constant { a } => a * c.h * c.h,
             Diffusion::Velocity { a, dt } => a * c.h * vx[i].hypot(vy[i]) * dt,
+            Diffusion::VelocityInside { surface, .. } if near_surface => surface * c.h * c.h,
+            Diffusion::VelocityInside { a, dt, .. } => a * c.h * vx[i].hypot(vy[i]) * dt,
         };
         let (mut dx, mut dy) = (-d * cx, -d * cy);
         if near_surface {
