@@ -95,7 +95,10 @@ fn pinned(j: &Job) -> String {
 /// The paper preset's jobs of the previous hard-coded plan (`Plan::new`
 /// and `jobs()` in plan.rs before the plan moved to studies/stress.toml),
 /// computed by that code: the case hashes cover the scene after every
-/// override (a scene file edit changes them).
+/// override (a scene file edit changes them). Hashes re-pinned when
+/// `numerics.shifting_max_dr` became optional (unset: the shift kind's own
+/// cap), which left it out of the serialised scenes; every other field is
+/// the old plan's.
 const OLD_FULL: &[Pinned] = &[
     (
         Section::Hydro,
@@ -107,7 +110,7 @@ const OLD_FULL: &[Pinned] = &[
         true,
         None,
         true,
-        0x96867aaaf25cb235,
+        0xea99280fa79a9d9e,
     ),
     (
         Section::Long,
@@ -119,7 +122,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xb1272bd954d76ad9,
+        0x9338a3656212dff4,
     ),
     (
         Section::Energy,
@@ -131,7 +134,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x3c7362910b9d6e82,
+        0x9ae7bbbba5b93777,
     ),
     (
         Section::Cfl,
@@ -143,7 +146,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x89fe7b7bea8c95ac,
+        0x7b6af71f1f52d8f,
     ),
     (
         Section::Cfl,
@@ -155,7 +158,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x12e5a0170000fab2,
+        0x72fcaf4efb7d40ad,
     ),
     (
         Section::Cfl,
@@ -167,7 +170,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x272102c6a529fa8b,
+        0xd0ba300377191e86,
     ),
     (
         Section::Cfl,
@@ -179,7 +182,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x7039e2bed5918b00,
+        0x98640ccedc11953,
     ),
     (
         Section::Cfl,
@@ -191,7 +194,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x1a05a7f3e3eb9509,
+        0x198ec48a0d66dc14,
     ),
     (
         Section::Cfl,
@@ -203,7 +206,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xa1fb1c4f8ad961ce,
+        0x662d436d1d23af99,
     ),
     (
         Section::Cfl,
@@ -215,7 +218,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xa5047e054c242b47,
+        0xdb56ed7efc5516c2,
     ),
     (
         Section::Cfl,
@@ -227,7 +230,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x9762ea408a8f8645,
+        0x3627f9f374305390,
     ),
     (
         Section::Cfl,
@@ -239,7 +242,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xa407e478b3f99a26,
+        0x54ead89b43d87911,
     ),
     (
         Section::Sweep,
@@ -251,7 +254,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xf97c79e445ce8031,
+        0x10b2b50e2ccfddb6,
     ),
     (
         Section::Sweep,
@@ -263,7 +266,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x7274d185bf2e4e8d,
+        0x1de2c5e1f2294a22,
     ),
     (
         Section::Sweep,
@@ -275,7 +278,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xf1bf72e4081d52a1,
+        0xff050f052f8326c6,
     ),
     (
         Section::Sweep,
@@ -287,7 +290,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x745705702fa5988d,
+        0xa558f9120e0c822,
     ),
     (
         Section::Sweep,
@@ -299,7 +302,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x48de21c5ee1b08f7,
+        0xa8823d286726bcdc,
     ),
     (
         Section::Sweep,
@@ -311,7 +314,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xbd4bdf1157247ebb,
+        0xd4924e479b4e7590,
     ),
     (
         Section::Sweep,
@@ -323,7 +326,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x553cf0b1f0c8f88c,
+        0xd0312536513cda99,
     ),
     (
         Section::Sweep,
@@ -335,7 +338,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xc7b8eddab98289b8,
+        0x5a50ba75449af905,
     ),
     (
         Section::HydroSweep,
@@ -347,7 +350,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x6a19bb1dd09c1a0,
+        0x6d17b0e2fa48beed,
     ),
     (
         Section::HydroSweep,
@@ -359,7 +362,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x3341d82e39a6e09e,
+        0x9159feffadb0f1cb,
     ),
     (
         Section::HydroSweep,
@@ -371,7 +374,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x9409fe2490baba38,
+        0xc5d212d9a621d4a5,
     ),
     (
         Section::HydroSweep,
@@ -383,7 +386,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x772a509e08b0440c,
+        0x6445f2000643bec9,
     ),
     (
         Section::HydroSweep,
@@ -395,7 +398,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xa4d59ce64cb0ac9e,
+        0x66cd6749406115cb,
     ),
     (
         Section::HydroSweep,
@@ -407,7 +410,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0xdfa4d93a54be5cbc,
+        0xb6b1c16da4610219,
     ),
     (
         Section::HydroSweep,
@@ -419,7 +422,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x37954bbd1a0cef7d,
+        0x763872c717db55de,
     ),
     (
         Section::HydroSweep,
@@ -431,7 +434,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         None,
         true,
-        0x67a7605527a5d961,
+        0xf4d68ec7d438b172,
     ),
     (
         Section::Harder,
@@ -443,7 +446,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         Some("tall_column.toml"),
         true,
-        0xc541cd5732807dc,
+        0x7810606c3f338d5f,
     ),
     (
         Section::Harder,
@@ -455,7 +458,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         Some("fast_gate.toml"),
         true,
-        0xb4945348aba8f74a,
+        0xe134f04a9b95704f,
     ),
     (
         Section::Harder,
@@ -467,7 +470,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         Some("obstacle.toml"),
         true,
-        0xe921e4a0a3b2e41b,
+        0x3410b06506965c36,
     ),
     (
         Section::Harder,
@@ -479,7 +482,7 @@ const OLD_FULL: &[Pinned] = &[
         false,
         Some("fine_column.toml"),
         true,
-        0x48021c93cd6f5015,
+        0x2130dd40ac693da0,
     ),
 ];
 
@@ -495,7 +498,7 @@ const OLD_QUICK: &[Pinned] = &[
         true,
         None,
         true,
-        0x79473e4a9e2fc9af,
+        0x57435ef8bf992c3c,
     ),
     (
         Section::Long,
@@ -507,7 +510,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0x4e9f1245529ce7b5,
+        0xf8b5916509f050a0,
     ),
     (
         Section::Energy,
@@ -519,7 +522,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0xf4cbf9fbad18c51d,
+        0x2b4a2b944ca8b9e8,
     ),
     (
         Section::Cfl,
@@ -531,7 +534,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0x3de2bdfb20104ffd,
+        0x1a8a493cb3c7e860,
     ),
     (
         Section::Cfl,
@@ -543,7 +546,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0xab86c542e8de776c,
+        0x192419af71ad765f,
     ),
     (
         Section::Cfl,
@@ -555,7 +558,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0x333c4769a7ce0857,
+        0xe125f874b6a43e82,
     ),
     (
         Section::Cfl,
@@ -567,7 +570,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0x6c2805352e6cf5ff,
+        0x4250a7d020d7c20a,
     ),
     (
         Section::Sweep,
@@ -579,7 +582,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0x88cc25af95d9e116,
+        0x78565e44363ad979,
     ),
     (
         Section::Sweep,
@@ -591,7 +594,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0x8aae599a06512b16,
+        0x64c927f364f25779,
     ),
     (
         Section::Sweep,
@@ -603,7 +606,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0xdc558af8a404bf9b,
+        0xf5f4936c65a5eb6a,
     ),
     (
         Section::HydroSweep,
@@ -615,7 +618,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0x58fbf9de375f733e,
+        0x3d892107af0c34a3,
     ),
     (
         Section::HydroSweep,
@@ -627,7 +630,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0xd4a041fc311e302c,
+        0x8fa8a5d2b920c929,
     ),
     (
         Section::HydroSweep,
@@ -639,7 +642,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         None,
         true,
-        0x8ed7c297d5baafd5,
+        0x4581c74a9abadc7e,
     ),
     (
         Section::Harder,
@@ -651,7 +654,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         Some("tall_column.toml"),
         true,
-        0xb71fceccd8e1f20b,
+        0xe99f5bcded836ca0,
     ),
     (
         Section::Harder,
@@ -663,7 +666,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         Some("fast_gate.toml"),
         true,
-        0x8806dcf643a32270,
+        0xd9d7d2e03b5ca5b5,
     ),
     (
         Section::Harder,
@@ -675,7 +678,7 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         Some("obstacle.toml"),
         true,
-        0x51ea94883fefc8c,
+        0x8c3da5cbf50a4821,
     ),
     (
         Section::Harder,
@@ -687,12 +690,12 @@ const OLD_QUICK: &[Pinned] = &[
         false,
         Some("fine_column.toml"),
         true,
-        0x87ddbf14b9f1eb29,
+        0x7eadf3e1a5003364,
     ),
 ];
 
 /// FNV-1a of every stabilised-preset job's case hash (`{:x},` each), by the old code.
-const OLD_STABILISED: [(bool, u64); 2] = [(false, 0x546fd5b9818c22ab), (true, 0x2e0c6bb48c09e0c)];
+const OLD_STABILISED: [(bool, u64); 2] = [(false, 0x8abc58fc80c791e4), (true, 0x28683c427e6eeffd)];
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
