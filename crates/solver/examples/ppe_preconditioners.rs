@@ -11,6 +11,7 @@ mod common;
 
 use common::{cases, experiment_1, for_each_system, median, time_amg};
 use isph_solver::amg::{AmgBiCgStab, Cycle};
+use isph_solver::ilu::IluBiCgStab;
 use isph_solver::linear_solver::SsorBiCgStab;
 use isph_solver::scene::SchemePreset;
 use std::time::Instant;
@@ -54,6 +55,23 @@ fn main() {
                     b.len(),
                     a.nnz()
                 );
+            // Block ILU(0): its factorisation is part of every solve.
+            let mut ilu = IluBiCgStab::default();
+            let mut ms = Vec::new();
+            let mut its = 0;
+            for _ in 0..reps {
+                let mut x = x0.to_vec();
+                let t0 = Instant::now();
+                its = ilu.solve(a, b, &mut x, tol, 10_000).iterations;
+                ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+            let m = median(ms);
+            println!(
+                "| {dr} | {:.2} | {} | {} | {start} | block ILU(0) | {its} | (in solve) | {m:.2} | {m:.2} | - | - | - |",
+                t,
+                b.len(),
+                a.nnz()
+            );
             for (cycle, sweeps) in [(Cycle::V, 1), (Cycle::V, 2), (Cycle::W, 1), (Cycle::W, 2)] {
                 let mut amg = AmgBiCgStab::new(cycle, sweeps);
                 let (s, v, its) = time_amg(&mut amg, team, a, b, x0, tol, 10_000, reps);

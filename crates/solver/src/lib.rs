@@ -8,6 +8,7 @@
 
 pub mod amg;
 pub mod geometry;
+pub mod ilu;
 pub mod kernel;
 pub mod linear_solver;
 pub mod neighbours;

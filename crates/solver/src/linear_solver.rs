@@ -128,21 +128,9 @@ impl BiCgStab {
         tol: f64,
         max_iter: usize,
     ) -> SolveReport {
-        let n = b.len();
-        for v in [
-            &mut self.r,
-            &mut self.r_hat,
-            &mut self.p,
-            &mut self.v,
-            &mut self.s,
-            &mut self.t,
-            &mut self.p_hat,
-            &mut self.s_hat,
-            &mut self.inv_diag,
-        ] {
-            v.clear();
-            v.resize(n, 0.0);
-        }
+        self.prepare(b.len());
+        self.inv_diag.clear();
+        self.inv_diag.resize(b.len(), 0.0);
         // Jacobi preconditioner M = diag(A).
         let indptr = a.indptr();
         let indptr = indptr.raw_storage();
@@ -161,6 +149,42 @@ impl BiCgStab {
                 *d = if diag != 0.0 { 1.0 / diag } else { 1.0 };
             });
 
+        let inv_diag = std::mem::take(&mut self.inv_diag);
+        let report = self.iterate(a, b, x, tol, max_iter, |v, out| {
+            precondition(&inv_diag, v, out)
+        });
+        self.inv_diag = inv_diag;
+        report
+    }
+
+    /// The work vectors, zeroed at length n.
+    pub(crate) fn prepare(&mut self, n: usize) {
+        for v in [
+            &mut self.r,
+            &mut self.r_hat,
+            &mut self.p,
+            &mut self.v,
+            &mut self.s,
+            &mut self.t,
+            &mut self.p_hat,
+            &mut self.s_hat,
+        ] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+    }
+
+    /// Right-preconditioned BiCGSTAB from the guess in `x`: `apply(v, out)`
+    /// sets out = M^-1 v. The work vectors must be `prepare`d at b's length.
+    pub(crate) fn iterate(
+        &mut self,
+        a: &CsMat<f64>,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iter: usize,
+        apply: impl Fn(&[f64], &mut [f64]),
+    ) -> SolveReport {
         let b_norm = dot(b, b, &mut self.partial).sqrt();
         if b_norm == 0.0 {
             x.iter_mut().for_each(|v| *v = 0.0);
@@ -195,7 +219,7 @@ impl BiCgStab {
             let beta = (rho / rho_old) * (alpha / omega);
             let (v, r) = (&self.v, &self.r);
             update(&mut self.p, |i, p| r[i] + beta * (p - omega * v[i]));
-            precondition(&self.inv_diag, &self.p, &mut self.p_hat);
+            apply(&self.p, &mut self.p_hat);
             mat_vec(a, &self.p_hat, &mut self.v);
             alpha = rho / dot(&self.r_hat, &self.v, &mut self.partial);
             let (v, r) = (&self.v, &self.r);
@@ -210,7 +234,7 @@ impl BiCgStab {
                     converged: true,
                 };
             }
-            precondition(&self.inv_diag, &self.s, &mut self.s_hat);
+            apply(&self.s, &mut self.s_hat);
             mat_vec(a, &self.s_hat, &mut self.t);
             let tt = dot(&self.t, &self.t, &mut self.partial);
             omega = if tt > 0.0 {

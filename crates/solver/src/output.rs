@@ -22,6 +22,23 @@ pub struct Sample {
     pub values: Vec<f64>,
 }
 
+impl Sample {
+    /// The sample a fraction `w` in [0, 1] of the way from `self` to
+    /// `later`, linear in time and in every value.
+    pub fn towards(&self, later: &Sample, w: f64) -> Sample {
+        let lerp = |a: f64, b: f64| a + w * (b - a);
+        Sample {
+            t_s: lerp(self.t_s, later.t_s),
+            values: self
+                .values
+                .iter()
+                .zip(&later.values)
+                .map(|(a, b)| lerp(*a, *b))
+                .collect(),
+        }
+    }
+}
+
 /// Which bound of the time-step rule (METHOD.md) set a step's dt.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

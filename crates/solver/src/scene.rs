@@ -300,9 +300,10 @@ pub struct Numerics {
     #[serde(default = "d_maxit")]
     pub ppe_max_iterations: usize,
     /// Preconditioner of the PPE's BiCGSTAB: "ssor" (Eisenstat's SSOR),
-    /// "jacobi", "amg" (aggregation multigrid) or "auto" (SSOR on small
-    /// systems, AMG on large ones); unset: the preset's ("ssor" for the
-    /// paper preset, "auto" for the stabilised one).
+    /// "jacobi", "ilu0" (block ILU(0)), "amg" (aggregation multigrid) or
+    /// "auto" (SSOR on small systems, AMG on large ones); unset: the
+    /// preset's ("ssor" for the paper preset, "auto" for the stabilised
+    /// one).
     #[serde(default)]
     pub ppe_preconditioner: Option<PpePreconditioner>,
     /// SSOR relaxation factor, 0 < omega < 2.
@@ -406,6 +407,14 @@ pub struct Numerics {
     /// only half of g); unset: the preset's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub free_surface_gradient: Option<FreeSurfaceGradient>,
+    /// How the probes reach their sample times: "land" (a step is cut
+    /// short to end on each sample and snapshot time) or "interpolate" (a
+    /// sample is linear in time between the probes of the two steps around
+    /// it; a snapshot is written at the first step at or past its time);
+    /// unset: the preset's ("land" for the paper preset, "interpolate" for
+    /// the stabilised one). Only the end time is landed on either way.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<Sampling>,
     /// Periodic box only: the mean pressure (Pa), the free level of its
     /// pure-Neumann PPE. 0 by default; a positive level is a background
     /// pressure (the symmetric gradient then pushes clumping pairs apart).
@@ -449,6 +458,18 @@ pub enum FreeSurfaceGradient {
     /// loses lift (its support empties), which the renormalised form
     /// does not (neutral: the surface rises and stirs).
     LiftScaled,
+}
+
+/// How the probes reach their sample times (`Numerics::sampling`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Sampling {
+    /// Steps are cut short to end on every sample and snapshot time.
+    #[default]
+    Land,
+    /// Samples interpolated linearly between the two steps around them
+    /// (no step is shortened but the last).
+    Interpolate,
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -624,6 +645,9 @@ pub enum PpePreconditioner {
     /// Aggregation AMG, W-cycle with one Gauss-Seidel sweep each way
     /// (`amg`): iterations nearly independent of dr.
     Amg,
+    /// Block ILU(0) (`ilu`): the incomplete LU with no fill of each SSOR
+    /// block.
+    Ilu0,
     /// SSOR below `amg::AUTO_AMG_UNKNOWNS` unknowns, AMG from there (a
     /// function of the system's size only).
     Auto,
@@ -665,6 +689,7 @@ impl Default for Numerics {
             wall_source: None,
             free_surface_pressure: None,
             free_surface_gradient: None,
+            sampling: None,
             periodic_pressure_level_pa: 0.0,
         }
     }

@@ -22,7 +22,9 @@ use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
 use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
 use crate::probes::{self, Probe};
-use crate::scene::{AmgReuse, FreeSurfaceGradient, Outflow, PpePreconditioner, Scene, SceneError};
+use crate::scene::{
+    AmgReuse, FreeSurfaceGradient, Outflow, PpePreconditioner, Sampling, Scene, SceneError,
+};
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
     boundary, density, free_surface, kernel_correction, ppe_source, pressure_gradient, shifting,
@@ -87,6 +89,7 @@ struct PressureSolve {
     ppe: PressurePoisson,
     krylov: BiCgStab,
     ssor: SsorBiCgStab,
+    ilu: crate::ilu::IluBiCgStab,
     amg: AmgBiCgStab,
     /// Each PPE row's particle id (the AMG's keys), and the steps the last
     /// AMG hierarchy has served (`numerics.ppe_amg_reuse`).
@@ -610,6 +613,10 @@ impl<K: Kernel> Simulation<K> {
                 n.ppe_max_iterations,
                 n.ppe_ssor_omega,
             ),
+            PpePreconditioner::Ilu0 => {
+                pp.ilu
+                    .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
+            }
             PpePreconditioner::Jacobi => {
                 pp.krylov
                     .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
@@ -973,7 +980,9 @@ impl<K: Kernel> Simulation<K> {
         loop {
             let eps = 1e-9 * interval;
             while next_sample <= n_samples && (next_sample as f64 * interval) <= self.t + eps {
-                let s = self.sample();
+                let mut s = self.sample();
+                // The sample's own time (a landing step ends on it exactly).
+                s.t_s = next_sample as f64 * interval + self.scene.numerics.time_shift_s;
                 observer.on_sample(&s);
                 samples.push(s);
                 next_sample += 1;
@@ -1000,12 +1009,14 @@ impl<K: Kernel> Simulation<K> {
                 ));
                 break;
             }
-            // Land exactly on the next sample, snapshot or end time.
+            // Land exactly on the end time and, when landing, on the next
+            // sample and snapshot time.
+            let land = self.scheme.sampling == Sampling::Land;
             let mut target = end;
-            if next_sample <= n_samples {
+            if land && next_sample <= n_samples {
                 target = target.min(next_sample as f64 * interval);
             }
-            if next_snap < snap_times.len() {
+            if land && next_snap < snap_times.len() {
                 target = target.min(snap_times[next_snap]);
             }
             let remaining = target - self.t;
@@ -1022,6 +1033,11 @@ impl<K: Kernel> Simulation<K> {
                 dt = 0.5 * remaining;
                 bound = DtBound::Landing;
             }
+            // Sample times strictly inside this step are interpolated
+            // between the probes at its two ends.
+            let t_before = self.t;
+            let inside = |k: usize| k <= n_samples && (k as f64 * interval) < t_before + dt - eps;
+            let before = (!land && inside(next_sample)).then(|| self.sample());
             match self.step(dt) {
                 Ok(mut rec) => {
                     rec.dt_bound = bound;
@@ -1030,6 +1046,22 @@ impl<K: Kernel> Simulation<K> {
                     }
                     observer.on_step(&rec, end);
                     steps.push(rec);
+                    if let Some(before) = before {
+                        let after = self.sample();
+                        while next_sample <= n_samples
+                            && (next_sample as f64 * interval) < self.t - eps
+                        {
+                            let w =
+                                (next_sample as f64 * interval - t_before) / (self.t - t_before);
+                            let mut s = before.towards(&after, w);
+                            // the time the landing run would have written
+                            s.t_s =
+                                next_sample as f64 * interval + self.scene.numerics.time_shift_s;
+                            observer.on_sample(&s);
+                            samples.push(s);
+                            next_sample += 1;
+                        }
+                    }
                 }
                 Err(f) => {
                     fault = Some(f);
@@ -1148,6 +1180,64 @@ mod tests {
         assert_eq!(out.summary.steps_by_dt_bound, by);
         assert_eq!(by.total(), out.steps.len());
         assert!(by.dt_max > 0 && by.landing > 0, "{by:?}");
+    }
+
+    /// Interpolated sampling shortens no step but the last, writes every
+    /// sample time the landing run writes, and each value lies between the
+    /// probes of the two steps around it: the front of a dam break (which
+    /// moves a few mm between samples) agrees with the landing run's to a
+    /// small part of a spacing.
+    #[test]
+    fn interpolated_samples_need_no_landing_steps() {
+        let (mut scene, settings, _) = experiment1_at_0_008();
+        // Not a multiple of the steps' dt_max (1 ms): a landing run cuts
+        // about every fourth step short.
+        scene.probes.sample_interval_s = 0.0037;
+        let short = RunSettings {
+            end_time_s: Some(0.1),
+            ..settings
+        };
+        let landed = run(&scene, &short, &mut Quiet).unwrap();
+        scene.numerics.sampling = Some(Sampling::Interpolate);
+        let interpolated = run(&scene, &short, &mut Quiet).unwrap();
+        assert!(landed.summary.steps_by_dt_bound.landing > 5);
+        // Only the approach to the end time (its last two steps) lands.
+        let last_only = interpolated.steps[..interpolated.steps.len() - 2]
+            .iter()
+            .all(|s| s.dt_bound != DtBound::Landing);
+        assert!(last_only, "{:?}", interpolated.summary.steps_by_dt_bound);
+        assert!(interpolated.steps.len() < landed.steps.len());
+        assert_eq!(landed.samples.len(), 28);
+        assert_eq!(interpolated.samples.len(), landed.samples.len());
+        let front = landed
+            .probe_names
+            .iter()
+            .position(|n| n == "front_x_m")
+            .unwrap();
+        let dr = 0.008;
+        let mut worst: f64 = 0.0;
+        for (a, b) in landed.samples.iter().zip(&interpolated.samples) {
+            assert_eq!(a.t_s, b.t_s);
+            worst = worst.max((a.values[front] - b.values[front]).abs());
+        }
+        assert!(worst < 0.25 * dr, "largest front difference {worst} m");
+    }
+
+    #[test]
+    fn a_sample_between_two_steps_is_linear_in_time() {
+        let a = Sample {
+            t_s: 1.0,
+            values: vec![0.0, 2.0, f64::NAN],
+        };
+        let b = Sample {
+            t_s: 2.0,
+            values: vec![1.0, -2.0, 3.0],
+        };
+        let m = a.towards(&b, 0.25);
+        assert_eq!(m.t_s, 1.25);
+        assert_eq!(m.values[..2], [0.25, 1.0]);
+        assert!(m.values[2].is_nan());
+        assert_eq!(a.towards(&b, 1.0).values[..2], b.values[..2]);
     }
 
     /// Candidate lists reused across steps still hold every pair within the

@@ -17,6 +17,7 @@ const FILES: &[(&str, &[u8])] = &[
     ("Cargo.toml", include_bytes!("../Cargo.toml")),
     ("src/amg.rs", include_bytes!("amg.rs")),
     ("src/geometry.rs", include_bytes!("geometry.rs")),
+    ("src/ilu.rs", include_bytes!("ilu.rs")),
     ("src/kernel.rs", include_bytes!("kernel.rs")),
     ("src/lib.rs", include_bytes!("lib.rs")),
     ("src/linear_solver.rs", include_bytes!("linear_solver.rs")),

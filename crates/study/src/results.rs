@@ -104,32 +104,74 @@ pub fn write_results(df: &mut DataFrame, dir: &Path) -> Result<(), Box<dyn std::
 }
 
 /// Mean, min and max error over spacings per (experiment, probe, reference,
-/// kernel): the kernels' overall ranking.
+/// kernel): the kernels' overall ranking, sorted by experiment, probe,
+/// reference and mean MRE. Eager (polars' `lazy` feature costs a minute of
+/// every clean build and nothing else here needs it).
 pub fn kernel_ranking(df: &DataFrame) -> PolarsResult<DataFrame> {
-    df.clone()
-        .lazy()
-        .filter(
-            col("role")
-                .neq(lit("none"))
-                .and(col("mre_pct").is_not_null()),
+    let text = |name: &str| -> PolarsResult<Vec<Option<String>>> {
+        let c = df.column(name)?.str()?;
+        Ok((0..c.len()).map(|i| c.get(i).map(str::to_string)).collect())
+    };
+    let (experiment, probe, reference, kernel, role) = (
+        text("experiment")?,
+        text("probe")?,
+        text("reference")?,
+        text("kernel")?,
+        text("role")?,
+    );
+    let mre = df.column("mre_pct")?.f64()?;
+    let mre: Vec<Option<f64>> = (0..mre.len()).map(|i| mre.get(i)).collect();
+    type Key = (String, String, String, String);
+    let mut groups: std::collections::BTreeMap<Key, Vec<f64>> = Default::default();
+    for i in 0..df.height() {
+        let (Some(m), Some(r)) = (mre[i], role[i].as_deref()) else {
+            continue;
+        };
+        if r == "none" {
+            continue;
+        }
+        let key = |v: &[Option<String>]| v[i].clone().unwrap_or_default();
+        groups
+            .entry((key(&experiment), key(&probe), key(&reference), key(&kernel)))
+            .or_default()
+            .push(m);
+    }
+    let mut out: Vec<(Key, f64, f64, f64, u32)> = groups
+        .into_iter()
+        .map(|(k, v)| {
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (k, mean, min, max, v.len() as u32)
+        })
+        .collect();
+    out.sort_by(|a, b| {
+        (&a.0 .0, &a.0 .1, &a.0 .2)
+            .cmp(&(&b.0 .0, &b.0 .1, &b.0 .2))
+            .then(a.1.total_cmp(&b.1))
+    });
+    let s = |name: &str, f: fn(&Key) -> &String| {
+        Column::new(
+            name.into(),
+            out.iter().map(|r| f(&r.0).clone()).collect::<Vec<String>>(),
         )
-        .group_by([
-            col("experiment"),
-            col("probe"),
-            col("reference"),
-            col("kernel"),
-        ])
-        .agg([
-            col("mre_pct").mean().alias("mre_mean"),
-            col("mre_pct").min().alias("mre_min"),
-            col("mre_pct").max().alias("mre_max"),
-            col("spacing_m").count().alias("spacings"),
-        ])
-        .sort(
-            ["experiment", "probe", "reference", "mre_mean"],
-            Default::default(),
-        )
-        .collect()
+    };
+    let f = |name: &str, g: fn(&(Key, f64, f64, f64, u32)) -> f64| {
+        Column::new(name.into(), out.iter().map(g).collect::<Vec<f64>>())
+    };
+    DataFrame::new_infer_height(vec![
+        s("experiment", |k| &k.0),
+        s("probe", |k| &k.1),
+        s("reference", |k| &k.2),
+        s("kernel", |k| &k.3),
+        f("mre_mean", |r| r.1),
+        f("mre_min", |r| r.2),
+        f("mre_max", |r| r.3),
+        Column::new(
+            "spacings".into(),
+            out.iter().map(|r| r.4).collect::<Vec<u32>>(),
+        ),
+    ])
 }
 
 /// A DataFrame as a Markdown table (floats with two decimals).

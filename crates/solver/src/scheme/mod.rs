@@ -18,7 +18,7 @@ pub mod viscosity;
 
 use crate::scene::{
     AmgReuse, FreeSurfaceGradient, FreeSurfaceKind, FreeSurfacePressure, Numerics,
-    PpePreconditioner, PpeSourceKind, PressureGradientKind, SchemePreset, ShiftingKind,
+    PpePreconditioner, PpeSourceKind, PressureGradientKind, Sampling, SchemePreset, ShiftingKind,
     WallSourceKind,
 };
 use serde::{Deserialize, Serialize};
@@ -111,6 +111,13 @@ pub struct Scheme {
     /// The free-surface particles' pressure gradient (`pressure_gradient`).
     #[serde(default, skip_serializing_if = "is_as_interior")]
     pub free_surface_gradient: FreeSurfaceGradient,
+    /// How the probes reach their sample times (the time loop in `solver`).
+    #[serde(default, skip_serializing_if = "is_land")]
+    pub sampling: Sampling,
+}
+
+fn is_land(s: &Sampling) -> bool {
+    *s == Sampling::Land
 }
 
 fn is_as_interior(g: &FreeSurfaceGradient) -> bool {
@@ -173,6 +180,13 @@ impl Scheme {
                 FreeSurfaceGradient::LiftScaled
             } else {
                 FreeSurfaceGradient::AsInterior
+            }),
+            // Landing steps buy nothing physical (issue 29: 16 % of the
+            // stabilised preset's steps); the paper preset keeps its steps.
+            sampling: n.sampling.unwrap_or(if stabilised {
+                Sampling::Interpolate
+            } else {
+                Sampling::Land
             }),
             // The paper preset keeps the solver its results were made with;
             // the stabilised one takes AMG where it is faster.
