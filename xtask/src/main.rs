@@ -8,7 +8,7 @@
 //!                     [--cpus-per-task C] [--dry-run]
 //!   cargo xtask source-hash
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
-//!   cargo xtask bench [--quick] [--repetitions N] [--no-profile]
+//!   cargo xtask bench [--quick] [--repetitions N] [--no-profile] [--before BIN]
 //!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
 //!   cargo xtask stress [--quick] [--scheme paper|stabilised|both]
 //!   cargo xtask stabilisation [--quick]
@@ -132,6 +132,11 @@ enum Task {
         /// 80k particles, both presets) -> reports/bench/scaling.md.
         #[arg(long)]
         scaling: bool,
+        /// An older build of this binary (xtask or isph-bench) whose runs of
+        /// every case are timed beside this one's: the README's "Before and
+        /// after" table.
+        #[arg(long, value_name = "BIN")]
+        before: Option<PathBuf>,
     },
     /// The efficiency studies (studies/efficiency_*.toml, one case at a time
     /// unless --jobs), then reports/efficiency/.
@@ -336,12 +341,14 @@ fn main() -> ExitCode {
             repetitions,
             no_profile,
             scaling: false,
+            before,
         } => {
             let opts = isph_bench::BenchOptions {
                 repetitions,
                 quick,
                 profile: !no_profile,
                 progress: true,
+                before,
             };
             isph_bench::bench_exit_code(isph_bench::run_bench(&root(), &opts))
         }

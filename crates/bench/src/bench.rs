@@ -23,6 +23,9 @@ pub struct BenchOptions {
     pub profile: bool,
     /// One line per run on stderr.
     pub progress: bool,
+    /// An older bench binary whose runs of every case are timed beside this
+    /// one's, repetition by repetition (`--before PATH`).
+    pub before: Option<PathBuf>,
 }
 
 impl Default for BenchOptions {
@@ -32,6 +35,7 @@ impl Default for BenchOptions {
             quick: false,
             profile: true,
             progress: true,
+            before: None,
         }
     }
 }
@@ -440,6 +444,8 @@ pub struct BenchReport {
     pub wall_s: f64,
     /// Each case's steps by the bound that set dt, per phase (first run).
     pub step_sources: Vec<(String, Vec<crate::child::StepPhase>)>,
+    /// With `--before`: each case's row from the older binary and this one.
+    pub before_after: Vec<(CaseRow, CaseRow)>,
 }
 
 impl BenchReport {
@@ -686,6 +692,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
     let mut skips = Vec::new();
     let mut gate_skips = Vec::new();
     let mut step_sources = Vec::new();
+    let mut before_after = Vec::new();
     for (case, scene) in cases.iter().zip(&scenes) {
         let spec = CaseSpec {
             scene: root.join(&case.scene),
@@ -713,6 +720,29 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         }
         let mre = front_mre(root, case, scene, &runs[0])?;
         rows.push(case_row(case, &runs, mre));
+        if let Some(exe) = &opts.before {
+            let mut before = Vec::new();
+            for rep in 0..reps {
+                let tag = format!("{}-before-{rep}", case.key);
+                let r = crate::child::run_child_of(exe, &spec, &work, &tag, &[], &[])?;
+                if opts.progress {
+                    eprintln!(
+                        "bench: {} before, run {}/{}: {:.2} s, {} steps",
+                        case.key,
+                        rep + 1,
+                        reps,
+                        r.summary.wall_time.total_s,
+                        r.summary.steps
+                    );
+                }
+                before.push(r);
+            }
+            let before_mre = front_mre(root, case, scene, &before[0])?;
+            before_after.push((
+                case_row(case, &before, before_mre),
+                rows.last().unwrap().clone(),
+            ));
+        }
         step_sources.push((case.key.clone(), runs[0].step_phases.clone()));
         // The same case to the end of its reference window, once.
         let auto_end = auto_end_time_s(root, case, scene)?;
@@ -850,6 +880,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         previous_comparisons,
         wall_s: started.elapsed().as_secs_f64(),
         step_sources,
+        before_after,
     };
     let readme = readme(
         root,
@@ -934,6 +965,9 @@ fn readme(
          of the right wall, less the points fixed by the initial condition (at the model's t = 0, \
          matched by construction: the studies' rule, studies/README.md).\n\n",
     );
+    if let Some(exe) = &opts.before {
+        before_after_section(&mut s, exe, &rep.before_after);
+    }
     let _ = writeln!(
         s,
         "## Cases ({reps} repetition{})\n",
@@ -1121,6 +1155,50 @@ fn readme(
 
 /// Where the steps come from: the bound of the time-step rule that set dt,
 /// per phase of the flow.
+/// Each case timed with the older binary and this one in the same run,
+/// repetition by repetition (medians).
+fn before_after_section(s: &mut String, exe: &Path, pairs: &[(CaseRow, CaseRow)]) {
+    let _ = writeln!(
+        s,
+        "## Before and after (`--before {}`)\n\n\
+         Every case run by the older binary and by this one, alternating, in this one bench run \
+         (same machine, same load). *Outside the solve*: the median wall time times (1 - the \
+         solve's share) over particles x steps; *solve*: the median wall time times the solve's \
+         share over the steps. Ratio: after / before.\n",
+        exe.display()
+    );
+    s.push_str(
+        "| case | wall s before | after | ratio | steps before | after | solve ms/step before | after | \
+         outside the solve µs/particle-step before | after | PPE iters/step before | after | \
+         front MRE % before | after |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let solve_ms = |r: &CaseRow| r.wall_median_s * r.share_solve / r.steps.max(1) as f64 * 1e3;
+    let outside_us = |r: &CaseRow| {
+        r.wall_median_s * (1.0 - r.share_solve) / (r.particles * r.steps).max(1) as f64 * 1e6
+    };
+    for (b, a) in pairs {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            a.case,
+            fmt(b.wall_median_s, 2),
+            fmt(a.wall_median_s, 2),
+            fmt(a.wall_median_s / b.wall_median_s, 3),
+            b.steps,
+            a.steps,
+            fmt(solve_ms(b), 2),
+            fmt(solve_ms(a), 2),
+            fmt(outside_us(b), 3),
+            fmt(outside_us(a), 3),
+            fmt(b.ppe_iters_per_step, 1),
+            fmt(a.ppe_iters_per_step, 1),
+            fmt(b.mre_pct, 2),
+            fmt(a.mre_pct, 2)
+        );
+    }
+    s.push('\n');
+}
+
 fn step_sources_section(s: &mut String, sources: &[(String, Vec<crate::child::StepPhase>)]) {
     if sources.is_empty() {
         return;

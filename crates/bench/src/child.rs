@@ -189,6 +189,19 @@ pub fn run_child(
     envs: &[(&str, &str)],
 ) -> Result<ChildResult, String> {
     let exe = std::env::current_exe().map_err(|e| format!("current executable: {e}"))?;
+    run_child_of(&exe, spec, work, tag, prefix, envs)
+}
+
+/// [`run_child`] with another bench binary `exe` (an older build, timed
+/// beside this one: `cargo xtask bench --before`).
+pub fn run_child_of(
+    exe: &Path,
+    spec: &CaseSpec,
+    work: &Path,
+    tag: &str,
+    prefix: &[String],
+    envs: &[(&str, &str)],
+) -> Result<ChildResult, String> {
     std::fs::create_dir_all(work).map_err(|e| format!("{}: {e}", work.display()))?;
     let spec_path = work.join(format!("{tag}.case.json"));
     let out_path = work.join(format!("{tag}.result.json"));
@@ -198,10 +211,10 @@ pub fn run_child(
     let mut cmd = match prefix.split_first() {
         Some((tool, rest)) => {
             let mut c = Command::new(tool);
-            c.args(rest).arg(&exe);
+            c.args(rest).arg(exe);
             c
         }
-        None => Command::new(&exe),
+        None => Command::new(exe),
     };
     cmd.arg(CHILD_ARG).arg(&spec_path).arg(&out_path);
     for (k, v) in envs {

@@ -1,6 +1,6 @@
 //! `isph-bench`: the bench and the efficiency report without xtask.
 //!
-//!   isph-bench bench [--quick] [--repetitions N] [--no-profile]
+//!   isph-bench bench [--quick] [--repetitions N] [--no-profile] [--before BIN]
 //!   isph-bench profile [--quick]      (the profile section alone, to stdout)
 //!   isph-bench efficiency [STUDY ...]
 
@@ -18,7 +18,7 @@ fn main() -> ExitCode {
         return code;
     }
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: isph-bench bench [--quick] [--repetitions N] [--no-profile] | isph-bench profile [--quick] | isph-bench efficiency [STUDY ...]";
+    let usage = "usage: isph-bench bench [--quick] [--repetitions N] [--no-profile] [--before BIN] | isph-bench profile [--quick] | isph-bench efficiency [STUDY ...]";
     match args.first().map(String::as_str) {
         Some("bench") => {
             let mut opts = isph_bench::BenchOptions::default();
@@ -27,6 +27,13 @@ fn main() -> ExitCode {
                 match a.as_str() {
                     "--quick" => opts.quick = true,
                     "--no-profile" => opts.profile = false,
+                    "--before" => match it.next() {
+                        Some(p) => opts.before = Some(PathBuf::from(p)),
+                        None => {
+                            eprintln!("--before needs the path of a bench binary\n{usage}");
+                            return ExitCode::from(2);
+                        }
+                    },
                     "--repetitions" => match it.next().and_then(|n| n.parse().ok()) {
                         Some(n) => opts.repetitions = n,
                         None => {

@@ -447,3 +447,128 @@ pub fn self_convergences(
     }
     out
 }
+
+/// What interpolated sampling changes in one probe of one case (issue 29):
+/// the run that lands on every sample time against its twin that
+/// interpolates, each difference as an RMS over the probe's window, in % of
+/// the range of the interpolating run's series; beside it the difference
+/// between this spacing and the next finer one (both interpolating), which
+/// the sampling change must stay far below.
+#[derive(Clone, Debug)]
+pub struct SamplingEffect {
+    pub experiment: String,
+    /// The variant without its `numerics.sampling` part.
+    pub variant: String,
+    pub kernel: String,
+    pub spacing_m: f64,
+    pub probe: String,
+    pub sampling_pct: f64,
+    /// Largest |land - interpolate| over the window, in the probe's unit.
+    pub sampling_max: f64,
+    /// The first sample time at which |land - interpolate| exceeds 1 % of
+    /// the range (None: never): where two runs part, the flow's own
+    /// sensitivity to its step sequence takes over.
+    pub parts_at_s: Option<f64>,
+    /// (next finer spacing, RMS difference to it in % of the range).
+    pub next_spacing_pct: Option<(f64, f64)>,
+    pub steps_land: usize,
+    pub steps_interpolate: usize,
+}
+
+/// Every pair of cases that differ only in `numerics.sampling` ("land"
+/// against "interpolate", as the preset resolves it), probe by probe.
+pub fn sampling_effects(
+    study: &Study,
+    cases: &[Case],
+    data: &BTreeMap<String, CaseData>,
+) -> Vec<SamplingEffect> {
+    use isph_solver::scene::Sampling;
+    let sampling = |c: &Case| isph_solver::scheme::Scheme::of(&c.scene.numerics).sampling;
+    let rest = |c: &Case| -> String {
+        c.overrides
+            .iter()
+            .filter(|(k, _)| k != "numerics.sampling")
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let twin = |c: &Case, want: Sampling, dr: f64| {
+        cases.iter().find(|o| {
+            o.experiment == c.experiment
+                && o.kernel == c.kernel
+                && o.spacing_m == dr
+                && sampling(o) == want
+                && rest(o) == rest(c)
+                && data.contains_key(&o.id)
+        })
+    };
+    let mut out = Vec::new();
+    for land in cases.iter().filter(|c| sampling(c) == Sampling::Land) {
+        let (Some(ld), Some(interp_case)) = (
+            data.get(&land.id),
+            twin(land, Sampling::Interpolate, land.spacing_m),
+        ) else {
+            continue;
+        };
+        let id = &data[&interp_case.id];
+        // the next finer spacing of the same interpolating variant
+        let finer = cases
+            .iter()
+            .filter(|o| o.experiment == land.experiment && o.spacing_m < land.spacing_m)
+            .map(|o| o.spacing_m)
+            .fold(None, |m: Option<f64>, dr| Some(m.map_or(dr, |m| m.max(dr))))
+            .and_then(|dr| twin(land, Sampling::Interpolate, dr));
+        let exp: &Experiment = &study.experiments[land.experiment];
+        for probe in &exp.probes {
+            let (Some(a), Some(b)) = (series(ld, &probe.name), series(id, &probe.name)) else {
+                continue;
+            };
+            if a.0.len() < 2 || b.0.len() < 2 {
+                continue;
+            }
+            let t_last = a.0.last().unwrap().min(*b.0.last().unwrap());
+            let t_end = probe
+                .window_end(&land.scene)
+                .map_or(t_last, |w| w.min(t_last));
+            let dt = land.scene.probes.sample_interval_s;
+            let grid: Vec<f64> = (0..=(t_end / dt).floor() as usize)
+                .map(|k| k as f64 * dt)
+                .filter(|t| *t <= t_end)
+                .collect();
+            let vals: Vec<f64> = grid.iter().filter_map(|t| interp(&b.0, &b.1, *t)).collect();
+            let range = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                - vals.iter().copied().fold(f64::INFINITY, f64::min);
+            if range.is_nan() || range <= 0.0 {
+                continue;
+            }
+            let sampling_max = grid
+                .iter()
+                .filter_map(|t| Some((interp(&a.0, &a.1, *t)? - interp(&b.0, &b.1, *t)?).abs()))
+                .fold(0.0, f64::max);
+            let parts_at_s = grid.iter().copied().find(|t| {
+                match (interp(&a.0, &a.1, *t), interp(&b.0, &b.1, *t)) {
+                    (Some(x), Some(y)) => (x - y).abs() > 0.01 * range,
+                    _ => false,
+                }
+            });
+            let next_spacing_pct = finer.and_then(|f| {
+                let fs = series(&data[&f.id], &probe.name)?;
+                Some((f.spacing_m, rms_diff(&grid, &b, &fs) / range * 100.0))
+            });
+            out.push(SamplingEffect {
+                experiment: exp.key.clone(),
+                variant: rest(land),
+                kernel: land.kernel.name().to_string(),
+                spacing_m: land.spacing_m,
+                probe: probe.name.clone(),
+                sampling_pct: rms_diff(&grid, &a, &b) / range * 100.0,
+                sampling_max,
+                parts_at_s,
+                next_spacing_pct,
+                steps_land: ld.summary.steps,
+                steps_interpolate: id.summary.steps,
+            });
+        }
+    }
+    out
+}

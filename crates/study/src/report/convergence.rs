@@ -191,3 +191,76 @@ pub(super) fn convergence_section(
     }
     let _ = writeln!(md);
 }
+
+/// Landing against interpolated sampling (`analysis::sampling_effects`),
+/// when the study runs both.
+pub(super) fn sampling_section(ctx: &Ctx, md: &mut String) {
+    let effects = analysis::sampling_effects(ctx.input.study, ctx.input.cases, ctx.input.data);
+    if effects.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "## Sampling: landing steps against interpolated samples\n\n{}\n",
+        text("sampling", &[])
+    );
+    let _ = writeln!(md, "| experiment | variant | kernel | dr (m) | probe | sampling % | largest difference | parts at (s) | next spacing (m) | next spacing % | ratio | steps land | steps interpolate |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut worst: Option<(f64, &analysis::SamplingEffect)> = None;
+    for e in &effects {
+        let (next_dr, next_pct, ratio) = match e.next_spacing_pct {
+            Some((dr, pct)) => (dr.to_string(), f(pct, 3), f(e.sampling_pct / pct, 3)),
+            None => ("–".into(), "–".into(), "–".into()),
+        };
+        if let Some((_, pct)) = e.next_spacing_pct {
+            let r = e.sampling_pct / pct;
+            if worst.is_none_or(|(w, _)| r > w) {
+                worst = Some((r, e));
+            }
+        }
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {:.3e} | {} | {next_dr} | {next_pct} | {ratio} | {} | {} |",
+            e.experiment,
+            variant_label(&e.variant),
+            e.kernel,
+            e.spacing_m,
+            e.probe,
+            f(e.sampling_pct, 3),
+            e.sampling_max,
+            e.parts_at_s.map_or("never".into(), |t| f(t, 3)),
+            e.steps_land,
+            e.steps_interpolate
+        );
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let ratios: Vec<f64> = effects
+        .iter()
+        .filter_map(|e| e.next_spacing_pct.map(|(_, p)| e.sampling_pct / p))
+        .filter(|r| r.is_finite())
+        .collect();
+    let steps: Vec<f64> = effects
+        .iter()
+        .map(|e| e.steps_interpolate as f64 / e.steps_land as f64)
+        .collect();
+    let _ = writeln!(
+        md,
+        "\nOver {} probe series: the sampling change is a median {} of the next spacing's difference{}; interpolating runs take a median {} of the landing runs' steps.\n",
+        effects.len(),
+        f(median(ratios), 3),
+        match worst {
+            Some((r, e)) => format!(
+                " and at most {} ({} {} {} m, {})",
+                f(r, 3),
+                e.experiment,
+                e.kernel,
+                e.spacing_m,
+                e.probe
+            ),
+            None => String::new(),
+        },
+        f(median(steps), 3)
+    );
+}

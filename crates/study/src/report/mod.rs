@@ -209,6 +209,7 @@ pub fn write_report(
     let ec = analysis::error_convergences(input.rows);
     let sc = analysis::self_convergences(study, input.cases, input.data);
     convergence_section(&ctx, &mut md, &ec, &sc);
+    sampling_section(&ctx, &mut md);
     {
         let fig_dir = out_dir.join("figures");
         std::fs::create_dir_all(&fig_dir).map_err(|e| {
