@@ -13,6 +13,9 @@ use crate::team::Team;
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Pair {
     pub j: u32,
+    /// W_ij, in the record's padding (f32: the shift's tensile term and its
+    /// peak-slope test read it instead of recomputing r and the kernel).
+    pub w: f32,
     /// grad_i W_ij.
     pub gx: f64,
     pub gy: f64,
@@ -20,6 +23,9 @@ pub struct Pair {
     /// the Laplacians (paper eq. 7 and 8).
     pub lap: f64,
 }
+
+// The pair lists are the step's largest arrays: W rides in the padding.
+const _: () = assert!(std::mem::size_of::<Pair>() == 32);
 
 /// A periodic box [0, lx) x [0, ly): separations are taken to the nearest
 /// image (both sides at least twice the search radius).
@@ -316,6 +322,7 @@ pub fn pairs_and_density<K: crate::kernel::Kernel>(
                 density += mass[j as usize] * w;
                 out.push(Pair {
                     j,
+                    w: w as f32,
                     gx: f * dx,
                     gy: f * dy,
                     lap: r2 * f / (r2 + eta2),

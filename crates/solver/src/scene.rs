@@ -407,6 +407,17 @@ pub struct Numerics {
     /// only half of g); unset: the preset's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub free_surface_gradient: Option<FreeSurfaceGradient>,
+    /// Skin of the neighbour lists, in h: a search finds every pair within
+    /// the support plus the skin, and its lists serve while no particle has
+    /// moved half the skin (checked before each use, so any skin gives the
+    /// same pairs; only the cost and the sums' order change). Unset: the
+    /// preset's, max(2.2 cfl, 0.5) for the paper preset (its results were
+    /// made with it) and 0.2 for the stabilised one (the predictor moves the
+    /// fastest particle 0.4 h a step, so a search is needed at every r*
+    /// whatever the skin, and a wide one only lengthens every pair pass:
+    /// 2.07 candidates per pair at 0.88 h, 1.21 at 0.2 h).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub neighbour_skin_h: Option<f64>,
     /// How the probes reach their sample times: "land" (a step is cut
     /// short to end on each sample and snapshot time) or "interpolate" (a
     /// sample is linear in time between the probes of the two steps around
@@ -583,6 +594,14 @@ impl Numerics {
         }
     }
 
+    /// The neighbour lists' skin in h: the scene's, else the preset's.
+    pub fn neighbour_skin(&self) -> f64 {
+        self.neighbour_skin_h.unwrap_or(match self.scheme {
+            SchemePreset::Paper => (2.2 * self.cfl_number()).max(0.5),
+            SchemePreset::Stabilised => 0.2,
+        })
+    }
+
     /// The CFL number of the time-step rule: the scene's, else the preset's.
     pub fn cfl_number(&self) -> f64 {
         self.cfl.unwrap_or(match self.scheme {
@@ -689,6 +708,7 @@ impl Default for Numerics {
             wall_source: None,
             free_surface_pressure: None,
             free_surface_gradient: None,
+            neighbour_skin_h: None,
             sampling: None,
             periodic_pressure_level_pa: 0.0,
         }
@@ -1000,6 +1020,11 @@ impl Scene {
             n.cfl_number() > 0.0 && n.cfl_number() <= 1.0,
             "numerics.cfl",
             format!("is {}; allowed: 0 < cfl <= 1", n.cfl_number()),
+        );
+        need(
+            n.neighbour_skin().is_finite() && n.neighbour_skin() > 0.0 && n.neighbour_skin() <= 5.0,
+            "numerics.neighbour_skin_h",
+            format!("is {}; allowed: 0 < skin <= 5 (in h)", n.neighbour_skin()),
         );
         need(
             n.viscous_number > 0.0 && n.viscous_number <= 1.0,

@@ -170,10 +170,9 @@ impl<K: Kernel> Simulation<K> {
         let h = scene.numerics.h_over_dr * dr;
         let layout = geometry::build::<K>(scene, dr, h);
         let gate_present = layout.particles.kind.contains(&ParticleKind::Gate);
-        // The skin must cover the relative displacement of a pair within one
-        // step (2 cfl h at most); checked before each use of the lists, with
-        // a new search where it does not.
-        let skin = (2.2 * scene.numerics.cfl_number()).max(0.5) * h;
+        // Checked before each use of the lists, with a new search where a
+        // particle has moved more than half of it (`Numerics::neighbour_skin`).
+        let skin = scene.numerics.neighbour_skin() * h;
         // The regulariser of the Laplacian and viscous sums, eta = 0.1 h (METHOD.md).
         let eta2 = (0.1 * h) * (0.1 * h);
         Simulation {
@@ -1245,7 +1244,60 @@ mod tests {
     /// dam break (where the fastest particle moves a CFL's worth a step).
     #[test]
     fn reused_candidate_lists_hold_every_pair_within_the_support() {
-        let (_, _, mut sim) = experiment1_at_0_008();
+        let (_, _, sim) = experiment1_at_0_008();
+        reused_lists_hold_every_pair(sim, 30);
+        // The stabilised preset's narrow skin: fewer steps reuse a search,
+        // and those that do still hold every pair.
+        let (mut scene, settings, _) = experiment1_at_0_008();
+        scene.numerics.neighbour_skin_h = Some(0.2);
+        reused_lists_hold_every_pair(Simulation::<CubicSpline>::new(&scene, &settings), 10);
+    }
+
+    /// The pairs and densities at the start are the same (by particle id)
+    /// whatever the skin: the skin changes the candidates, not the pairs.
+    #[test]
+    fn the_skin_changes_the_candidates_not_the_pairs() {
+        let by_id = |skin: f64| {
+            let (mut scene, settings, _) = experiment1_at_0_008();
+            scene.numerics.neighbour_skin_h = Some(skin);
+            let mut sim = Simulation::<CubicSpline>::new(&scene, &settings);
+            sim.sort_and_search();
+            sim.pairs_and_density();
+            let ps = &sim.particles;
+            let candidates: usize = sim.nb.candidates.iter().map(Vec::len).sum();
+            let mut pairs: Vec<(u32, u32)> = Vec::new();
+            let mut rho: Vec<(u32, f64)> = Vec::new();
+            for i in 0..ps.len() {
+                rho.push((ps.id[i], ps.rho[i]));
+                for pr in &sim.nb.pairs[i] {
+                    pairs.push((ps.id[i], ps.id[pr.j as usize]));
+                }
+            }
+            pairs.sort_unstable();
+            rho.sort_by_key(|r| r.0);
+            (pairs, rho, candidates)
+        };
+        let (p_wide, rho_wide, c_wide) = by_id(0.88);
+        let (p_narrow, rho_narrow, c_narrow) = by_id(0.2);
+        assert_eq!(p_wide, p_narrow);
+        assert!(p_wide.len() > 10_000);
+        for (a, b) in rho_wide.iter().zip(&rho_narrow) {
+            assert_eq!(a.0, b.0);
+            assert!(
+                (a.1 - b.1).abs() <= 1e-12 * a.1,
+                "particle {}: {} vs {}",
+                a.0,
+                a.1,
+                b.1
+            );
+        }
+        assert!(
+            c_narrow * 3 < c_wide * 2,
+            "candidates {c_narrow} at 0.2 h against {c_wide} at 0.88 h"
+        );
+    }
+
+    fn reused_lists_hold_every_pair(mut sim: Simulation<CubicSpline>, at_least: usize) {
         sim.sort_and_search();
         let support2 = (CubicSpline::SUPPORT * sim.c.h).powi(2);
         let (mut reused, mut checked) = (0, 0);
@@ -1275,7 +1327,10 @@ mod tests {
                 }
             }
         }
-        assert!(reused >= 30, "lists valid after only {reused} of 150 steps");
+        assert!(
+            reused >= at_least,
+            "lists valid after only {reused} of 150 steps"
+        );
         assert!(checked > 100_000, "{checked} pairs checked");
     }
 }

@@ -80,33 +80,41 @@ pub fn shift<K: Kernel>(
     s.volume
         .extend(ps.mass.iter().zip(&ps.rho).map(|(m, rho)| m / rho));
     let cap = max_dr * c.dr;
-    let (inv_h, alpha) = (1.0 / c.h, K::alpha(c.h));
     let inv_w_dr = 1.0 / K::w(c.dr, c.h);
     let (r_peak, dw_peak) = peak_gradient::<K>(c.h);
-    let r_peak2 = r_peak * r_peak;
+    // W falls with r: a pair inside the peak radius has W above W(r_peak)
+    // (the pair record's W is f32; the test needs no r).
+    let w_peak = K::w(r_peak, c.h) as f32;
     let (kind, x, y, fs, volume) = (&ps.kind, &ps.x, &ps.y, &ps.free_surface, &s.volume);
     let (vx, vy) = (&ps.vx, &ps.vy);
     let (length, top, gap) = (c.tank_length, c.wall_height, 0.5 * c.dr);
+    // One pass over the pairs: grad C, the surface normal and, for the
+    // velocity correction, grad u (applied to the shift once it is known).
     team.for_each_mut(&mut s.delta, 512, |i, out| {
         if kind[i] != ParticleKind::Fluid {
             return;
         }
         let (mut cx, mut cy) = (0.0, 0.0);
         let (mut nx_sum, mut ny_sum) = (0.0, 0.0);
+        // grad u: [du/dx, du/dy, dv/dx, dv/dy]
+        let mut grad_u = [0.0; 4];
         let mut near_surface = fs[i];
         for pr in &pairs[i] {
             let j = pr.j as usize;
-            let (dx, dy) = separation(c.period, x[i] - x[j], y[i] - y[j]);
-            let r2 = dx * dx + dy * dy;
-            let r = r2.sqrt();
             // 1 + R (W_ij / W(dr))^n, n = 4.
-            let ratio = alpha * K::shape(r * inv_h) * inv_w_dr;
+            let ratio = pr.w as f64 * inv_w_dr;
             let ratio2 = ratio * ratio;
             let tensile = 1.0 + TENSILE_R * ratio2 * ratio2;
             let v = volume[j];
-            let (gx, gy) = if r2 < r_peak2 && r2 > 0.0 {
-                let k = dw_peak / r;
-                (k * dx, k * dy)
+            let (gx, gy) = if pr.w > w_peak {
+                let (dx, dy) = separation(c.period, x[i] - x[j], y[i] - y[j]);
+                let r2 = dx * dx + dy * dy;
+                if r2 > 0.0 {
+                    let k = dw_peak / r2.sqrt();
+                    (k * dx, k * dy)
+                } else {
+                    (pr.gx, pr.gy)
+                }
             } else {
                 (pr.gx, pr.gy)
             };
@@ -119,6 +127,14 @@ pub fn shift<K: Kernel>(
             nx_sum += v * pr.gx;
             ny_sum += v * pr.gy;
             near_surface |= fs[j] && kind[j] == ParticleKind::Fluid;
+            if velocity_correction {
+                let (gx, gy) = kernel_correction::corrected(l, i, pr);
+                let (du, dv) = (v * (vx[j] - vx[i]), v * (vy[j] - vy[i]));
+                grad_u[0] += du * gx;
+                grad_u[1] += du * gy;
+                grad_u[2] += dv * gx;
+                grad_u[3] += dv * gy;
+            }
         }
         let d = match diffusion {
             Diffusion::Constant { a } => a * c.h * c.h,
@@ -147,18 +163,11 @@ pub fn shift<K: Kernel>(
         } else {
             boundary::shift_inside_tank(x[i], y[i], (dx, dy), length, top, gap)
         };
-        // Xu et al. (2009), eq. 34: u_i += (grad u)_i . delta r_i, on the
-        // same pairs while they are in cache (it needs delta r_i only).
-        let (mut du, mut dv) = (0.0, 0.0);
-        if velocity_correction {
-            for pr in &pairs[i] {
-                let j = pr.j as usize;
-                let (gx, gy) = kernel_correction::corrected(l, i, pr);
-                let w = volume[j] * (gx * sx + gy * sy);
-                du += (vx[j] - vx[i]) * w;
-                dv += (vy[j] - vy[i]) * w;
-            }
-        }
+        // Xu et al. (2009), eq. 34: u_i += (grad u)_i . delta r_i.
+        let (du, dv) = (
+            grad_u[0] * sx + grad_u[1] * sy,
+            grad_u[2] * sx + grad_u[3] * sy,
+        );
         *out = [sx, sy, du, dv];
     });
     let mut tally = ShiftTally::default();
