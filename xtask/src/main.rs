@@ -7,6 +7,7 @@
 //!   cargo xtask study <name> --slurm [--array-size N] [--partition P] [--time T]
 //!                     [--cpus-per-task C] [--dry-run]
 //!   cargo xtask source-hash
+//!   cargo xtask reports          (which reports are current, which are labelled stale)
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
 //!   cargo xtask bench [--quick] [--repetitions N] [--no-profile] [--before BIN]
 //!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
@@ -117,6 +118,9 @@ enum Task {
     },
     /// Print the solver source hash this binary was built from.
     SourceHash,
+    /// Each committed report's solver hash against this binary's: exit 1 if
+    /// a report written at another solver is not labelled stale at its top.
+    Reports,
     /// The fixed speed bench -> reports/bench/ (exit 1 if flagged against baseline.csv).
     Bench {
         /// One repetition of the dr = 0.008 cases, into reports/bench-quick/.
@@ -279,6 +283,7 @@ fn main() -> ExitCode {
             println!("{}", isph_study::case::solver_source_hash());
             ExitCode::SUCCESS
         }
+        Task::Reports => reports_status(),
         Task::Stress { quick, scheme } => {
             let scheme = match isph_tasks::stress::SchemeChoice::parse(&scheme) {
                 Ok(s) => s,
@@ -447,4 +452,41 @@ fn efficiency(report_only: bool, run: RunArgs) -> ExitCode {
         }
     }
     isph_bench::efficiency::efficiency_exit_code(&root(), &studies)
+}
+
+/// `cargo xtask reports`: one line per committed report.
+fn reports_status() -> ExitCode {
+    use isph_harness::report_status::{report_files, status, Status};
+    let current = isph_study::case::solver_source_hash();
+    let root = root();
+    let mut unlabelled = 0;
+    println!("solver source hash {current}");
+    for path in report_files(&root.join("reports")) {
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        let shown = path
+            .strip_prefix(&root)
+            .unwrap_or(&path)
+            .display()
+            .to_string();
+        let line = match status(&text, current) {
+            Status::Current => "current".to_string(),
+            Status::LabelledStale { written_at } => {
+                format!("stale, labelled (written at {written_at})")
+            }
+            Status::Unlabelled { written_at } => {
+                unlabelled += 1;
+                format!("STALE, NOT LABELLED (written at {written_at}): regenerate it or put a \"> **Stale\" banner at its top")
+            }
+            Status::NoHash => "names no solver source hash".to_string(),
+        };
+        println!("{shown}: {line}");
+    }
+    if unlabelled > 0 {
+        eprintln!("{unlabelled} report(s) written at another solver without a stale label");
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
 }

@@ -1161,8 +1161,8 @@ fn before_after_section(s: &mut String, exe: &Path, pairs: &[(CaseRow, CaseRow)]
     let _ = writeln!(
         s,
         "## Before and after (`--before {}`)\n\n\
-         Every case run by the older binary and by this one, alternating, in this one bench run \
-         (same machine, same load). *Outside the solve*: the median wall time times (1 - the \
+         Every case run by this binary, then by the older one, in this one bench run (same \
+         machine, same repetitions, one child process at a time). *Outside the solve*: the median wall time times (1 - the \
          solve's share) over particles x steps; *solve*: the median wall time times the solve's \
          share over the steps. Ratio: after / before.\n",
         exe.display()

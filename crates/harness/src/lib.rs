@@ -14,4 +14,5 @@ pub mod machine;
 pub mod metrics;
 pub mod plots;
 pub mod reference;
+pub mod report_status;
 pub mod testing;

@@ -267,11 +267,12 @@ pub(super) fn write_report(
     let _ = writeln!(md, "## Reproducibility\n");
     let _ = writeln!(
         md,
-        "- solver: `{}`\n- configuration hash (FNV-1a 64 of every case's scene, spacing, kernel, end time): `{h:016x}`\n\
+        "- solver: `{}`, solver source hash `{}` (built into the binary that ran)\n- configuration hash (FNV-1a 64 of every case's scene, spacing, kernel, end time): `{h:016x}`\n\
          - machine: {}\n- rayon threads per run: {}; {} cases, total wall time {} s\n\
          - runs are bit-identical whatever the thread count (solver design, checked by the solver's tests); \
          per-case hashes are in `stress.csv` (`config_hash_lo32`).\n",
         isph_solver::SOLVER_VERSION,
+        isph_solver::source::source_hash_hex(),
         machine(),
         threads.iter().max().copied().unwrap_or(0),
         done.len(),
