@@ -224,7 +224,7 @@ pub fn section(
         let _ = writeln!(md, "\n† the case ended before its end time (see Failed cases); measured over the part it reached.\n");
 
         // ---- figures: one per variant and kernel, full record and impact
-        for (vi, v) in vars.iter().enumerate() {
+        for v in vars.iter() {
             for k in &study.kernels {
                 let mut full = Panel {
                     title: format!(
@@ -242,6 +242,8 @@ pub fn section(
                     y_desc: vu.into(),
                     ..Default::default()
                 };
+                // Raw signals faint and first (behind), filtered ones on top.
+                let mut filtered = Vec::new();
                 for (ci, dr) in spacings.iter().enumerate() {
                     let Some(d) = case(ei, v, *k, *dr).and_then(|c| input.data.get(&c.id)) else {
                         continue;
@@ -253,11 +255,11 @@ pub fn section(
                     full.lines.push(Line {
                         label: format!("dr = {dr} m, raw"),
                         pts: mt.iter().copied().zip(mv.iter().copied()).collect(),
-                        color: color(ci),
+                        color: faint(color(ci)),
                         width: 1,
                         dots: false,
                     });
-                    full.lines.push(Line {
+                    filtered.push(Line {
                         label: format!("dr = {dr} m, filtered (width {})", spec.filter_width),
                         pts: ft.into_iter().zip(fv).collect(),
                         color: color(ci),
@@ -268,6 +270,7 @@ pub fn section(
                 if full.lines.is_empty() {
                     continue;
                 }
+                full.lines.append(&mut filtered);
                 let (rft, rfv) = filtered_grid(&r.t, &r.v, set.filter_width);
                 full.lines.push(Line {
                     label: format!("{} filtered alike", r.name),
@@ -298,14 +301,10 @@ pub fn section(
                 for p in &mut zoom.points {
                     p.pts.retain(|q| q.0 >= za && q.0 <= zb);
                 }
-                let vtag = if v.is_empty() {
-                    String::new()
-                } else {
-                    format!("_v{vi}")
-                };
+                let vtag = crate::report::variant_file_tag(v);
                 let name = format!("pressure_{}_{}_{}{vtag}.png", exp.key, r.name, k.name());
                 plots::line_panels(&fig_dir.join(&name), &[full, zoom], (900, 560))?;
-                let _ = writeln!(md, "![pressure](figures/{name})\n\n*{} against {tu}, {} kernel, {}: every spacing raw (thin) and filtered (thick, moving average of width {}); black dots the measured points of `{}`, the thick black line the same filtered alike. Right: the impact. The axis stops at 1.6 times the measured peak: raw spikes above it are cut off in the figure (the table has their values).*\n", vu, k.name(), variant_label(v), spec.filter_width, r.name);
+                let _ = writeln!(md, "![pressure](figures/{name})\n\n*{} against {tu}, {} kernel, {}: every spacing raw (thin, faint, behind) and filtered (thick, moving average of width {}); black dots the measured points of `{}`, the thick black line the same filtered alike. Right: the impact. The axis stops at 1.6 times the measured peak: raw spikes above it are cut off in the figure (the table has their values).*\n", vu, k.name(), variant_label(v), spec.filter_width, r.name);
             }
         }
 
@@ -426,4 +425,11 @@ pub fn section(
         let _ = writeln!(md);
     }
     Ok(())
+}
+
+/// A colour 70 % of the way to white: a raw signal drawn behind its
+/// filtered one in the same hue.
+fn faint(c: plots::RGBColor) -> plots::RGBColor {
+    let f = |v: u8| (v as f64 + 0.7 * (255.0 - v as f64)).round() as u8;
+    plots::RGBColor(f(c.0), f(c.1), f(c.2))
 }

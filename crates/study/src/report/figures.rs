@@ -100,11 +100,7 @@ pub(super) fn figures(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let study = ctx.input.study;
     let kt = table_kernel(study);
-    let vtag = if variant.is_empty() {
-        String::new()
-    } else {
-        format!("_v{:08x}", crate::case::fnv1a64(variant.as_bytes()) as u32)
-    };
+    let vtag = variant_file_tag(variant);
     let fig_dir = ctx.out_dir.join("figures");
     std::fs::create_dir_all(&fig_dir).map_err(|e| {
         format!(

@@ -125,6 +125,26 @@ pub(super) fn variant_label(v: &str) -> String {
     }
 }
 
+/// A variant as a part of a figure's file name, by what it sets (e.g.
+/// `numerics.scheme="stabilised"` -> "_scheme-stabilised"; "" for none):
+/// a reader of the folder sees which figure is which.
+pub fn variant_file_tag(v: &str) -> String {
+    let mut tag = String::new();
+    for part in v.split(", ").filter(|p| !p.is_empty()) {
+        let (key, value) = part.split_once('=').unwrap_or((part, ""));
+        let key = key.strip_prefix("numerics.").unwrap_or(key);
+        tag.push('_');
+        for c in format!("{key}-{value}").chars() {
+            match c {
+                'a'..='z' | 'A'..='Z' | '0'..='9' | '.' | '-' => tag.push(c.to_ascii_lowercase()),
+                '"' | '\'' | ' ' => {}
+                _ => tag.push('-'),
+            }
+        }
+    }
+    tag
+}
+
 /// " (variant)" after an experiment's key, or nothing.
 pub(super) fn variant_suffix(v: &str) -> String {
     if v.is_empty() {
@@ -228,4 +248,26 @@ pub fn write_report(
     let path = out_dir.join("README.md");
     isph_io::write_atomic(&path, md.as_bytes())?;
     Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn figure_files_are_named_by_what_their_variant_sets() {
+        assert_eq!(variant_file_tag(""), "");
+        assert_eq!(
+            variant_file_tag("numerics.scheme=\"stabilised\""),
+            "_scheme-stabilised"
+        );
+        assert_eq!(
+            variant_file_tag("numerics.sampling=\"land\", numerics.scheme=\"stabilised\""),
+            "_sampling-land_scheme-stabilised"
+        );
+        assert_eq!(
+            variant_file_tag("fluid.density=998.2"),
+            "_fluid.density-998.2"
+        );
+    }
 }
