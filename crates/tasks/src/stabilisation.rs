@@ -336,9 +336,15 @@ pub fn read_front_reference(path: &Path, scene: &Scene) -> Result<Vec<(f64, f64)
 
 pub use isph_harness::metrics::mre_pct_of_points as mre_pct;
 
-/// The snapshot at `t` (within 1 us; snapshots land exactly on their times).
+/// The snapshot written for time `t`: the first at or after it, at most
+/// 5 ms after (a run that lands writes it at t exactly; one that
+/// interpolates its samples, `numerics.sampling = "interpolate"`, at the
+/// first step past t, a fraction of a millisecond later here).
 fn snapshot_at(snaps: &[Snapshot], t: f64) -> Option<&Snapshot> {
-    snaps.iter().find(|s| (s.t_s - t).abs() < 1e-6)
+    snaps
+        .iter()
+        .filter(|s| s.t_s >= t - 1e-6 && s.t_s <= t + 5e-3)
+        .min_by(|a, b| a.t_s.total_cmp(&b.t_s))
 }
 
 // ---------------------------------------------------------------------------
@@ -1414,6 +1420,31 @@ fn snapshot_figure(
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_snapshot_is_found_at_its_time_or_the_first_step_past_it() {
+        let at = |t: f64| Snapshot {
+            t_s: t,
+            id: vec![],
+            kind: vec![],
+            x: vec![],
+            y: vec![],
+            vx: vec![],
+            vy: vec![],
+            pressure: vec![],
+            density: vec![],
+            free_surface: vec![],
+        };
+        let landed = [at(0.2), at(0.3)];
+        assert_eq!(snapshot_at(&landed, 0.3).map(|s| s.t_s), Some(0.3));
+        // interpolated sampling: written at the first step past the time
+        let past = [at(0.20031), at(0.30042)];
+        assert_eq!(snapshot_at(&past, 0.3).map(|s| s.t_s), Some(0.30042));
+        assert_eq!(snapshot_at(&past, 0.2).map(|s| s.t_s), Some(0.20031));
+        // never one from before the time, nor one far after it
+        assert!(snapshot_at(&[at(0.29)], 0.3).is_none());
+        assert!(snapshot_at(&[at(0.31)], 0.3).is_none());
+    }
     use super::*;
 
     #[test]
