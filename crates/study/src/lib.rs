@@ -14,7 +14,6 @@ pub mod metrics;
 pub mod nightly;
 pub mod plots;
 pub mod pressure;
-pub mod pressure_report;
 pub mod reference;
 pub mod report;
 pub mod results;

@@ -7,6 +7,7 @@
 
 mod convergence;
 mod figures;
+mod pressure_section;
 mod setup;
 mod tables;
 
@@ -238,7 +239,7 @@ pub fn write_report(
                 fig_dir.display()
             )
         })?;
-        crate::pressure_report::section(input, &fig_dir, &mut md)?;
+        pressure_section::section(input, &fig_dir, &mut md)?;
     }
     all_figures(&ctx, &mut md)?;
     kernel_ranking(&ctx, &mut md);

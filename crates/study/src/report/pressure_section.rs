@@ -1,15 +1,16 @@
 //! The report's wall-pressure section: for every probe scored against a
 //! pressure reference, the impact measures of every case beside the
-//! reference's own, the figure of the signals (raw thin, filtered thick)
+//! reference's own, the figure of the signals (raw faint and behind,
+//! filtered on top)
 //! and the model's convergence to itself for the peak, the arrival and the
 //! plateau mean.
 
+use super::{variant_file_tag, ReportInput};
 use crate::analysis::{model_in_reference_units, ResultRow};
 use crate::case::Case;
 use crate::convergence::{gci, in_asymptotic_range, Gci, GciFailure};
 use crate::plots::{self, color, Line, Marker, Panel, Points};
 use crate::pressure::{filtered_grid, PressureMeasures};
-use crate::report::ReportInput;
 use crate::spec::{Experiment, ProbeSpec, Reference, Study};
 use isph_solver::KernelKind;
 use std::fmt::Write as _;
@@ -301,7 +302,7 @@ pub fn section(
                 for p in &mut zoom.points {
                     p.pts.retain(|q| q.0 >= za && q.0 <= zb);
                 }
-                let vtag = crate::report::variant_file_tag(v);
+                let vtag = variant_file_tag(v);
                 let name = format!("pressure_{}_{}_{}{vtag}.png", exp.key, r.name, k.name());
                 plots::line_panels(&fig_dir.join(&name), &[full, zoom], (900, 560))?;
                 let _ = writeln!(md, "![pressure](figures/{name})\n\n*{} against {tu}, {} kernel, {}: every spacing raw (thin, faint, behind) and filtered (thick, moving average of width {}); black dots the measured points of `{}`, the thick black line the same filtered alike. Right: the impact. The axis stops at 1.6 times the measured peak: raw spikes above it are cut off in the figure (the table has their values).*\n", vu, k.name(), variant_label(v), spec.filter_width, r.name);
