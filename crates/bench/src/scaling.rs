@@ -13,51 +13,70 @@ use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// A scheme variant of the table.
-struct Variant {
-    name: &'static str,
-    overrides: &'static [&'static str],
+/// `studies/scaling.toml`: the scaling report's cases (data, not Rust).
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScalingPlan {
+    pub description: String,
+    /// Relative to `studies/`.
+    pub scene: String,
+    pub kernel: KernelKind,
+    #[serde(rename = "variant", default)]
+    pub variants: Vec<Variant>,
+    #[serde(rename = "spacing", default)]
+    pub spacings: Vec<SpacingCase>,
 }
 
-const VARIANTS: [Variant; 4] = [
-    Variant {
-        name: "paper (SSOR)",
-        overrides: &["numerics.scheme=\"paper\""],
-    },
-    Variant {
-        name: "paper (AMG)",
-        overrides: &[
-            "numerics.scheme=\"paper\"",
-            "numerics.ppe_preconditioner=\"amg\"",
-        ],
-    },
-    Variant {
-        name: "stabilised (auto: SSOR < 10,000 unknowns <= AMG)",
-        overrides: &["numerics.scheme=\"stabilised\""],
-    },
-    Variant {
-        name: "stabilised, AMG rebuilt every step",
-        overrides: &[
-            "numerics.scheme=\"stabilised\"",
-            "numerics.ppe_amg_reuse=\"none\"",
-        ],
-    },
-];
+/// A scheme variant of the table: scene overrides, `key=value`.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    pub name: String,
+    pub overrides: Vec<String>,
+}
 
-/// Spacings (m) and end times (s): to t = 0.05 s down to dr = 0.0015 m (the
-/// issue's table), 0.015 s below (the paper preset faults at t = 0.019 s at
-/// dr = 0.00075 m).
-const FULL: [(f64, f64); 8] = [
-    (0.008, 0.05),
-    (0.006, 0.05),
-    (0.004, 0.05),
-    (0.003, 0.05),
-    (0.002, 0.05),
-    (0.0015, 0.05),
-    (0.001, 0.015),
-    (0.00075, 0.015),
-];
-const QUICK: [(f64, f64); 3] = [(0.008, 0.05), (0.006, 0.05), (0.004, 0.05)];
+/// One spacing and the time it runs to; `quick` ones make `--quick`.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpacingCase {
+    pub spacing_m: f64,
+    pub end_time_s: f64,
+    #[serde(default)]
+    pub quick: bool,
+}
+
+/// Read and check `studies/scaling.toml`; an error names the file and the
+/// field.
+pub fn load_plan(root: &Path) -> Result<ScalingPlan, String> {
+    let path = root.join("studies/scaling.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    parse_plan(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn parse_plan(text: &str) -> Result<ScalingPlan, String> {
+    let plan: ScalingPlan = toml::from_str(text).map_err(|e| e.to_string())?;
+    if plan.variants.is_empty() {
+        return Err("no [[variant]]: at least one is needed".into());
+    }
+    if plan.spacings.is_empty() {
+        return Err("no [[spacing]]: at least one is needed".into());
+    }
+    for (k, c) in plan.spacings.iter().enumerate() {
+        if !(c.spacing_m.is_finite() && c.spacing_m > 0.0) {
+            return Err(format!(
+                "spacing[{k}].spacing_m is {}; allowed: > 0 (m)",
+                c.spacing_m
+            ));
+        }
+        if !(c.end_time_s.is_finite() && c.end_time_s > 0.0) {
+            return Err(format!(
+                "spacing[{k}].end_time_s is {}; allowed: > 0 (s)",
+                c.end_time_s
+            ));
+        }
+    }
+    Ok(plan)
+}
 
 /// One measured case.
 pub struct ScalingRow {
@@ -107,28 +126,29 @@ pub fn run_scaling(
     quick: bool,
     repetitions: usize,
 ) -> Result<Vec<ScalingRow>, String> {
+    let plan = load_plan(root)?;
     let out = root.join("reports/bench");
     let work = out.join("scaling-work");
-    let scene = root.join("studies/scenes/koshizuka_oka_1996.toml");
+    let scene = root.join("studies").join(&plan.scene);
     let load_before = crate::bench::loadavg();
     let started = isph_harness::date::utc_now();
-    let spacings: &[(f64, f64)] = if quick { &QUICK } else { &FULL };
     let mut rows = Vec::new();
-    for &(dr, end) in spacings {
-        for v in &VARIANTS {
+    for c in plan.spacings.iter().filter(|c| c.quick || !quick) {
+        let (dr, end) = (c.spacing_m, c.end_time_s);
+        for v in &plan.variants {
             let spec = CaseSpec {
                 scene: scene.clone(),
                 spacing_m: dr,
-                kernel: KernelKind::Cubic,
+                kernel: plan.kernel,
                 end_time_s: Some(end),
-                overrides: v.overrides.iter().map(|s| s.to_string()).collect(),
+                overrides: v.overrides.clone(),
             };
             let mut runs = Vec::new();
             for rep in 0..repetitions.max(1) {
                 let tag = format!("scaling-{dr}-{}-{rep}", v.name.split(' ').next().unwrap());
                 runs.push(run_child(&spec, &work, &tag, &[], &[])?);
             }
-            let r = row(v.name, dr, end, &runs);
+            let r = row(&v.name, dr, end, &runs);
             eprintln!(
                 "scaling: {} dr {dr}: {} particles, {} steps, {:.2} s, {:.3} us/particle-step, {:.1} PPE its/step",
                 v.name, r.particles, r.steps, r.wall_s, r.us_per_particle_step, r.ppe_iterations
@@ -138,8 +158,8 @@ pub fn run_scaling(
     }
     let _ = std::fs::remove_dir_all(&work);
     std::fs::create_dir_all(out.join("figures")).map_err(|e| format!("{}: {e}", out.display()))?;
-    figure(&out.join("figures/scaling.png"), &rows)?;
-    let md = markdown(&rows, &started, &load_before, repetitions, root);
+    figure(&out.join("figures/scaling.png"), &rows, &plan.variants)?;
+    let md = markdown(&rows, &plan, &started, &load_before, repetitions, root);
     isph_io::write_atomic(&out.join("scaling.md"), md.as_bytes()).map_err(|e| e.to_string())?;
     isph_io::write_atomic(&out.join("scaling.csv"), csv(&rows).as_bytes())
         .map_err(|e| e.to_string())?;
@@ -177,6 +197,7 @@ fn loglog_slope(points: &[(f64, f64)]) -> f64 {
 
 fn markdown(
     rows: &[ScalingRow],
+    plan: &ScalingPlan,
     started: &str,
     load: &str,
     repetitions: usize,
@@ -193,7 +214,10 @@ fn markdown(
     );
     let _ = writeln!(
         s,
-        "Experiment 1 (`koshizuka_oka_1996.toml`), cubic spline, from rest to t = 0.05 s (dr >= 0.0015 m) or 0.015 s (finer: the paper preset faults at t = 0.019 s at dr = 0.00075 m, reports/stress), the solver's default threads. Each case runs in its own process (peak memory = its VmHWM). Time: the step loop's wall time (`summary.json` `wall_time.total_s`); per particle-step: divided by steps x all particles (fluid, wall, dummy). PPE iterations: BiCGSTAB iterations per step, mean. Variants: the paper preset (SSOR-BiCGSTAB, as the paper's results were made), the paper preset with the AMG preconditioner (`numerics.ppe_preconditioner = \"amg\"`: the preconditioner alone), the stabilised preset (preconditioner `auto`: SSOR below 10,000 unknowns, AMG from there, with `numerics.ppe_amg_reuse = \"hierarchy\"`: a full AMG set-up at most every 10 steps, the steps between keeping its coarse levels, each row finding its aggregate by particle id, and replacing only the fine matrix; `summary.json` counts `ppe_amg_setups` and `ppe_amg_reuses`), and the stabilised preset with `numerics.ppe_amg_reuse = \"none\"` (a new hierarchy every step, the stabilised preset's earlier default; the same runs as the row above where SSOR is taken). The first 0.05 s is the column starting to fall: the systems are the hydrostatic-like ones of the start, so read the iteration counts as those of that phase.\n"
+        "Experiment 1 (`{}`), cubic spline, from rest to t = 0.05 s (dr >= 0.0015 m) or 0.015 s (finer: the paper preset faults at t = 0.019 s at dr = 0.00075 m, reports/stress), the solver's default threads. Each case runs in its own process (peak memory = its VmHWM). Time: the step loop's wall time (`summary.json` `wall_time.total_s`); per particle-step: divided by steps x all particles (fluid, wall, dummy). PPE iterations: BiCGSTAB iterations per step, mean. Variants: the paper preset (SSOR-BiCGSTAB, as the paper's results were made), the paper preset with the AMG preconditioner (`numerics.ppe_preconditioner = \"amg\"`: the preconditioner alone), the stabilised preset (preconditioner `auto`: SSOR below 10,000 unknowns, AMG from there, with `numerics.ppe_amg_reuse = \"hierarchy\"`: a full AMG set-up at most every 10 steps, the steps between keeping its coarse levels, each row finding its aggregate by particle id, and replacing only the fine matrix; `summary.json` counts `ppe_amg_setups` and `ppe_amg_reuses`), and the stabilised preset with `numerics.ppe_amg_reuse = \"none\"` (a new hierarchy every step, the stabilised preset's earlier default; the same runs as the row above where SSOR is taken). The first 0.05 s is the column starting to fall: the systems are the hydrostatic-like ones of the start, so read the iteration counts as those of that phase.\n",
+        Path::new(&plan.scene)
+            .file_name()
+            .map_or(plan.scene.clone(), |n| n.to_string_lossy().to_string())
     );
     let _ = writeln!(s, "| variant | dr (m) | t end (s) | particles | steps | wall s | us / step | us / particle-step | PPE its / step | solve share | peak RSS MB | fault |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -224,7 +248,7 @@ fn markdown(
         "| variant | us / particle-step vs N | PPE its / step vs N | peak memory vs N | PPE its at dr 0.0015 / at dr 0.006 | at dr 0.00075 / at dr 0.006 |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|");
-    for v in &VARIANTS {
+    for v in &plan.variants {
         let mine: Vec<&ScalingRow> = rows.iter().filter(|r| r.variant == v.name).collect();
         let pts = |f: &Measure| -> Vec<(f64, f64)> {
             mine.iter().map(|r| (r.particles as f64, f(r))).collect()
@@ -266,7 +290,7 @@ const COLORS: [RGBColor; 4] = [
     RGBColor(214, 39, 40),
 ];
 
-fn figure(path: &Path, rows: &[ScalingRow]) -> Result<(), String> {
+fn figure(path: &Path, rows: &[ScalingRow], variants: &[Variant]) -> Result<(), String> {
     isph_harness::plots::register_fonts();
     let tmp = path.with_extension("tmp.png");
     let panels: [(&str, &Measure); 4] = [
@@ -313,17 +337,17 @@ fn figure(path: &Path, rows: &[ScalingRow]) -> Result<(), String> {
                 })
                 .label_style(("sans-serif", 14))
                 .draw()?;
-            for (k, v) in VARIANTS.iter().enumerate() {
+            for (k, v) in variants.iter().enumerate() {
                 let pts: Vec<(f64, f64)> = rows
                     .iter()
                     .filter(|r| r.variant == v.name)
                     .map(|r| (r.particles as f64, f(r)))
                     .filter(|p| p.1 > 0.0 && p.1.is_finite())
                     .collect();
-                let c = COLORS[k];
+                let c = COLORS[k % COLORS.len()];
                 chart
                     .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
-                    .label(v.name)
+                    .label(v.name.as_str())
                     .legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
                     });
@@ -350,6 +374,87 @@ fn figure(path: &Path, rows: &[ScalingRow]) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The shipped file gives the cases the report was made with when they
+    /// were Rust constants.
+    #[test]
+    fn the_shipped_scaling_file_gives_the_old_cases() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let plan = load_plan(&root).unwrap();
+        assert_eq!(plan.kernel, KernelKind::Cubic);
+        assert!(root.join("studies").join(&plan.scene).is_file());
+        let names: Vec<&str> = plan.variants.iter().map(|v| v.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "paper (SSOR)",
+                "paper (AMG)",
+                "stabilised (auto: SSOR < 10,000 unknowns <= AMG)",
+                "stabilised, AMG rebuilt every step"
+            ]
+        );
+        assert_eq!(
+            plan.variants[1].overrides,
+            [
+                "numerics.scheme=\"paper\"",
+                "numerics.ppe_preconditioner=\"amg\""
+            ]
+        );
+        assert_eq!(
+            plan.variants[3].overrides,
+            [
+                "numerics.scheme=\"stabilised\"",
+                "numerics.ppe_amg_reuse=\"none\""
+            ]
+        );
+        let full: Vec<(f64, f64)> = plan
+            .spacings
+            .iter()
+            .map(|c| (c.spacing_m, c.end_time_s))
+            .collect();
+        assert_eq!(
+            full,
+            [
+                (0.008, 0.05),
+                (0.006, 0.05),
+                (0.004, 0.05),
+                (0.003, 0.05),
+                (0.002, 0.05),
+                (0.0015, 0.05),
+                (0.001, 0.015),
+                (0.00075, 0.015)
+            ]
+        );
+        let quick: Vec<f64> = plan
+            .spacings
+            .iter()
+            .filter(|c| c.quick)
+            .map(|c| c.spacing_m)
+            .collect();
+        assert_eq!(quick, [0.008, 0.006, 0.004]);
+    }
+
+    #[test]
+    fn scaling_file_errors_name_the_field() {
+        let base = "description = \"x\"\nscene = \"s.toml\"\nkernel = \"cubic\"\n[[variant]]\nname = \"v\"\noverrides = []\n";
+        let e = parse_plan(&format!(
+            "{base}[[spacing]]\nspacing_m = -1.0\nend_time_s = 0.05\n"
+        ))
+        .unwrap_err();
+        assert!(
+            e.contains("spacing[0].spacing_m") && e.contains("> 0"),
+            "{e}"
+        );
+        let e = parse_plan(base).unwrap_err();
+        assert!(e.contains("[[spacing]]"), "{e}");
+        let e = parse_plan(&format!(
+            "{base}[[spacing]]\nspacing_m = 0.01\nend_time_s = 0.05\nquik = true\n"
+        ))
+        .unwrap_err();
+        assert!(e.contains("quik"), "{e}");
+        let e = parse_plan(&base.replace("cubic", "cubicc")).unwrap_err();
+        assert!(e.contains("cubicc") || e.contains("kernel"), "{e}");
+    }
 
     #[test]
     fn loglog_slope_recovers_a_power_law() {
