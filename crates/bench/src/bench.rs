@@ -8,6 +8,7 @@ use crate::stats::{self, Comparison, THRESHOLDS};
 use isph_harness::case_file::{CaseFile, RawReference};
 use isph_harness::csv::parse_table;
 use isph_harness::error::InputError;
+use isph_harness::format::fixed as fmt;
 use isph_harness::reference::RefTable;
 use isph_solver::KernelKind;
 use std::fmt::Write as _;
@@ -900,14 +901,6 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         eprintln!("bench: load average at end {}", report.loadavg_end);
     }
     Ok(report)
-}
-
-fn fmt(x: f64, digits: usize) -> String {
-    if x.is_finite() {
-        format!("{x:.digits$}")
-    } else {
-        "–".into()
-    }
 }
 
 fn pct(x: f64) -> String {

@@ -8,6 +8,7 @@
 
 use crate::stats;
 use isph_harness::csv::parse_table;
+use isph_harness::format::fixed as f;
 use isph_harness::plots::register_fonts;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -423,14 +424,6 @@ fn figure(path: &Path, exp: &str, points: &[&Point], studies: &[&str]) -> Result
     })();
     r.map_err(|e| format!("{}: {e}", path.display()))?;
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
-}
-
-fn f(x: f64, d: usize) -> String {
-    if x.is_finite() {
-        format!("{x:.d$}")
-    } else {
-        "–".into()
-    }
 }
 
 /// Read the studies, write reports/efficiency/README.md and its figures.

@@ -9,6 +9,7 @@ pub mod case_file;
 pub mod csv;
 pub mod date;
 pub mod error;
+pub mod format;
 pub mod hash;
 pub mod machine;
 pub mod metrics;

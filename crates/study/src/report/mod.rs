@@ -46,16 +46,7 @@ pub struct ReportInput<'a> {
 }
 
 pub(super) fn f(v: f64, prec: usize) -> String {
-    if v.is_finite() {
-        let s = format!("{v:.prec$}");
-        // no "-0.00"
-        match s.strip_prefix('-') {
-            Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
-            _ => s,
-        }
-    } else {
-        "–".into()
-    }
+    isph_harness::format::fixed_unsigned_zero(v, prec)
 }
 
 pub(super) fn fo(v: Option<f64>, prec: usize) -> String {

@@ -12,17 +12,10 @@ use crate::convergence::{gci, in_asymptotic_range, Gci, GciFailure};
 use crate::plots::{self, color, Line, Marker, Panel, Points};
 use crate::pressure::{filtered_grid, PressureMeasures};
 use crate::spec::{Experiment, ProbeSpec, Reference, Study};
+use isph_harness::format::fixed as f;
 use isph_solver::KernelKind;
 use std::fmt::Write as _;
 use std::path::Path;
-
-fn f(v: f64, prec: usize) -> String {
-    if v.is_finite() {
-        format!("{v:.prec$}")
-    } else {
-        "–".into()
-    }
-}
 
 /// Variants in the order of the study's cases (the sweep's own order).
 fn variants(cases: &[Case]) -> Vec<String> {
