@@ -124,9 +124,15 @@ pub fn output_dir(root: &Path, name: &str, quick: bool) -> PathBuf {
 }
 
 /// Files of `studies/` that are not study files: the nightly thresholds, the
-/// input of `cargo xtask stabilisation`, the bench's fixed cases and the
-/// stress task's cases.
-pub const NOT_STUDIES: &[&str] = &["nightly_thresholds", "stabilisation", "bench", "stress"];
+/// input of `cargo xtask stabilisation`, the bench's fixed cases, the
+/// stress task's cases and the scaling report's (`scaling.toml`).
+pub const NOT_STUDIES: &[&str] = &[
+    "nightly_thresholds",
+    "stabilisation",
+    "bench",
+    "stress",
+    "scaling",
+];
 
 fn available_studies(root: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(root.join("studies"))
