@@ -5,7 +5,7 @@ use crate::case::Case;
 use crate::convergence::{gci, loglog_slope, pairwise_order, Gci, GciFailure};
 use crate::metrics::{error_metrics, interp, paired};
 use crate::pressure::{filtered_nrmse, measures, PressureMeasures};
-use crate::spec::{Experiment, Reference, Study};
+use crate::spec::{Experiment, ProbeSpec, Reference, Study};
 use crate::store::CaseData;
 use isph_solver::Scene;
 use std::collections::BTreeMap;
@@ -323,6 +323,27 @@ pub struct SelfConvergence {
 /// A time series: (times, values).
 type Series = (Vec<f64>, Vec<f64>);
 
+/// The sample times of a probe's comparison window: multiples of the
+/// scene's sample interval up to the window's end or `t_last`, whichever
+/// comes first (returned too).
+fn window_grid(probe: &ProbeSpec, scene: &Scene, t_last: f64) -> (f64, Vec<f64>) {
+    let t_end = probe.window_end(scene).map_or(t_last, |w| w.min(t_last));
+    let dt = scene.probes.sample_interval_s;
+    let n = (t_end / dt).floor() as usize;
+    let grid = (0..=n)
+        .map(|k| k as f64 * dt)
+        .filter(|t| *t <= t_end)
+        .collect();
+    (t_end, grid)
+}
+
+/// Max minus min of a series interpolated onto `grid` (NaN if empty).
+fn range_on(grid: &[f64], s: &Series) -> f64 {
+    let vals: Vec<f64> = grid.iter().filter_map(|t| interp(&s.0, &s.1, *t)).collect();
+    vals.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - vals.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
 fn rms_diff(grid: &[f64], a: &Series, b: &Series) -> f64 {
     let mut s = 0.0;
     let mut n = 0usize;
@@ -384,22 +405,9 @@ pub fn self_convergences(
                 .iter()
                 .map(|(_, s)| *s.0.last().unwrap())
                 .fold(f64::INFINITY, f64::min);
-            let t_end = probe
-                .window_end(&cs[0].scene)
-                .map_or(t_last, |w| w.min(t_last));
-            let dt = cs[0].scene.probes.sample_interval_s;
-            let n = (t_end / dt).floor() as usize;
-            let grid: Vec<f64> = (0..=n)
-                .map(|k| k as f64 * dt)
-                .filter(|t| *t <= t_end)
-                .collect();
+            let (t_end, grid) = window_grid(probe, &cs[0].scene, t_last);
             let finest = &ser[0].1;
-            let vals: Vec<f64> = grid
-                .iter()
-                .filter_map(|t| interp(&finest.0, &finest.1, *t))
-                .collect();
-            let range = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-                - vals.iter().copied().fold(f64::INFINITY, f64::min);
+            let range = range_on(&grid, finest);
             if range.is_nan() || range <= 0.0 {
                 continue;
             }
@@ -475,6 +483,14 @@ pub struct SamplingEffect {
     pub steps_interpolate: usize,
 }
 
+impl SamplingEffect {
+    /// The sampling change over the next spacing's difference.
+    pub fn ratio(&self) -> Option<f64> {
+        self.next_spacing_pct
+            .map(|(_, pct)| self.sampling_pct / pct)
+    }
+}
+
 /// Every pair of cases that differ only in `numerics.sampling` ("land"
 /// against "interpolate", as the preset resolves it), probe by probe.
 pub fn sampling_effects(
@@ -527,17 +543,8 @@ pub fn sampling_effects(
                 continue;
             }
             let t_last = a.0.last().unwrap().min(*b.0.last().unwrap());
-            let t_end = probe
-                .window_end(&land.scene)
-                .map_or(t_last, |w| w.min(t_last));
-            let dt = land.scene.probes.sample_interval_s;
-            let grid: Vec<f64> = (0..=(t_end / dt).floor() as usize)
-                .map(|k| k as f64 * dt)
-                .filter(|t| *t <= t_end)
-                .collect();
-            let vals: Vec<f64> = grid.iter().filter_map(|t| interp(&b.0, &b.1, *t)).collect();
-            let range = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-                - vals.iter().copied().fold(f64::INFINITY, f64::min);
+            let (_, grid) = window_grid(probe, &land.scene, t_last);
+            let range = range_on(&grid, &b);
             if range.is_nan() || range <= 0.0 {
                 continue;
             }

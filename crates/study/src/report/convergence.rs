@@ -205,18 +205,12 @@ pub(super) fn sampling_section(ctx: &Ctx, md: &mut String) {
         text("sampling", &[])
     );
     let _ = writeln!(md, "| experiment | variant | kernel | dr (m) | probe | sampling % | largest difference | parts at (s) | next spacing (m) | next spacing % | ratio | steps land | steps interpolate |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let mut worst: Option<(f64, &analysis::SamplingEffect)> = None;
     for e in &effects {
-        let (next_dr, next_pct, ratio) = match e.next_spacing_pct {
-            Some((dr, pct)) => (dr.to_string(), f(pct, 3), f(e.sampling_pct / pct, 3)),
-            None => ("–".into(), "–".into(), "–".into()),
+        let (next_dr, next_pct) = match e.next_spacing_pct {
+            Some((dr, pct)) => (dr.to_string(), f(pct, 3)),
+            None => ("–".into(), "–".into()),
         };
-        if let Some((_, pct)) = e.next_spacing_pct {
-            let r = e.sampling_pct / pct;
-            if worst.is_none_or(|(w, _)| r > w) {
-                worst = Some((r, e));
-            }
-        }
+        let ratio = e.ratio().map_or("–".into(), |r| f(r, 3));
         let _ = writeln!(
             md,
             "| {} | {} | {} | {} | {} | {} | {:.3e} | {} | {next_dr} | {next_pct} | {ratio} | {} | {} |",
@@ -236,9 +230,13 @@ pub(super) fn sampling_section(ctx: &Ctx, md: &mut String) {
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
     };
+    let worst = effects
+        .iter()
+        .filter_map(|e| Some((e.ratio()?, e)))
+        .reduce(|w, c| if c.0 > w.0 { c } else { w });
     let ratios: Vec<f64> = effects
         .iter()
-        .filter_map(|e| e.next_spacing_pct.map(|(_, p)| e.sampling_pct / p))
+        .filter_map(analysis::SamplingEffect::ratio)
         .filter(|r| r.is_finite())
         .collect();
     let steps: Vec<f64> = effects
