@@ -694,6 +694,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
     let mut gate_skips = Vec::new();
     let mut step_sources = Vec::new();
     let mut before_after = Vec::new();
+    let this_binary = std::env::current_exe().map_err(|e| format!("current executable: {e}"))?;
     for (case, scene) in cases.iter().zip(&scenes) {
         let spec = CaseSpec {
             scene: root.join(&case.scene),
@@ -702,42 +703,34 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
             end_time_s: case.end_time_s,
             overrides: case.overrides.clone(),
         };
-        let mut runs = Vec::new();
-        for rep in 0..reps {
-            let r = run_child(&spec, &work, &format!("{}-{rep}", case.key), &[], &[])?;
-            if opts.progress {
-                eprintln!(
-                    "bench: {} run {}/{}: {:.2} s, {} particles, {} steps, load {}",
-                    case.key,
-                    rep + 1,
-                    reps,
-                    r.summary.wall_time.total_s,
-                    r.summary.particles.total,
-                    r.summary.steps,
-                    loadavg()
-                );
-            }
-            runs.push(r);
-        }
-        let mre = front_mre(root, case, scene, &runs[0])?;
-        rows.push(case_row(case, &runs, mre));
-        if let Some(exe) = &opts.before {
-            let mut before = Vec::new();
+        // `reps` runs of the case by one binary; `which` names them ("" for
+        // this binary, "-before" for `--before`).
+        let repeat = |exe: &Path, which: &str| -> Result<Vec<ChildResult>, String> {
+            let mut runs = Vec::new();
             for rep in 0..reps {
-                let tag = format!("{}-before-{rep}", case.key);
+                let tag = format!("{}{which}-{rep}", case.key);
                 let r = crate::child::run_child_of(exe, &spec, &work, &tag, &[], &[])?;
                 if opts.progress {
                     eprintln!(
-                        "bench: {} before, run {}/{}: {:.2} s, {} steps",
+                        "bench: {}{which} run {}/{}: {:.2} s, {} particles, {} steps, load {}",
                         case.key,
                         rep + 1,
                         reps,
                         r.summary.wall_time.total_s,
-                        r.summary.steps
+                        r.summary.particles.total,
+                        r.summary.steps,
+                        loadavg()
                     );
                 }
-                before.push(r);
+                runs.push(r);
             }
+            Ok(runs)
+        };
+        let runs = repeat(&this_binary, "")?;
+        let mre = front_mre(root, case, scene, &runs[0])?;
+        rows.push(case_row(case, &runs, mre));
+        if let Some(exe) = &opts.before {
+            let before = repeat(exe, "-before")?;
             let before_mre = front_mre(root, case, scene, &before[0])?;
             before_after.push((
                 case_row(case, &before, before_mre),
