@@ -39,7 +39,7 @@ impl Sample {
     }
 }
 
-/// Which bound of the time-step rule (METHOD.md) set a step's dt.
+/// Which bound of the time-step rule (docs/method.md, "Fluid and time step") set a step's dt.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DtBound {

@@ -350,10 +350,12 @@ pub struct Numerics {
     #[serde(default = "d_div_r")]
     pub free_surface_divergence: f64,
     /// PPE source: "density_invariant" (eq. 14), "divergence_free" (div u*
-    /// / dt) or "mixed" (div u* / dt plus `ppe_relaxation` times eq. 14's).
+    /// / dt), "mixed" (div u* / dt plus `ppe_relaxation` times eq. 14's) or
+    /// "split" (the mixed source's two terms solved apart: the density
+    /// term's pressure moves the particles and leaves their velocity).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ppe_source: Option<PpeSourceKind>,
-    /// Weight of the density-invariant term of the mixed source.
+    /// Weight of the density-invariant term of the mixed and split sources.
     #[serde(default = "d_relax")]
     pub ppe_relaxation: f64,
     /// Pressure gradient of the corrector: "symmetric" (eq. 15) or
@@ -496,6 +498,9 @@ pub enum PpeSourceKind {
     DensityInvariant,
     DivergenceFree,
     Mixed,
+    /// The divergence-free source for the velocity and the density term's
+    /// pressure for the positions only (Hu & Adams 2007).
+    Split,
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -567,7 +572,7 @@ fn d_h_over_dr() -> f64 {
 fn d_beta() -> f64 {
     0.98
 }
-/// The paper preset's CFL number (METHOD.md's time-step rule).
+/// The paper preset's CFL number (docs/method.md, "Fluid and time step").
 pub const PAPER_CFL: f64 = 0.2;
 /// The stabilised preset's: twice the paper's. The surge fronts of both
 /// experiments stay within their noise up to CFL 0.8

@@ -28,7 +28,7 @@ use crate::scene::{
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
     boundary, density, free_surface, kernel_correction, ppe_source, pressure_gradient, shifting,
-    viscosity, Constants, Scheme, Shifting,
+    viscosity, Constants, PpeSource, Scheme, Shifting,
 };
 use crate::team::Team;
 use nalgebra::Matrix2;
@@ -97,6 +97,39 @@ struct PressureSolve {
     amg_age: usize,
     /// Per-particle source of the step (`scheme::ppe_source`).
     source: Vec<f64>,
+    /// The split source's density term: per particle, per row, and the
+    /// solution (per row) and pressure (per particle) of its solve.
+    density_source: Vec<f64>,
+    density_rhs: Vec<f64>,
+    density_solution: Vec<f64>,
+    density_pressure: Vec<f64>,
+}
+
+impl PressureSolve {
+    /// One Krylov solve of A x = b with the chosen preconditioner (an AMG
+    /// hierarchy must be set up for A).
+    fn krylov(
+        &mut self,
+        team: &Team,
+        preconditioner: PpePreconditioner,
+        a: &sprs::CsMat<f64>,
+        rhs: &[f64],
+        x: &mut [f64],
+        n: &crate::scene::Numerics,
+    ) -> crate::linear_solver::SolveReport {
+        let (tol, max_iter) = (n.ppe_tolerance, n.ppe_max_iterations);
+        match preconditioner {
+            PpePreconditioner::Ssor => {
+                self.ssor
+                    .solve(team, a, rhs, x, tol, max_iter, n.ppe_ssor_omega)
+            }
+            PpePreconditioner::Ilu0 => self.ilu.solve(a, rhs, x, tol, max_iter),
+            PpePreconditioner::Jacobi => self.krylov.solve(a, rhs, x, tol, max_iter),
+            PpePreconditioner::Amg | PpePreconditioner::Auto => {
+                self.amg.solve(team, rhs, x, tol, max_iter)
+            }
+        }
+    }
 }
 
 /// Per-step work arrays of the optional stages.
@@ -107,6 +140,8 @@ struct SchemeWork {
     l: Vec<Matrix2<f64>>,
     surface_velocity: Vec<(u32, [f64; 4])>,
     shift: ShiftScratch,
+    /// The split source's density-correction displacement (x, y).
+    displacement: (Vec<f64>, Vec<f64>),
 }
 
 /// What happened on the way, for the summary.
@@ -173,7 +208,7 @@ impl<K: Kernel> Simulation<K> {
         // Checked before each use of the lists, with a new search where a
         // particle has moved more than half of it (`Numerics::neighbour_skin`).
         let skin = scene.numerics.neighbour_skin() * h;
-        // The regulariser of the Laplacian and viscous sums, eta = 0.1 h (METHOD.md).
+        // The regulariser of the Laplacian and viscous sums, eta = 0.1 h (docs/method.md, eq. 7).
         let eta2 = (0.1 * h) * (0.1 * h);
         Simulation {
             particles: layout.particles,
@@ -561,12 +596,24 @@ impl<K: Kernel> Simulation<K> {
             &self.work.l,
             &mut self.pp.source,
         );
+        if let PpeSource::Split { relaxation } = self.scheme.ppe_source {
+            ppe_source::density_source(
+                relaxation,
+                self.scheme.wall_source,
+                self.c.rho0,
+                dt,
+                &self.particles,
+                &mut self.pp.density_source,
+            );
+        }
         if self.c.period.is_some() {
             // A periodic box's PPE is pure Neumann: A 1 = 0 and A is
             // symmetric (equal masses), so A p = b has a solution only when
             // the sources sum to zero. Remove their mean.
-            let mean = self.pp.source.iter().sum::<f64>() / self.pp.source.len().max(1) as f64;
-            self.pp.source.iter_mut().for_each(|b| *b -= mean);
+            for source in [&mut self.pp.source, &mut self.pp.density_source] {
+                let mean = source.iter().sum::<f64>() / source.len().max(1) as f64;
+                source.iter_mut().for_each(|b| *b -= mean);
+            }
         }
     }
 
@@ -589,12 +636,11 @@ impl<K: Kernel> Simulation<K> {
     }
 
     /// The PPE solve, then every particle's pressure (free surface 0,
-    /// dummies their wall particle's).
+    /// dummies their wall particle's); with the split source a second solve
+    /// of the same matrix for the density correction's pressure.
     fn solve(&mut self, a: sprs::CsMat<f64>) -> Result<SolveReport, RunFault> {
         let pp = &mut self.pp;
         let warm_start = self.keep_system.then(|| pp.ppe.solution.clone());
-        let n = &self.scene.numerics;
-        let (rhs, x) = (&pp.ppe.rhs, &mut pp.ppe.solution);
         let preconditioner = match self.scheme.ppe_preconditioner {
             PpePreconditioner::Auto if a.rows() >= crate::amg::AUTO_AMG_UNKNOWNS => {
                 PpePreconditioner::Amg
@@ -602,57 +648,66 @@ impl<K: Kernel> Simulation<K> {
             PpePreconditioner::Auto => PpePreconditioner::Ssor,
             chosen => chosen,
         };
-        let report = match preconditioner {
-            PpePreconditioner::Ssor => pp.ssor.solve(
-                &self.team,
-                &a,
-                rhs,
-                x,
-                n.ppe_tolerance,
-                n.ppe_max_iterations,
-                n.ppe_ssor_omega,
-            ),
-            PpePreconditioner::Ilu0 => {
-                pp.ilu
-                    .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
+        if preconditioner == PpePreconditioner::Amg {
+            // A hierarchy serves later steps, its aggregates found by
+            // particle id, up to ppe_amg_reuse_steps steps and while at
+            // most 1/16 of the rows are particles it did not have.
+            let reuse = self.scheme.ppe_amg_reuse;
+            let keep = reuse != AmgReuse::None;
+            if keep {
+                pp.amg_keys.clear();
+                let ids = &self.particles.id;
+                pp.amg_keys
+                    .extend(pp.ppe.particle_of.iter().map(|&i| ids[i as usize]));
             }
-            PpePreconditioner::Jacobi => {
-                pp.krylov
-                    .solve(&a, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
-            }
-            PpePreconditioner::Amg | PpePreconditioner::Auto => {
-                // A hierarchy serves later steps, its aggregates found by
-                // particle id, up to ppe_amg_reuse_steps steps and while at
-                // most 1/16 of the rows are particles it did not have.
-                let reuse = self.scheme.ppe_amg_reuse;
-                let keep = reuse != AmgReuse::None;
+            let reusable = keep
+                && pp.amg_age < self.scene.numerics.ppe_amg_reuse_steps
+                && pp.amg.rows() > 0
+                && 16 * pp.amg.new_keys(&pp.amg_keys) <= a.rows();
+            if reusable {
+                let recompute = reuse == AmgReuse::Aggregates;
+                pp.amg.reuse(&a, &pp.amg_keys, recompute);
+                pp.amg_age += 1;
+                self.tally.amg_reuses += 1;
+            } else {
+                pp.amg.setup(&a);
                 if keep {
-                    pp.amg_keys.clear();
-                    let ids = &self.particles.id;
-                    pp.amg_keys
-                        .extend(pp.ppe.particle_of.iter().map(|&i| ids[i as usize]));
+                    pp.amg.remember_keys(&pp.amg_keys);
                 }
-                let reusable = keep
-                    && pp.amg_age < n.ppe_amg_reuse_steps
-                    && pp.amg.rows() > 0
-                    && 16 * pp.amg.new_keys(&pp.amg_keys) <= a.rows();
-                if reusable {
-                    let recompute = reuse == AmgReuse::Aggregates;
-                    pp.amg.reuse(&a, &pp.amg_keys, recompute);
-                    pp.amg_age += 1;
-                    self.tally.amg_reuses += 1;
-                } else {
-                    pp.amg.setup(&a);
-                    if keep {
-                        pp.amg.remember_keys(&pp.amg_keys);
-                    }
-                    pp.amg_age = 1;
-                    self.tally.amg_setups += 1;
-                }
-                pp.amg
-                    .solve(&self.team, rhs, x, n.ppe_tolerance, n.ppe_max_iterations)
+                pp.amg_age = 1;
+                self.tally.amg_setups += 1;
             }
-        };
+        }
+        let n = &self.scene.numerics;
+        let (rhs, mut x) = (
+            std::mem::take(&mut pp.ppe.rhs),
+            std::mem::take(&mut pp.ppe.solution),
+        );
+        let mut report = pp.krylov(&self.team, preconditioner, &a, &rhs, &mut x, n);
+        (pp.ppe.rhs, pp.ppe.solution) = (rhs, x);
+        if let PpeSource::Split { .. } = self.scheme.ppe_source {
+            // The density correction's system: the same rows, its own
+            // right-hand side, from zero (its pressure is a new one each
+            // step, not the last step's).
+            let (mut rhs, mut x) = (
+                std::mem::take(&mut pp.density_rhs),
+                std::mem::take(&mut pp.density_solution),
+            );
+            rhs.clear();
+            rhs.extend(
+                pp.ppe
+                    .particle_of
+                    .iter()
+                    .map(|&i| pp.density_source[i as usize]),
+            );
+            x.clear();
+            x.resize(rhs.len(), 0.0);
+            let second = pp.krylov(&self.team, preconditioner, &a, &rhs, &mut x, n);
+            report.iterations += second.iterations;
+            report.relative_residual = report.relative_residual.max(second.relative_residual);
+            report.converged &= second.converged;
+            (pp.density_rhs, pp.density_solution) = (rhs, x);
+        }
         let unknowns = a.rows();
         if self.keep_system {
             self.last_system = Some((a.clone(), pp.ppe.rhs.clone(), warm_start.unwrap()));
@@ -678,6 +733,9 @@ impl<K: Kernel> Simulation<K> {
             ));
         }
         self.scatter_pressure();
+        if let PpeSource::Split { .. } = self.scheme.ppe_source {
+            self.scatter_density_pressure();
+        }
         Ok(SolveReport {
             iterations: report.iterations,
             relative_residual: report.relative_residual,
@@ -711,8 +769,32 @@ impl<K: Kernel> Simulation<K> {
         boundary::copy_pressure_to_dummies(ps);
     }
 
-    /// Corrector, eq. 6, 13, 15-16.
-    fn corrector(&mut self, dt: f64) {
+    /// The split source's density-correction pressure on every particle,
+    /// as `scatter_pressure` does (mean zero in a periodic box, no clamp).
+    fn scatter_density_pressure(&mut self) {
+        let ps = &mut self.particles;
+        let pp = &mut self.pp;
+        std::mem::swap(&mut ps.p, &mut pp.density_pressure);
+        ps.p.resize(ps.len(), 0.0);
+        for i in 0..ps.len() {
+            let u = pp.ppe.unknown_of[i];
+            ps.p[i] = if u == NOT_UNKNOWN {
+                0.0
+            } else {
+                pp.density_solution[u as usize]
+            };
+        }
+        if self.c.period.is_some() {
+            let mean = ps.p.iter().sum::<f64>() / ps.len().max(1) as f64;
+            ps.p.iter_mut().for_each(|p| *p -= mean);
+        }
+        boundary::copy_pressure_to_dummies(ps);
+        std::mem::swap(&mut ps.p, &mut pp.density_pressure);
+    }
+
+    /// The corrector's pressure gradient on the velocities (u -= dt grad p
+    /// / rho, the scheme's form and surface rule).
+    fn pressure_acceleration(&mut self, dt: f64) {
         pressure_gradient::correct_velocity(
             &self.team,
             self.scheme.pressure_gradient,
@@ -733,6 +815,39 @@ impl<K: Kernel> Simulation<K> {
             },
             &mut self.work.surface_velocity,
         );
+    }
+
+    /// The split source's density correction (Hu & Adams 2007): the
+    /// displacement -dt^2 grad p_rho / rho, by the corrector's own gradient
+    /// (the same form, surface rule and kernel correction) applied to the
+    /// density pressure; the velocities are left as they were.
+    fn density_displacement(&mut self, dt: f64) {
+        let ps = &mut self.particles;
+        let d = &mut self.work.displacement;
+        d.0.clone_from(&ps.vx);
+        d.1.clone_from(&ps.vy);
+        std::mem::swap(&mut ps.p, &mut self.pp.density_pressure);
+        self.pressure_acceleration(dt);
+        let ps = &mut self.particles;
+        std::mem::swap(&mut ps.p, &mut self.pp.density_pressure);
+        let d = &mut self.work.displacement;
+        for i in 0..ps.len() {
+            // The gradient's change of velocity times dt, then u restored.
+            let (ux, uy) = (d.0[i], d.1[i]);
+            d.0[i] = (ps.vx[i] - ux) * dt;
+            d.1[i] = (ps.vy[i] - uy) * dt;
+            ps.vx[i] = ux;
+            ps.vy[i] = uy;
+        }
+    }
+
+    /// Corrector, eq. 6, 13, 15-16.
+    fn corrector(&mut self, dt: f64) {
+        let split = matches!(self.scheme.ppe_source, PpeSource::Split { .. });
+        if split {
+            self.density_displacement(dt);
+        }
+        self.pressure_acceleration(dt);
         // The pressure acceleration is implicit in the projection; only body
         // and viscous forces enter the force bound (feeding the pressure
         // term back would shrink dt, which raises the density-invariant
@@ -744,6 +859,10 @@ impl<K: Kernel> Simulation<K> {
             if ps.kind[i] == ParticleKind::Fluid {
                 ps.x[i] = ps.x_prev[i] + 0.5 * (ps.vx_prev[i] + ps.vx[i]) * dt;
                 ps.y[i] = ps.y_prev[i] + 0.5 * (ps.vy_prev[i] + ps.vy[i]) * dt;
+                if split {
+                    ps.x[i] += self.work.displacement.0[i];
+                    ps.y[i] += self.work.displacement.1[i];
+                }
                 if reflect {
                     if let Some(d) = boundary::reflect_off_tank(ps, i, length, top) {
                         self.tally.wall_reflections += 1;
@@ -1129,8 +1248,77 @@ mod tests {
         (scene, settings, sim)
     }
 
+    /// The split source (Hu & Adams 2007) moves particles to correct the
+    /// density and leaves the velocity to the divergence-free projection:
+    /// after one step of the Taylor-Green box (L/dr 25) its velocities are
+    /// the divergence-free source's bit for bit and its positions are not;
+    /// after 150 steps its density drift is well below that source's.
+    #[test]
+    fn the_split_source_corrects_the_density_by_positions_only() {
+        use crate::scheme::PpeSource;
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../studies/scenes/taylor_green.toml"
+        );
+        let mut scene: Scene = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        scene.numerics.scheme = SchemePreset::Stabilised;
+        let settings = RunSettings {
+            spacing_m: 0.04,
+            kernel: KernelKind::Cubic,
+            end_time_s: None,
+        };
+        const STEPS: usize = 150;
+        let mut runs = Vec::new();
+        for source in [
+            crate::scene::PpeSourceKind::DivergenceFree,
+            crate::scene::PpeSourceKind::Split,
+        ] {
+            scene.numerics.ppe_source = Some(source);
+            scene.numerics.ppe_relaxation = 0.2;
+            let mut sim = Simulation::<CubicSpline>::new(&scene, &settings);
+            let dt = sim.time_step();
+            let first = sim.step(dt).unwrap();
+            let after_one = (sim.particles.vx.clone(), sim.particles.x.clone());
+            let mut iterations = first.ppe_iterations;
+            for _ in 1..STEPS {
+                let dt = sim.time_step();
+                iterations += sim.step(dt).unwrap().ppe_iterations;
+            }
+            // The density's drift between 0.2 m cells (the particle-scale
+            // scatter of a summation density is no density error).
+            let rho0 = scene.fluid.density_kg_m3;
+            let ps = &sim.particles;
+            let mut cells = [(0.0, 0usize); 25];
+            for i in 0..ps.len() {
+                let cx = ((ps.x[i].rem_euclid(1.0) / 0.2) as usize).min(4);
+                let cy = ((ps.y[i].rem_euclid(1.0) / 0.2) as usize).min(4);
+                cells[5 * cy + cx].0 += ps.rho[i];
+                cells[5 * cy + cx].1 += 1;
+            }
+            let rms = (cells
+                .iter()
+                .map(|(sum, n)| (sum / *n as f64 / rho0 - 1.0).powi(2))
+                .sum::<f64>()
+                / 25.0)
+                .sqrt();
+            runs.push((after_one, rms, iterations, sim.scheme.ppe_source));
+        }
+        let (df, split) = (&runs[0], &runs[1]);
+        assert_eq!(split.3, PpeSource::Split { relaxation: 0.2 });
+        assert_eq!(df.0 .0, split.0 .0, "the velocities after one step");
+        assert_ne!(df.0 .1, split.0 .1, "the positions after one step");
+        assert!(
+            split.1 < 0.5 * df.1,
+            "RMS density error of the cells after {STEPS} steps: split {:.3e}, divergence-free {:.3e}",
+            split.1,
+            df.1
+        );
+        // Two solves a step.
+        assert!(split.2 > df.2 + STEPS, "{} against {}", split.2, df.2);
+    }
+
     /// Each bound of the time-step rule is named when it is the smallest,
-    /// and the value is that bound's formula (METHOD.md).
+    /// and the value is that bound's formula (docs/method.md, "Fluid and time step").
     #[test]
     fn the_time_step_names_the_bound_that_set_it() {
         let (scene, settings, mut sim) = experiment1_at_0_008();

@@ -911,6 +911,7 @@ fn scheme_text(d: &Done) -> String {
         PpeSource::DensityInvariant => "density_invariant".to_string(),
         PpeSource::DivergenceFree => "divergence_free".to_string(),
         PpeSource::Mixed { relaxation } => format!("mixed (relaxation {relaxation})"),
+        PpeSource::Split { relaxation } => format!("split (relaxation {relaxation})"),
     };
     // Every parameter of the shift as the summary holds it.
     let sh = match s.shifting {

@@ -61,6 +61,12 @@ pub enum PpeSource {
     DivergenceFree,
     /// div u* / dt + relaxation (rho0 - rho*) / (rho0 dt^2) (Asai et al. 2012).
     Mixed { relaxation: f64 },
+    /// Velocity: div u* / dt; positions: r -= dt^2 grad p_rho / rho with
+    /// lap p_rho = relaxation (rho0 - rho*) / (rho0 dt^2), a second solve
+    /// of the same matrix (Hu & Adams 2007, their density correction): the
+    /// density error is corrected by moving particles, not by a velocity
+    /// that the next projection would have to take out again.
+    Split { relaxation: f64 },
 }
 
 /// Particle shifting after the corrector.
@@ -164,6 +170,9 @@ impl Scheme {
                 PpeSourceKind::DensityInvariant => PpeSource::DensityInvariant,
                 PpeSourceKind::DivergenceFree => PpeSource::DivergenceFree,
                 PpeSourceKind::Mixed => PpeSource::Mixed {
+                    relaxation: n.ppe_relaxation,
+                },
+                PpeSourceKind::Split => PpeSource::Split {
                     relaxation: n.ppe_relaxation,
                 },
             },

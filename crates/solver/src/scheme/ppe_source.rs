@@ -59,7 +59,7 @@ pub fn source(
                 source[i] = combine(i, 0.0, density_term(i));
             }
         }
-        PpeSource::DivergenceFree | PpeSource::Mixed { .. } => {
+        PpeSource::DivergenceFree | PpeSource::Mixed { .. } | PpeSource::Split { .. } => {
             let relaxation = match rule {
                 PpeSource::Mixed { relaxation } => relaxation,
                 _ => 0.0,
@@ -84,5 +84,33 @@ pub fn source(
                 *b = combine(i, -div / dt, dens);
             });
         }
+    }
+}
+
+/// The split source's second right-hand side: `relaxation` (rho*_i - rho0)
+/// / (rho0 dt^2) on every PPE particle (others 0), the wall rows' rule as
+/// in `source`.
+pub fn density_source(
+    relaxation: f64,
+    wall: WallSourceKind,
+    rho0: f64,
+    dt: f64,
+    ps: &Particles,
+    source: &mut Vec<f64>,
+) {
+    source.resize(ps.len(), 0.0);
+    let inv_dt2 = relaxation / (rho0 * dt * dt);
+    for i in 0..ps.len() {
+        let dens = (ps.rho[i] - rho0) * inv_dt2;
+        source[i] = if !ps.kind[i].in_ppe() {
+            0.0
+        } else if ps.kind[i] == ParticleKind::Fluid && !ps.free_surface[i] {
+            dens
+        } else {
+            match wall {
+                WallSourceKind::CompressionOnly | WallSourceKind::DensityClamped => dens.max(0.0),
+                WallSourceKind::Unclamped => dens,
+            }
+        };
     }
 }
