@@ -299,7 +299,7 @@ pub fn run_study_with(
     }
     if study.experiments.iter().any(|e| e.exact.is_some()) {
         // A verification study: measures against exact solutions
-        // (`verification.rs`), not scores against references.
+        // (`verification/`), not scores against references.
         let report = verification::write_report(
             &verification::VerificationInput {
                 study: &study,
