@@ -2,6 +2,7 @@
 //! run time, kernels), ours beside the paper's numbers.
 
 use super::*;
+use crate::spec::ProbeSpec;
 
 /// The kernel of the paper-layout tables: cubic if the study has it.
 pub(super) fn table_kernel(study: &Study) -> KernelKind {
@@ -69,176 +70,215 @@ pub(super) fn cell(ours: Option<&ResultRow>, metric: &str, paper: Option<f64>) -
     }
 }
 
+/// How a paper-layout cell reads.
+const OURS_HDR: &str = "each cell: **ours** (paper)";
+
 pub(super) fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
-    let study = ctx.input.study;
-    let ours_hdr = "each cell: **ours** (paper)";
-    for (ei, exp) in study.experiments.iter().enumerate() {
+    for exp in &ctx.input.study.experiments {
         let Some(table) = exp.paper.table.as_deref() else {
             continue;
         };
-        let num = table
-            .trim_start_matches("table")
-            .split('_')
-            .next()
-            .unwrap_or("?");
         let paper_rows: Vec<_> = exp
             .probes
             .iter()
             .filter(|p| p.paper_row.is_some())
             .collect();
-        let _ = writeln!(
-            md,
-            "## Table {num}: {} ({} kernel)\n\nError in %, {ours_hdr}; † marks a case that ended in a fault (scored over the points it reached, see Failed cases). Ours against:",
-            exp.title,
-            kt.name()
-        );
-        for p in &paper_rows {
+        paper_table_head(exp, table, &paper_rows, kt, md);
+        paper_table_rows(ctx, exp, table, &paper_rows, variant, kt, md);
+        every_reference(ctx, exp, variant, md);
+        let _ = writeln!(md);
+    }
+    run_time_table(ctx, variant, md, kt);
+    kernel_tables(ctx, variant, md);
+}
+
+/// A paper-layout error table's heading: what ours are scored against, and
+/// the reference points the initial condition fixes.
+fn paper_table_head(
+    exp: &Experiment,
+    table: &str,
+    paper_rows: &[&ProbeSpec],
+    kt: KernelKind,
+    md: &mut String,
+) {
+    let ours_hdr = OURS_HDR;
+    let num = table
+        .trim_start_matches("table")
+        .split('_')
+        .next()
+        .unwrap_or("?");
+    let _ = writeln!(
+        md,
+        "## Table {num}: {} ({} kernel)\n\nError in %, {ours_hdr}; † marks a case that ended in a fault (scored over the points it reached, see Failed cases). Ours against:",
+        exp.title,
+        kt.name()
+    );
+    for p in paper_rows {
+        match p.primary() {
+            Some(r) => {
+                let _ = writeln!(
+                    md,
+                    "- {}: `{}` ({}){}",
+                    p.label,
+                    r.display_file,
+                    r.name,
+                    if r.note.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" — {}", r.note)
+                    }
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    md,
+                    "- {}: {}",
+                    p.label,
+                    p.no_reference
+                        .as_deref()
+                        .unwrap_or("no published reference")
+                );
+            }
+        }
+    }
+    let fixed: Vec<String> = paper_rows
+        .iter()
+        .filter_map(|p| p.primary())
+        .filter_map(|r| {
+            let pts = r.initial_condition_points(&exp.scene);
+            let (wt, _) = r.window_points(&exp.scene);
+            (!pts.is_empty()).then(|| {
+                let n = wt.len() + pts.len();
+                format!(
+                    "`{}` drops {} ({} of its {n} points in the window; {} remain), so our MRE over it is up to {n}/{} times the MRE that counts the point (exactly that if the point's own error, a fraction of a particle spacing, were zero)",
+                    r.name,
+                    pts.iter()
+                        .map(|(t, v)| format!("({} = {t}, {} = {v})", r.time_column, r.value_column))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    pts.len(),
+                    wt.len(),
+                    wt.len()
+                )
+            })
+        })
+        .collect();
+    let _ = writeln!(
+        md,
+        "\n{} n = the reference points used in the cell.",
+        initial_condition_rule()
+    );
+    if !fixed.is_empty() {
+        let _ = writeln!(md, " Here {}. The paper does not say whether it counted such points: if it did, its numbers are that much lower than ours for the same model error, and the comparison of a cell with the paper's moves by that factor.", fixed.join("; "));
+    }
+}
+
+/// The paper-layout rows: every spacing, each paper row's NRMSE and MRE,
+/// ours beside the paper's.
+fn paper_table_rows(
+    ctx: &Ctx,
+    exp: &Experiment,
+    table: &str,
+    paper_rows: &[&ProbeSpec],
+    variant: &str,
+    kt: KernelKind,
+    md: &mut String,
+) {
+    let _ = write!(md, "\n| dr (m) |");
+    for p in paper_rows {
+        let _ = write!(md, " {} NRMSE % | {} MRE % |", p.label, p.label);
+    }
+    let _ = writeln!(md, "\n|---|{}", "---|---|".repeat(paper_rows.len()));
+    for dr in &ctx.spacings {
+        let _ = write!(md, "| {dr} |");
+        for p in paper_rows {
+            let row = p.paper_row.as_deref().unwrap_or("");
+            let pn = paper_value(&ctx.paper, table, row, "nrmse_pct", *dr);
+            let pm = paper_value(&ctx.paper, table, row, "mre_pct", *dr);
             match p.primary() {
                 Some(r) => {
-                    let _ = writeln!(
+                    let ours = ctx.row(&exp.key, variant, kt, *dr, &p.name, &r.name);
+                    let _ = write!(
                         md,
-                        "- {}: `{}` ({}){}",
-                        p.label,
-                        r.display_file,
-                        r.name,
-                        if r.note.is_empty() {
-                            String::new()
-                        } else {
-                            format!(" — {}", r.note)
-                        }
+                        " {} | {} |",
+                        cell(ours, "nrmse_pct", pn),
+                        cell(ours, "mre_pct", pm)
                     );
                 }
                 None => {
-                    let _ = writeln!(
-                        md,
-                        "- {}: {}",
-                        p.label,
-                        p.no_reference
-                            .as_deref()
-                            .unwrap_or("no published reference")
-                    );
-                }
-            }
-        }
-        let fixed: Vec<String> = paper_rows
-            .iter()
-            .filter_map(|p| p.primary())
-            .filter_map(|r| {
-                let pts = r.initial_condition_points(&exp.scene);
-                let (wt, _) = r.window_points(&exp.scene);
-                (!pts.is_empty()).then(|| {
-                    let n = wt.len() + pts.len();
-                    format!(
-                        "`{}` drops {} ({} of its {n} points in the window; {} remain), so our MRE over it is up to {n}/{} times the MRE that counts the point (exactly that if the point's own error, a fraction of a particle spacing, were zero)",
-                        r.name,
-                        pts.iter()
-                            .map(|(t, v)| format!("({} = {t}, {} = {v})", r.time_column, r.value_column))
-                            .collect::<Vec<_>>()
-                            .join(", "),
-                        pts.len(),
-                        wt.len(),
-                        wt.len()
-                    )
-                })
-            })
-            .collect();
-        let _ = writeln!(
-            md,
-            "\n{} n = the reference points used in the cell.",
-            initial_condition_rule()
-        );
-        if !fixed.is_empty() {
-            let _ = writeln!(md, " Here {}. The paper does not say whether it counted such points: if it did, its numbers are that much lower than ours for the same model error, and the comparison of a cell with the paper's moves by that factor.", fixed.join("; "));
-        }
-        let _ = write!(md, "\n| dr (m) |");
-        for p in &paper_rows {
-            let _ = write!(md, " {} NRMSE % | {} MRE % |", p.label, p.label);
-        }
-        let _ = writeln!(md, "\n|---|{}", "---|---|".repeat(paper_rows.len()));
-        for dr in &ctx.spacings {
-            let _ = write!(md, "| {dr} |");
-            for p in &paper_rows {
-                let row = p.paper_row.as_deref().unwrap_or("");
-                let pn = paper_value(&ctx.paper, table, row, "nrmse_pct", *dr);
-                let pm = paper_value(&ctx.paper, table, row, "mre_pct", *dr);
-                match p.primary() {
-                    Some(r) => {
-                        let ours = ctx.row(&exp.key, variant, kt, *dr, &p.name, &r.name);
-                        let _ = write!(
-                            md,
-                            " {} | {} |",
-                            cell(ours, "nrmse_pct", pn),
-                            cell(ours, "mre_pct", pm)
-                        );
-                    }
-                    None => {
-                        let peak = ctx
-                            .row(&exp.key, variant, kt, *dr, &p.name, "none")
-                            .map(|r| r.model_max)
-                            .filter(|v| v.is_finite())
-                            .map_or(String::new(), |v| format!("; model peak {v:.3} m"));
-                        let pf = |x: Option<f64>| x.map_or("–".into(), |x| x.to_string());
-                        let _ = write!(
-                            md,
-                            " no published reference{peak} ({}) | no published reference ({}) |",
-                            pf(pn),
-                            pf(pm)
-                        );
-                    }
-                }
-            }
-            let _ = writeln!(md);
-        }
-        // Every scored reference, every kernel.
-        let _ = writeln!(
-            md,
-            "\nEvery scored reference and kernel for {} (MRE % / NRMSE % / points used):\n",
-            exp.key
-        );
-        let _ = write!(md, "| probe | reference | role | kernel |");
-        for dr in &ctx.spacings {
-            let _ = write!(md, " {dr} m |");
-        }
-        let _ = writeln!(
-            md,
-            "\n|---|---|---|---|{}",
-            "---|".repeat(ctx.spacings.len())
-        );
-        for p in &exp.probes {
-            for r in p.scored() {
-                for k in &study.kernels {
+                    let peak = ctx
+                        .row(&exp.key, variant, kt, *dr, &p.name, "none")
+                        .map(|r| r.model_max)
+                        .filter(|v| v.is_finite())
+                        .map_or(String::new(), |v| format!("; model peak {v:.3} m"));
+                    let pf = |x: Option<f64>| x.map_or("–".into(), |x| x.to_string());
                     let _ = write!(
                         md,
-                        "| {} | {} | {} | {} |",
-                        p.label,
-                        r.name,
-                        r.role.name(),
-                        k.name()
+                        " no published reference{peak} ({}) | no published reference ({}) |",
+                        pf(pn),
+                        pf(pm)
                     );
-                    for dr in &ctx.spacings {
-                        match ctx.row(&exp.key, variant, *k, *dr, &p.name, &r.name) {
-                            Some(x) if x.n_points > 0 => {
-                                let _ = write!(
-                                    md,
-                                    " {} / {} / {} |",
-                                    f(x.mre_pct, 2),
-                                    f(x.nrmse_pct, 2),
-                                    x.n_points
-                                );
-                            }
-                            _ => {
-                                let _ = write!(md, " – |");
-                            }
-                        }
-                    }
-                    let _ = writeln!(md);
                 }
             }
         }
         let _ = writeln!(md);
-        let _ = ei;
     }
+}
 
+/// Every scored reference of an experiment and every kernel.
+fn every_reference(ctx: &Ctx, exp: &Experiment, variant: &str, md: &mut String) {
+    let study = ctx.input.study;
+    // Every scored reference, every kernel.
+    let _ = writeln!(
+        md,
+        "\nEvery scored reference and kernel for {} (MRE % / NRMSE % / points used):\n",
+        exp.key
+    );
+    let _ = write!(md, "| probe | reference | role | kernel |");
+    for dr in &ctx.spacings {
+        let _ = write!(md, " {dr} m |");
+    }
+    let _ = writeln!(
+        md,
+        "\n|---|---|---|---|{}",
+        "---|".repeat(ctx.spacings.len())
+    );
+    for p in &exp.probes {
+        for r in p.scored() {
+            for k in &study.kernels {
+                let _ = write!(
+                    md,
+                    "| {} | {} | {} | {} |",
+                    p.label,
+                    r.name,
+                    r.role.name(),
+                    k.name()
+                );
+                for dr in &ctx.spacings {
+                    match ctx.row(&exp.key, variant, *k, *dr, &p.name, &r.name) {
+                        Some(x) if x.n_points > 0 => {
+                            let _ = write!(
+                                md,
+                                " {} / {} / {} |",
+                                f(x.mre_pct, 2),
+                                f(x.nrmse_pct, 2),
+                                x.n_points
+                            );
+                        }
+                        _ => {
+                            let _ = write!(md, " – |");
+                        }
+                    }
+                }
+                let _ = writeln!(md);
+            }
+        }
+    }
+}
+
+/// Table 3: run time, ours beside the paper's CPU seconds.
+fn run_time_table(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
+    let study = ctx.input.study;
     // Table 3
     let cpu_exps: Vec<(usize, &Experiment)> = study
         .experiments
@@ -318,7 +358,12 @@ pub(super) fn tables(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) 
         }
         let _ = writeln!(md);
     }
+}
 
+/// Tables 4 and 5: the kernels' front MRE at the paper's kernel spacing.
+fn kernel_tables(ctx: &Ctx, variant: &str, md: &mut String) {
+    let study = ctx.input.study;
+    let ours_hdr = OURS_HDR;
     // Tables 4, 5
     for (ei, exp) in study.experiments.iter().enumerate() {
         let Some(kt_key) = exp.paper.kernel_table.as_deref() else {
