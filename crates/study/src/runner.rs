@@ -88,6 +88,68 @@ pub fn threads_per_case(jobs: usize) -> usize {
     (cpus / jobs.max(1)).max(1)
 }
 
+/// What a run's result means for its case: published, refused, panicked,
+/// or its folder not written (an environment error stops the study).
+fn outcome_of(
+    res: std::thread::Result<Result<RunOutput, Vec<SceneError>>>,
+    wall: f64,
+    cases_root: &Path,
+    case: &Case,
+    snapshots: &[Snapshot],
+    stop_env: &std::sync::atomic::AtomicBool,
+) -> Outcome {
+    match res {
+        Err(p) => Outcome::Failed(format!("solver panicked: {}", panic_text(p))),
+        Ok(Err(errs)) => Outcome::Failed(format!(
+            "the solver refused the case: {}",
+            errs.iter()
+                .map(|e| e.to_string())
+                .collect::<Vec<_>>()
+                .join("; ")
+        )),
+        Ok(Ok(out)) => {
+            let wall_s = if out.summary.wall_time.total_s > 0.0 {
+                out.summary.wall_time.total_s
+            } else {
+                wall
+            };
+            match store::publish_case(cases_root, case, &out, snapshots, wall_s) {
+                Ok(_) => Outcome::Ran {
+                    wall_s,
+                    fault: out.fault.as_ref().map(|f| f.to_string()),
+                },
+                Err(e) if crate::error::is_environment_io(&e) => {
+                    stop_env.store(true, std::sync::atomic::Ordering::SeqCst);
+                    Outcome::Environment(format!(
+                        "case {} ({}): could not write the case folder: {e}",
+                        case.id,
+                        case.label()
+                    ))
+                }
+                Err(e) => Outcome::Failed(format!("could not write the case folder: {e}")),
+            }
+        }
+    }
+}
+
+/// A case's line in the log.
+fn outcome_text(outcome: &Outcome) -> String {
+    match outcome {
+        Outcome::Ran {
+            wall_s,
+            fault: None,
+        } => format!("done in {wall_s:.1} s"),
+        Outcome::Ran {
+            wall_s,
+            fault: Some(f),
+        } => format!("FAULT after {wall_s:.1} s: {f}"),
+        Outcome::Failed(m) | Outcome::Environment(m) => format!("FAILED: {m}"),
+        Outcome::Cached => "cached".into(),
+        Outcome::Busy(m) => format!("skipped: {m}"),
+        Outcome::NotStarted => "not started".into(),
+    }
+}
+
 /// Run every case not yet complete (all with `force`), `jobs` at a time,
 /// each case with `threads` solver threads (default: the CPUs shared among
 /// the jobs). Each case is claimed first (`claim`): a case another live run
@@ -220,55 +282,11 @@ pub fn run_cases(
             run(&case.scene, &settings, &mut obs)
         }));
         let wall = start.elapsed().as_secs_f64();
-        let outcome = match res {
-            Err(p) => Outcome::Failed(format!("solver panicked: {}", panic_text(p))),
-            Ok(Err(errs)) => Outcome::Failed(format!(
-                "the solver refused the case: {}",
-                errs.iter()
-                    .map(|e| e.to_string())
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            )),
-            Ok(Ok(out)) => {
-                let wall_s = if out.summary.wall_time.total_s > 0.0 {
-                    out.summary.wall_time.total_s
-                } else {
-                    wall
-                };
-                match store::publish_case(cases_root, case, &out, &obs.snapshots, wall_s) {
-                    Ok(_) => Outcome::Ran {
-                        wall_s,
-                        fault: out.fault.as_ref().map(|f| f.to_string()),
-                    },
-                    Err(e) if crate::error::is_environment_io(&e) => {
-                        stop_env.store(true, std::sync::atomic::Ordering::SeqCst);
-                        Outcome::Environment(format!(
-                            "case {} ({}): could not write the case folder: {e}",
-                            case.id,
-                            case.label()
-                        ))
-                    }
-                    Err(e) => Outcome::Failed(format!("could not write the case folder: {e}")),
-                }
-            }
-        };
+        let outcome = outcome_of(res, wall, cases_root, case, &obs.snapshots, &stop_env);
         bar.finish_and_clear();
         mp.remove(&bar);
         overall.inc(1);
-        let text = match &outcome {
-            Outcome::Ran {
-                wall_s,
-                fault: None,
-            } => format!("done in {wall_s:.1} s"),
-            Outcome::Ran {
-                wall_s,
-                fault: Some(f),
-            } => format!("FAULT after {wall_s:.1} s: {f}"),
-            Outcome::Failed(m) | Outcome::Environment(m) => format!("FAILED: {m}"),
-            Outcome::Cached => "cached".into(),
-            Outcome::Busy(m) => format!("skipped: {m}"),
-            Outcome::NotStarted => "not started".into(),
-        };
+        let text = outcome_text(&outcome);
         say(case, &text);
         result(case, outcome)
     };

@@ -280,15 +280,86 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
                 ##SBATCH --qos=<qos>\n\
                 ##SBATCH --mem-per-cpu=2G\n";
 
-    // ---- array.sh
+    let scripts = Scripts {
+        study_name: &study.name,
+        is_quick: so.quick,
+        quick,
+        n_cases: cases.len(),
+        array_size,
+        resubmit: &resubmit,
+        plan: &plan,
+        cases_root: &cases_root,
+        logs: &logs,
+        out_dir: &out_dir,
+        tag: &tag,
+        partition: &partition,
+        site,
+        root: &so.root,
+        opts,
+    };
+    let (a, r) = (array_sh(scripts), report_sh(scripts));
+
+    for (path, text) in [(&plan.array_script, &a), (&plan.report_script, &r)] {
+        isph_io::write_atomic(path, text.as_bytes())?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755));
+        }
+    }
+    plan.dir = dir;
+    Ok(plan)
+}
+
+/// What the two job scripts say.
+#[derive(Clone, Copy)]
+struct Scripts<'a> {
+    study_name: &'a str,
+    is_quick: bool,
+    /// " --quick" or "".
+    quick: &'a str,
+    n_cases: usize,
+    array_size: usize,
+    /// The command that writes and submits the scripts again.
+    resubmit: &'a str,
+    plan: &'a SlurmPlan,
+    cases_root: &'a Path,
+    logs: &'a Path,
+    out_dir: &'a Path,
+    tag: &'a str,
+    partition: &'a str,
+    site: &'a str,
+    root: &'a Path,
+    opts: &'a SlurmOptions,
+}
+
+/// array.sh: one shard of cases per array task.
+fn array_sh(x: Scripts) -> String {
+    let Scripts {
+        study_name,
+        is_quick,
+        quick,
+        n_cases,
+        array_size,
+        resubmit,
+        plan,
+        cases_root,
+        logs,
+        tag,
+        partition,
+        site,
+        root,
+        opts,
+        ..
+    } = x;
     let mut a = String::new();
     let _ = writeln!(a, "#!/bin/bash");
     let _ = writeln!(
         a,
         "# Study `{}`{}: {} cases in {} array tasks, one shard each (task K runs every",
-        study.name,
-        if so.quick { " (quick)" } else { "" },
-        cases.len(),
+        study_name,
+        if is_quick { " (quick)" } else { "" },
+        n_cases,
         array_size
     );
     let _ = writeln!(
@@ -340,7 +411,7 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
     let _ = writeln!(a, "#SBATCH --output={}/task-%A_%a.out", logs.display());
     let _ = write!(a, "{site}");
     let _ = writeln!(a);
-    a.push_str(&checks(&study.name, &plan, &so.root, &resubmit));
+    a.push_str(&checks(study_name, plan, root, resubmit));
     let _ = writeln!(a);
     let _ = writeln!(a, "echo \"isph study $STUDY: array task ${{SLURM_ARRAY_TASK_ID}} of ${{SLURM_ARRAY_TASK_COUNT}}, job ${{SLURM_JOB_ID}}, on $(hostname), $(date -u '+%F %T') UTC\"");
     let _ = writeln!(
@@ -352,15 +423,32 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
         "# --no-report: the report job writes the report once every task has ended."
     );
     let _ = writeln!(a, "exec \"$BIN\" study \"$STUDY\"{quick} --shard slurm --jobs 1 --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --no-report");
+    a
+}
 
-    // ---- report.sh
+/// report.sh: the report once every array task has ended.
+fn report_sh(x: Scripts) -> String {
+    let Scripts {
+        study_name,
+        is_quick,
+        quick,
+        resubmit,
+        plan,
+        logs,
+        out_dir,
+        tag,
+        partition,
+        site,
+        root,
+        ..
+    } = x;
     let mut r = String::new();
     let _ = writeln!(r, "#!/bin/bash");
     let _ = writeln!(
         r,
         "# The report of study `{}`{}, once every task of its array has ended",
-        study.name,
-        if so.quick { " (quick)" } else { "" }
+        study_name,
+        if is_quick { " (quick)" } else { "" }
     );
     let _ = writeln!(
         r,
@@ -387,23 +475,13 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
     let _ = writeln!(r, "#SBATCH --output={}/report-%j.out", logs.display());
     let _ = write!(r, "{site}");
     let _ = writeln!(r);
-    r.push_str(&checks(&study.name, &plan, &so.root, &resubmit));
+    r.push_str(&checks(study_name, plan, root, resubmit));
     let _ = writeln!(r);
     let _ = writeln!(
         r,
         "exec \"$BIN\" study \"$STUDY\"{quick} --report-only --jobs 1"
     );
-
-    for (path, text) in [(&plan.array_script, &a), (&plan.report_script, &r)] {
-        isph_io::write_atomic(path, text.as_bytes())?;
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755));
-        }
-    }
-    plan.dir = dir;
-    Ok(plan)
+    r
 }
 
 fn sbatch(args: &[&str], root: &Path) -> Result<String, crate::EnvironmentError> {

@@ -46,6 +46,27 @@ pub(super) fn convergence_section(
         let _ = writeln!(md, "{note}\n");
     }
     let _ = writeln!(md, "| experiment | variant | kernel | probe | reference | measure | E by spacing (coarse → fine) | pairwise orders | slope (R²) | GCI p (3 finest) | p (3 coarsest) | E at dr → 0 (Richardson) | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let sentences = error_rows(md, ec, tol, band);
+    let _ = writeln!(md);
+    for s in sentences {
+        let _ = writeln!(md, "- {s}");
+    }
+    let _ = writeln!(
+        md,
+        "\n### The model against itself\n\n{}\n",
+        text("self_convergence", &[])
+    );
+    let _ = writeln!(md, "| experiment | variant | kernel | probe | window end (s) | difference to finest, by spacing | slope (R²) | order (3 finest) | Richardson error of finest % | time-mean GCI p | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let sent = self_rows(md, sc, tol, band);
+    let _ = writeln!(md);
+    for s in sent {
+        let _ = writeln!(md, "- {s}");
+    }
+    let _ = writeln!(md);
+}
+
+/// The error-convergence table's rows; the MRE rows' sentences.
+fn error_rows(md: &mut String, ec: &[ErrorConvergence], tol: f64, band: (f64, f64)) -> Vec<String> {
     let mut sentences = Vec::new();
     for e in ec {
         let es = e
@@ -128,16 +149,11 @@ pub(super) fn convergence_section(
             sentences.push(s);
         }
     }
-    let _ = writeln!(md);
-    for s in sentences {
-        let _ = writeln!(md, "- {s}");
-    }
-    let _ = writeln!(
-        md,
-        "\n### The model against itself\n\n{}\n",
-        text("self_convergence", &[])
-    );
-    let _ = writeln!(md, "| experiment | variant | kernel | probe | window end (s) | difference to finest, by spacing | slope (R²) | order (3 finest) | Richardson error of finest % | time-mean GCI p | GCI fine % | asymptotic ratio |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
+    sentences
+}
+
+/// The model-against-itself table's rows; their sentences.
+fn self_rows(md: &mut String, sc: &[SelfConvergence], tol: f64, band: (f64, f64)) -> Vec<String> {
     let mut sent = Vec::new();
     for s in sc {
         let d = s
@@ -185,11 +201,7 @@ pub(super) fn convergence_section(
             ));
         }
     }
-    let _ = writeln!(md);
-    for s in sent {
-        let _ = writeln!(md, "- {s}");
-    }
-    let _ = writeln!(md);
+    sent
 }
 
 /// Landing against interpolated sampling (`analysis::sampling_effects`),
