@@ -246,6 +246,163 @@ pub(crate) fn solver_provenance(root: &Path) -> String {
     )
 }
 
+/// Every case's scene, checked at its spacing, and its reference read:
+/// all before any case runs.
+fn load_scenes(root: &Path, cases: &[BenchCase]) -> Result<Vec<isph_solver::Scene>, String> {
+    let mut scenes = Vec::new();
+    for c in cases {
+        let scene = isph_io::load_scene(&root.join(&c.scene)).map_err(|e| e.to_string())?;
+        scene
+            .validate_spacing(c.spacing_m)
+            .map_err(|e| format!("{}: {}", c.key, e.message))?;
+        read_reference(root, &c.reference)?;
+        scenes.push(scene);
+    }
+    Ok(scenes)
+}
+
+/// One case of the fixed bench, run: what its extra runs need.
+#[derive(Clone, Copy)]
+struct CaseAt<'a> {
+    root: &'a Path,
+    case: &'a BenchCase,
+    scene: &'a isph_solver::Scene,
+    spec: &'a CaseSpec,
+    work: &'a Path,
+    /// The first full run and the median wall time of the repetitions.
+    full: &'a ChildResult,
+    full_wall: f64,
+    mre: (f64, usize),
+    progress: bool,
+}
+
+/// The case once more, to the end of its reference window only.
+fn auto_end_row(at: &CaseAt) -> Result<SkipRow, String> {
+    let CaseAt {
+        root,
+        case,
+        scene,
+        spec,
+        work,
+        full,
+        full_wall,
+        mre,
+        progress,
+    } = *at;
+    // The same case to the end of its reference window, once.
+    let auto_end = auto_end_time_s(root, case, scene)?;
+    let short = run_child(
+        &CaseSpec {
+            end_time_s: Some(auto_end),
+            ..spec.clone()
+        },
+        work,
+        &format!("{}-auto", case.key),
+        &[],
+        &[],
+    )?;
+    let short_mre = front_mre(root, case, scene, &short)?;
+    // The short run's last step is cut to land on its end time, so its
+    // last sample may fall between the full run's: compare the others.
+    let before_end = short.t_s.len().saturating_sub(1);
+    let samples_identical = before_end > 0
+        && short.t_s[..before_end]
+            .iter()
+            .zip(&short.front_x_m)
+            .all(|(t, x)| {
+                full.t_s
+                    .iter()
+                    .position(|ft| ft.to_bits() == t.to_bits())
+                    .is_some_and(|k| full.front_x_m[k].to_bits() == x.to_bits())
+            });
+    if progress {
+        eprintln!(
+            "bench: {} to the reference window's end ({auto_end:.3} s): {:.2} s",
+            case.key, short.summary.wall_time.total_s
+        );
+    }
+    Ok(SkipRow {
+        case: case.key.clone(),
+        full_end_s: full.summary.t_reached_s,
+        auto_end_s: auto_end,
+        full_wall_s: full_wall,
+        auto_wall_s: short.summary.wall_time.total_s,
+        full_mre_pct: mre.0,
+        auto_mre_pct: short_mre.0,
+        samples_identical,
+    })
+}
+
+/// A case whose gate was dropped once clear, once more keeping it.
+fn gate_row(at: &CaseAt) -> Result<Option<GateSkipRow>, String> {
+    let CaseAt {
+        root,
+        case,
+        scene,
+        spec,
+        work,
+        full,
+        full_wall,
+        mre,
+        progress,
+    } = *at;
+    // A case whose gate was dropped once clear, once more keeping it.
+    if let Some(dropped_at_s) = full.summary.gate_dropped_at_s {
+        let kept = run_child(
+            &CaseSpec {
+                overrides: [
+                    spec.overrides.clone(),
+                    vec!["numerics.drop_clear_gate=false".into()],
+                ]
+                .concat(),
+                ..spec.clone()
+            },
+            work,
+            &format!("{}-gate", case.key),
+            &[],
+            &[],
+        )?;
+        let kept_mre = front_mre(root, case, scene, &kept)?;
+        let samples_identical = full.t_s.len() == kept.t_s.len()
+            && full
+                .t_s
+                .iter()
+                .zip(&kept.t_s)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+            && full
+                .front_x_m
+                .iter()
+                .zip(&kept.front_x_m)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        let max_front_diff_m = full
+            .t_s
+            .iter()
+            .zip(&full.front_x_m)
+            .filter_map(|(t, x)| {
+                let k = kept.t_s.iter().position(|kt| kt.to_bits() == t.to_bits())?;
+                Some((x - kept.front_x_m[k]).abs())
+            })
+            .fold(0.0, f64::max);
+        if progress {
+            eprintln!(
+                "bench: {} keeping the gate: {:.2} s",
+                case.key, kept.summary.wall_time.total_s
+            );
+        }
+        return Ok(Some(GateSkipRow {
+            case: case.key.clone(),
+            dropped_at_s,
+            drop_wall_s: full_wall,
+            keep_wall_s: kept.summary.wall_time.total_s,
+            drop_mre_pct: mre.0,
+            keep_mre_pct: kept_mre.0,
+            max_front_diff_m,
+            samples_identical,
+        }));
+    }
+    Ok(None)
+}
+
 /// Run the fixed set, write `reports/bench/` (or `reports/bench-quick/`):
 /// README.md, bench.csv and, if absent, baseline.csv.
 pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String> {
@@ -267,16 +424,7 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         eprintln!("bench: load average at start {loadavg_start}");
     }
     let cases = fixed_cases(root, opts.quick)?;
-    // every scene and reference is read before any case runs
-    let mut scenes = Vec::new();
-    for c in &cases {
-        let scene = isph_io::load_scene(&root.join(&c.scene)).map_err(|e| e.to_string())?;
-        scene
-            .validate_spacing(c.spacing_m)
-            .map_err(|e| format!("{}: {}", c.key, e.message))?;
-        read_reference(root, &c.reference)?;
-        scenes.push(scene);
-    }
+    let scenes = load_scenes(root, &cases)?;
     let mut rows = Vec::new();
     let mut skips = Vec::new();
     let mut gate_skips = Vec::new();
@@ -326,103 +474,20 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
             ));
         }
         step_sources.push((case.key.clone(), runs[0].step_phases.clone()));
-        // The same case to the end of its reference window, once.
-        let auto_end = auto_end_time_s(root, case, scene)?;
-        let short = run_child(
-            &CaseSpec {
-                end_time_s: Some(auto_end),
-                ..spec.clone()
-            },
-            &work,
-            &format!("{}-auto", case.key),
-            &[],
-            &[],
-        )?;
-        let short_mre = front_mre(root, case, scene, &short)?;
-        let full = &runs[0];
-        // The short run's last step is cut to land on its end time, so its
-        // last sample may fall between the full run's: compare the others.
-        let before_end = short.t_s.len().saturating_sub(1);
-        let samples_identical = before_end > 0
-            && short.t_s[..before_end]
-                .iter()
-                .zip(&short.front_x_m)
-                .all(|(t, x)| {
-                    full.t_s
-                        .iter()
-                        .position(|ft| ft.to_bits() == t.to_bits())
-                        .is_some_and(|k| full.front_x_m[k].to_bits() == x.to_bits())
-                });
-        if opts.progress {
-            eprintln!(
-                "bench: {} to the reference window's end ({auto_end:.3} s): {:.2} s",
-                case.key, short.summary.wall_time.total_s
-            );
-        }
-        skips.push(SkipRow {
-            case: case.key.clone(),
-            full_end_s: full.summary.t_reached_s,
-            auto_end_s: auto_end,
-            full_wall_s: rows.last().map_or(f64::NAN, |r: &CaseRow| r.wall_median_s),
-            auto_wall_s: short.summary.wall_time.total_s,
-            full_mre_pct: mre.0,
-            auto_mre_pct: short_mre.0,
-            samples_identical,
-        });
-        // A case whose gate was dropped once clear, once more keeping it.
-        if let Some(dropped_at_s) = full.summary.gate_dropped_at_s {
-            let kept = run_child(
-                &CaseSpec {
-                    overrides: [
-                        spec.overrides.clone(),
-                        vec!["numerics.drop_clear_gate=false".into()],
-                    ]
-                    .concat(),
-                    ..spec.clone()
-                },
-                &work,
-                &format!("{}-gate", case.key),
-                &[],
-                &[],
-            )?;
-            let kept_mre = front_mre(root, case, scene, &kept)?;
-            let samples_identical = full.t_s.len() == kept.t_s.len()
-                && full
-                    .t_s
-                    .iter()
-                    .zip(&kept.t_s)
-                    .all(|(a, b)| a.to_bits() == b.to_bits())
-                && full
-                    .front_x_m
-                    .iter()
-                    .zip(&kept.front_x_m)
-                    .all(|(a, b)| a.to_bits() == b.to_bits());
-            let max_front_diff_m = full
-                .t_s
-                .iter()
-                .zip(&full.front_x_m)
-                .filter_map(|(t, x)| {
-                    let k = kept.t_s.iter().position(|kt| kt.to_bits() == t.to_bits())?;
-                    Some((x - kept.front_x_m[k]).abs())
-                })
-                .fold(0.0, f64::max);
-            if opts.progress {
-                eprintln!(
-                    "bench: {} keeping the gate: {:.2} s",
-                    case.key, kept.summary.wall_time.total_s
-                );
-            }
-            gate_skips.push(GateSkipRow {
-                case: case.key.clone(),
-                dropped_at_s,
-                drop_wall_s: rows.last().map_or(f64::NAN, |r: &CaseRow| r.wall_median_s),
-                keep_wall_s: kept.summary.wall_time.total_s,
-                drop_mre_pct: mre.0,
-                keep_mre_pct: kept_mre.0,
-                max_front_diff_m,
-                samples_identical,
-            });
-        }
+        let full_wall = rows.last().map_or(f64::NAN, |r: &CaseRow| r.wall_median_s);
+        let at = CaseAt {
+            root,
+            case,
+            scene,
+            spec: &spec,
+            work: &work,
+            full: &runs[0],
+            full_wall,
+            mre,
+            progress: opts.progress,
+        };
+        skips.push(auto_end_row(&at)?);
+        gate_skips.extend(gate_row(&at)?);
     }
     let prof = if opts.profile {
         if opts.progress {
