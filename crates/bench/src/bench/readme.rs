@@ -65,6 +65,15 @@ pub(super) fn readme(
     if let Some(exe) = &opts.before {
         before_after_section(&mut s, exe, &rep.before_after);
     }
+    cases_section(&mut s, reps, &rep.rows);
+    step_sources_section(&mut s, &rep.step_sources);
+    skips_section(&mut s, rep);
+    comparisons_section(&mut s, rep, baseline, previous);
+    s
+}
+
+/// Every case's figures, the phases' shares and the ratios within the run.
+fn cases_section(s: &mut String, reps: usize, rows: &[CaseRow]) {
     let _ = writeln!(
         s,
         "## Cases ({reps} repetition{})\n",
@@ -75,7 +84,7 @@ pub(super) fn readme(
          PPE iters/step | peak MB | front MRE % (points) | threads | status |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    for r in &rep.rows {
+    for r in rows {
         let _ = writeln!(
             s,
             "| {} | {} ({}) | {} | {} | {} - {} | {} | {} | {} | {} ({}) | {} | {}{} |",
@@ -112,7 +121,7 @@ pub(super) fn readme(
          | case | neighbours % | density % | assembly % | solve % | rest % | without the solve s |\n\
          |---|---|---|---|---|---|---|\n",
     );
-    for r in &rep.rows {
+    for r in rows {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {} | {:.2} |",
@@ -125,7 +134,7 @@ pub(super) fn readme(
             r.wall_median_s * (1.0 - r.share_solve)
         );
     }
-    if let [a, b, ..] = &rep.rows[..] {
+    if let [a, b, ..] = rows {
         if a.experiment == b.experiment && a.wall_median_s > 0.0 {
             let _ = writeln!(
                 s,
@@ -140,7 +149,10 @@ pub(super) fn readme(
             );
         }
     }
-    step_sources_section(&mut s, &rep.step_sources);
+}
+
+/// What the bench skips, and the two skips it measures.
+fn skips_section(s: &mut String, rep: &BenchReport) {
     s.push_str(
         "\n## Skips\n\nBy construction, with no other path to compare: dummy particles are \
          no PPE unknowns and get no neighbour lists or density sums of their own (each copies \
@@ -208,6 +220,15 @@ pub(super) fn readme(
             );
         }
     }
+}
+
+/// Against the baseline and the previous run; the profile; the files.
+fn comparisons_section(
+    s: &mut String,
+    rep: &BenchReport,
+    baseline: Option<&[CaseRow]>,
+    previous: Option<&[CaseRow]>,
+) {
     s.push_str("\n## Against the baseline\n\n");
     match baseline {
         None => s.push_str(
@@ -218,7 +239,7 @@ pub(super) fn readme(
                 s,
                 "Baseline: `baseline.csv` in this folder, written by the first bench run here (for reports/bench: before any speed work)."
             );
-            comparison_table(&mut s, "baseline", &rep.rows, base, &rep.comparisons);
+            comparison_table(s, "baseline", &rep.rows, base, &rep.comparisons);
         }
     }
     s.push_str("\n## Against the previous run\n\n");
@@ -229,13 +250,7 @@ pub(super) fn readme(
                 s,
                 "Previous run: `bench.csv` in this folder as it was before this run (the figures of the last committed bench)."
             );
-            comparison_table(
-                &mut s,
-                "previous",
-                &rep.rows,
-                prev,
-                &rep.previous_comparisons,
-            );
+            comparison_table(s, "previous", &rep.rows, prev, &rep.previous_comparisons);
         }
     }
     s.push_str("\n## Profile\n\n");
@@ -247,7 +262,6 @@ pub(super) fn readme(
         Some(Ok(p)) => s.push_str(&profile::markdown(p)),
     }
     s.push_str("\n## Files\n\n`bench.csv`: every figure above, one row per case. `baseline.csv`: the baseline compared with; delete it to make the next run the baseline. The previous run's `bench.csv` is read before this run overwrites it.\n");
-    s
 }
 
 /// Where the steps come from: the bound of the time-step rule that set dt,
