@@ -142,26 +142,7 @@ pub(super) fn section_hydro(
     };
     let settle = plan.hydro_settle;
     let w = still_water(d, settle, win).expect("a run implies measures");
-    let StillWater {
-        p_ref,
-        sqrt_gh,
-        end,
-        max_err,
-        early,
-        late,
-        drift,
-        trend,
-        noise,
-        worst_window,
-        vmax,
-        vmax_settled,
-        vrms,
-        vrms_settled,
-        bounded,
-        ..
-    } = w;
-    let (err, windows, worst, first, last) = (w.err, w.windows, w.worst, w.first, w.last);
-    let st = &d.stats;
+    let (p_ref, end, drift, max_err) = (w.p_ref, w.end, w.drift, w.max_err);
     let pe = d.series("potential_energy_j_per_m");
     let ke = d.series("kinetic_energy_j_per_m");
     let pe0 = pe.first().map_or(f64::NAN, |p| p.1);
@@ -188,7 +169,60 @@ pub(super) fn section_hydro(
         plan.still.snapshot_interval_s.unwrap_or(f64::NAN),
     );
     let _ = writeln!(md, "| measure | value |\n|---|---|");
-    let rows: Vec<(&str, String, &str, f64)> = vec![
+    let energy = EnergyLevel {
+        ke_max,
+        pe0,
+        pe_drift,
+        level_drift,
+    };
+    let rows = still_water_rows(d, &w, settle, win, &energy);
+    for (name, text, key, v) in rows {
+        let _ = writeln!(md, "| {name} | {text} |");
+        if !key.is_empty() {
+            csv.put("still_water", "hydrostatic_tank", key, v);
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\nThe error at the start is the SPH pressure of a column whose top particles are \
+         free-surface particles (p = 0) half a spacing below the nominal surface, plus the \
+         Shepard average at the bottom face; the drift, not the offset, is the stability measure.\n"
+    );
+    still_water_figure(d, &w.err, figs)?;
+    let _ = writeln!(md, "![still water](figures/still_water.png)\n");
+    Ok((drift, max_err))
+}
+
+/// The still-water run's energies and level: what its table adds to the
+/// measures.
+struct EnergyLevel {
+    ke_max: f64,
+    pe0: f64,
+    pe_drift: f64,
+    level_drift: f64,
+}
+
+/// The still-water table's rows: name, text, CSV key ("" for none), value.
+fn still_water_rows(
+    d: &Done,
+    w: &StillWater,
+    settle: f64,
+    win: f64,
+    e: &EnergyLevel,
+) -> Vec<(&'static str, String, &'static str, f64)> {
+    let StillWater {
+        end,
+        max_err,
+        early,
+        late,
+        drift,
+        trend,
+        noise,
+        worst_window,
+        ..
+    } = *w;
+    let windows = &w.windows;
+    let mut rows = vec![
         ("outcome", outcome(d), "", f64::NAN),
         (
             "bottom pressure error, mean over the first settled window",
@@ -241,6 +275,35 @@ pub(super) fn section_hydro(
             "hydro_err_std_pct",
             noise,
         ),
+    ];
+    rows.extend(motion_rows(d, w, e));
+    rows
+}
+
+/// The still-water table's rows on motion, disorder and the run itself.
+fn motion_rows(
+    d: &Done,
+    w: &StillWater,
+    e: &EnergyLevel,
+) -> Vec<(&'static str, String, &'static str, f64)> {
+    let o = d.ok().expect("a run implies measures");
+    let StillWater {
+        sqrt_gh,
+        vmax,
+        vmax_settled,
+        vrms,
+        vrms_settled,
+        bounded,
+        ..
+    } = *w;
+    let (worst, first, last) = (&w.worst, &w.first, &w.last);
+    let EnergyLevel {
+        ke_max,
+        pe0,
+        pe_drift,
+        level_drift,
+    } = *e;
+    vec![
         (
             "largest spurious speed (whole run / after settling)",
             format!(
@@ -329,24 +392,21 @@ pub(super) fn section_hydro(
             "hydro_bounded",
             f64::from(bounded as u8),
         ),
-    ];
-    for (name, text, key, v) in rows {
-        let _ = writeln!(md, "| {name} | {text} |");
-        if !key.is_empty() {
-            csv.put("still_water", "hydrostatic_tank", key, v);
-        }
-    }
-    let _ = writeln!(
-        md,
-        "\nThe error at the start is the SPH pressure of a column whose top particles are \
-         free-surface particles (p = 0) half a spacing below the nominal surface, plus the \
-         Shepard average at the bottom face; the drift, not the offset, is the stability measure.\n"
-    );
+    ]
+}
+
+/// Bottom pressure error, spurious velocity and particle disorder in time.
+fn still_water_figure(
+    d: &Done,
+    err: &[(f64, f64)],
+    figs: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let st = &d.stats;
     let p1 = Panel {
         title: "bottom pressure error".into(),
         x_desc: "t (s)".into(),
         y_desc: "(p - rho0 g H) / rho0 g H (%)".into(),
-        lines: vec![Line::new("bottom_centre", err.clone(), 0)],
+        lines: vec![Line::new("bottom_centre", err.to_vec(), 0)],
         ..Panel::fitted()
     };
     let p2 = Panel {
@@ -380,6 +440,5 @@ pub(super) fn section_hydro(
         ..Panel::fitted()
     };
     line_panels(&figs.join("still_water.png"), &[p1, p2, p3], (520, 380))?;
-    let _ = writeln!(md, "![still water](figures/still_water.png)\n");
-    Ok((drift, max_err))
+    Ok(())
 }
