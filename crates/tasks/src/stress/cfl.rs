@@ -154,6 +154,21 @@ pub(super) fn section_cfl(
             left,
         });
     }
+    let largest = largest_stable(md, csv, &rows, ref_cfl, dr);
+    cfl_figure(md, runs, figs)?;
+    let smallest = rows.iter().find(|r| r.ok).map(|r| r.cfl);
+    Ok((largest, smallest))
+}
+
+/// The largest CFL of the contiguous stable range from the reference up,
+/// with what fails above it and what fails below.
+fn largest_stable(
+    md: &mut String,
+    csv: &mut Csv,
+    rows: &[CflRow],
+    ref_cfl: f64,
+    dr: f64,
+) -> Option<f64> {
     let mut largest = None;
     for r in rows.iter().filter(|r| r.cfl >= ref_cfl) {
         if r.ok {
@@ -223,6 +238,15 @@ pub(super) fn section_cfl(
         "largest_stable_cfl",
         largest.unwrap_or(f64::NAN),
     );
+    largest
+}
+
+/// The fronts and the energy of every CFL of the sweep.
+fn cfl_figure(
+    md: &mut String,
+    runs: &[&Done],
+    figs: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
     let mut front_lines = Vec::new();
     let mut energy_lines = Vec::new();
     for (k, d) in runs.iter().enumerate() {
@@ -262,8 +286,7 @@ pub(super) fn section_cfl(
         (620, 420),
     )?;
     let _ = writeln!(md, "![CFL sweep](figures/cfl_sweep.png)\n");
-    let smallest = rows.iter().find(|r| r.ok).map(|r| r.cfl);
-    Ok((largest, smallest))
+    Ok(())
 }
 
 /// Criterion 4: more water removed over the walls than the reference run

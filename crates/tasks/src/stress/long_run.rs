@@ -137,6 +137,21 @@ pub(super) fn section_long(
             csv.put("long_run", "koshizuka_oka_1996", key, v);
         }
     }
+    long_run_figure(&e, e0, &tops, depth, end, s.tank.length_m, figs)?;
+    let _ = writeln!(md, "\n![long run](figures/long_run.png)\n");
+    Ok(Some(settled))
+}
+
+/// The kinetic energy in time and the free surface at the end.
+fn long_run_figure(
+    e: &[(f64, f64, f64, f64)],
+    e0: f64,
+    tops: &[(f64, f64)],
+    depth: f64,
+    end: f64,
+    length: f64,
+    figs: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
     let ke_line = Line::new(
         "kinetic / E0",
         e.iter()
@@ -159,10 +174,10 @@ pub(super) fn section_long(
                 x_desc: "x (m)".into(),
                 y_desc: "top of the water (m)".into(),
                 lines: vec![
-                    Line::new("highest fluid particle", tops.clone(), 0).dots(),
+                    Line::new("highest fluid particle", tops.to_vec(), 0).dots(),
                     Line::new(
                         "flat level of the water left",
-                        vec![(0.0, depth), (s.tank.length_m, depth)],
+                        vec![(0.0, depth), (length, depth)],
                         1,
                     ),
                 ],
@@ -172,6 +187,5 @@ pub(super) fn section_long(
         ],
         (620, 420),
     )?;
-    let _ = writeln!(md, "\n![long run](figures/long_run.png)\n");
-    Ok(Some(settled))
+    Ok(())
 }
