@@ -7,6 +7,7 @@ use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
 
+pub use plotters::chart::SeriesLabelPosition;
 pub use plotters::style::RGBColor;
 
 pub type PlotResult = Result<(), Box<dyn std::error::Error>>;
@@ -370,13 +371,56 @@ pub fn loglog_scatter(
     y_desc: &str,
     series: &[Points],
 ) -> PlotResult {
+    loglog(path, title, x_desc, y_desc, series, &LogLog::default())
+}
+
+/// How a log-log chart is drawn beyond its points.
+#[derive(Clone, Debug)]
+pub struct LogLog {
+    /// Each series' points joined by a line, in their order.
+    pub connect: bool,
+    /// Dashed reference lines of these slopes, anchored at the geometric
+    /// mean of the values at the smallest x.
+    pub slopes: Vec<f64>,
+    /// Axis margins: the range is [min / pad_x, max * pad_x] (and y).
+    pub pad: (f64, f64),
+    pub size: (u32, u32),
+    /// Width of the y axis' label area (px).
+    pub y_label_area: u32,
+    pub legend: SeriesLabelPosition,
+}
+
+impl Default for LogLog {
+    fn default() -> Self {
+        LogLog {
+            connect: false,
+            slopes: Vec::new(),
+            pad: (1.5, 1.5),
+            size: (900, 600),
+            y_label_area: 58,
+            legend: SeriesLabelPosition::UpperRight,
+        }
+    }
+}
+
+/// Points on log-log axes, optionally joined and with reference slopes
+/// (a convergence plot: error against spacing).
+pub fn loglog(
+    path: &Path,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[Points],
+    how: &LogLog,
+) -> PlotResult {
     register_fonts();
-    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let root = BitMapBackend::new(path, how.size).into_drawing_area();
     root.fill(&WHITE)?;
+    let positive = |&(x, y): &(f64, f64)| x > 0.0 && y > 0.0 && x.is_finite() && y.is_finite();
     let pts: Vec<(f64, f64)> = series
         .iter()
         .flat_map(|s| s.pts.iter().copied())
-        .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
+        .filter(positive)
         .collect();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
     for (x, y) in &pts {
@@ -388,14 +432,36 @@ pub fn loglog_scatter(
     if pts.is_empty() {
         (x0, x1, y0, y1) = (1.0, 10.0, 1.0, 10.0);
     }
+    let fine: Vec<f64> = pts
+        .iter()
+        .filter(|(x, _)| (*x - x0).abs() < 1e-12 * x0.max(1e-300))
+        .map(|p| p.1.ln())
+        .collect();
+    let anchor = if fine.is_empty() {
+        (y0 * y1).sqrt()
+    } else {
+        (fine.iter().sum::<f64>() / fine.len() as f64).exp()
+    };
+    let refs: Vec<(f64, Vec<(f64, f64)>)> = how
+        .slopes
+        .iter()
+        .map(|&p| (p, vec![(x0, anchor), (x1, anchor * (x1 / x0).powf(p))]))
+        .collect();
+    for (_, l) in &refs {
+        for (_, y) in l {
+            y0 = y0.min(*y);
+            y1 = y1.max(*y);
+        }
+    }
+    let (px, py) = how.pad;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(42)
-        .y_label_area_size(58)
+        .y_label_area_size(how.y_label_area)
         .build_cartesian_2d(
-            (x0 / 1.5..x1 * 1.5).log_scale(),
-            (y0 / 1.5..y1 * 1.5).log_scale(),
+            (x0 / px..x1 * px).log_scale(),
+            (y0 / py..y1 * py).log_scale(),
         )?;
     chart
         .configure_mesh()
@@ -404,36 +470,37 @@ pub fn loglog_scatter(
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .draw()?;
+    for (p, line) in &refs {
+        let style = ShapeStyle::from(&BLACK.mix(0.45)).stroke_width(1);
+        chart
+            .draw_series(DashedLineSeries::new(line.clone(), 6, 4, style))?
+            .label(format!("slope {p:.0}"))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.45).stroke_width(1))
+            });
+    }
     for s in series {
         let c = s.color;
         let m = s.marker;
+        let kept: Vec<(f64, f64)> = s.pts.iter().copied().filter(positive).collect();
+        if how.connect {
+            chart.draw_series(LineSeries::new(kept.clone(), c.stroke_width(2)))?;
+        }
         match m {
-            Marker::Circle => chart.draw_series(
-                s.pts
-                    .iter()
-                    .filter(|(x, y)| *x > 0.0 && *y > 0.0)
-                    .map(|&p| Circle::new(p, 5, c.filled())),
-            )?,
+            Marker::Circle => {
+                chart.draw_series(kept.iter().map(|&p| Circle::new(p, 5, c.filled())))?
+            }
             Marker::Triangle => chart.draw_series(
-                s.pts
-                    .iter()
-                    .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+                kept.iter()
                     .map(|&p| TriangleMarker::new(p, 5 + 2, c.filled())),
             )?,
             Marker::Cross => chart.draw_series(
-                s.pts
-                    .iter()
-                    .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+                kept.iter()
                     .map(|&p| Cross::new(p, 5 + 1, c.stroke_width(2))),
             )?,
-            Marker::Square => chart.draw_series(
-                s.pts
-                    .iter()
-                    .filter(|(x, y)| *x > 0.0 && *y > 0.0)
-                    .map(|&p| {
-                        EmptyElement::at(p) + Rectangle::new([(-5, -5), (5, 5)], c.stroke_width(2))
-                    }),
-            )?,
+            Marker::Square => chart.draw_series(kept.iter().map(|&p| {
+                EmptyElement::at(p) + Rectangle::new([(-5, -5), (5, 5)], c.stroke_width(2))
+            }))?,
         }
         .label(s.label.as_str())
         .legend(move |(x, y)| -> DynElement<'_, _, (i32, i32)> {
@@ -452,7 +519,7 @@ pub fn loglog_scatter(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(how.legend.clone())
         .label_font(("sans-serif", 13))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)

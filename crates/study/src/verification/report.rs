@@ -3,12 +3,11 @@
 
 use super::*;
 use crate::case::Case;
-use crate::plots::{color, register_fonts};
+use crate::plots::{color, loglog, LogLog, Marker, Points, SeriesLabelPosition};
 use crate::runner::{CaseResult, Outcome};
 use crate::spec::{Experiment, Study};
 use crate::store::CaseData;
 use isph_solver::Scene;
-use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -119,116 +118,43 @@ fn short_variant(v: &str) -> String {
     }
 }
 
-/// Log-log figure of error against dr, one line per series, with reference
-/// slopes 1 and 2 through the finest point of the first series.
+/// Error against spacing on log-log axes, every series joined, with
+/// reference slopes 1 and 2 (`plots::loglog`).
 fn figure(
     path: &Path,
     title: &str,
     series: &BTreeMap<SeriesKey, Vec<Point>>,
 ) -> Result<(), String> {
-    register_fonts();
-    let pts: Vec<(f64, f64)> = series
-        .values()
-        .flatten()
-        .filter_map(|p| p.m.error.map(|e| (p.dr, e)))
-        .filter(|(d, e)| *d > 0.0 && *e > 0.0 && e.is_finite())
-        .collect();
-    let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
-    let e = |err: DrawingAreaErrorKind<_>| format!("{}: {err}", path.display());
-    root.fill(&WHITE).map_err(e)?;
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
-    for (x, y) in &pts {
-        x0 = x0.min(*x);
-        x1 = x1.max(*x);
-        y0 = y0.min(*y);
-        y1 = y1.max(*y);
-    }
-    if pts.is_empty() {
-        (x0, x1, y0, y1) = (1e-3, 1e-2, 1e-3, 1e-1);
-    }
-    // Reference slopes anchored at the geometric middle of the errors at the
-    // finest spacing.
-    let fine: Vec<f64> = pts
+    let points: Vec<Points> = series
         .iter()
-        .filter(|(d, _)| (*d - x0).abs() < 1e-12 * x0.max(1e-300))
-        .map(|p| p.1.ln())
-        .collect();
-    let anchor = if fine.is_empty() {
-        (y0 * y1).sqrt()
-    } else {
-        (fine.iter().sum::<f64>() / fine.len() as f64).exp()
-    };
-    let refs: Vec<(f64, Vec<(f64, f64)>)> = [1.0, 2.0]
-        .iter()
-        .map(|&p| {
-            let line = vec![(x0, anchor), (x1, anchor * (x1 / x0).powf(p))];
-            (p, line)
+        .enumerate()
+        .map(|(k, ((variant, kernel), s))| Points {
+            label: format!("{} {kernel}", short_variant(variant)),
+            pts: s
+                .iter()
+                .filter_map(|p| p.m.error.map(|e| (p.dr, e)))
+                .collect(),
+            color: color(k),
+            marker: Marker::Circle,
         })
         .collect();
-    for (_, l) in &refs {
-        for (_, y) in l {
-            y0 = y0.min(*y);
-            y1 = y1.max(*y);
-        }
-    }
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 19))
-        .margin(12)
-        .x_label_area_size(42)
-        .y_label_area_size(70)
-        .build_cartesian_2d(
-            (x0 / 1.3..x1 * 1.3).log_scale(),
-            (y0 / 2.0..y1 * 2.0).log_scale(),
-        )
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc("dr (m)")
-        .y_desc("error against the exact value")
-        .x_labels(12)
-        .y_labels(12)
-        .y_label_formatter(&|v| format!("{v:.0e}"))
-        .x_label_formatter(&|v| format!("{v:.1e}"))
-        .label_style(("sans-serif", 13))
-        .axis_desc_style(("sans-serif", 15))
-        .draw()
-        .map_err(e)?;
-    for (p, line) in &refs {
-        let style = ShapeStyle::from(&BLACK.mix(0.45)).stroke_width(1);
-        chart
-            .draw_series(DashedLineSeries::new(line.clone(), 6, 4, style))
-            .map_err(e)?
-            .label(format!("slope {p:.0}"))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.45).stroke_width(1))
-            });
-    }
-    for (k, ((variant, kernel), s)) in series.iter().enumerate() {
-        let c = color(k);
-        let line: Vec<(f64, f64)> = s
-            .iter()
-            .filter_map(|p| p.m.error.map(|e| (p.dr, e)))
-            .filter(|(_, e)| *e > 0.0 && e.is_finite())
-            .collect();
-        chart
-            .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
-            .map_err(e)?
-            .label(format!("{} {kernel}", short_variant(variant)))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
-        chart
-            .draw_series(line.iter().map(|&p| Circle::new(p, 4, c.filled())))
-            .map_err(e)?;
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
+    let how = LogLog {
+        connect: true,
+        slopes: vec![1.0, 2.0],
+        pad: (1.3, 2.0),
+        size: (900, 620),
+        y_label_area: 70,
+        legend: SeriesLabelPosition::LowerRight,
+    };
+    loglog(
+        path,
+        title,
+        "dr (m)",
+        "error against the exact value",
+        &points,
+        &how,
+    )
+    .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Write reports/<study>/README.md, results.csv and the figures.
