@@ -1,0 +1,274 @@
+//! Readers of a run folder's files: the time series, the step log, the
+//! summary and the snapshots' points.
+
+use super::*;
+use crate::error::InputError;
+use isph_solver::{DtBound, StepRecord, Summary};
+use std::fs;
+use std::path::Path;
+
+pub(super) fn read_text(path: &Path, what: &str) -> Result<String, InputError> {
+    fs::read_to_string(path)
+        .map_err(|e| InputError::whole_file(path, format!("cannot read {what}: {e}")))
+}
+
+/// Header cells, and (line, cells) of every row.
+type CsvRows<'a> = (Vec<&'a str>, Vec<(usize, Vec<&'a str>)>);
+
+/// Rows of a CSV file of numbers after its header, checked against it.
+pub(super) fn csv_rows<'a>(path: &Path, text: &'a str) -> Result<CsvRows<'a>, InputError> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or_else(|| {
+        InputError::new(path, Some(1), None, "empty file; expected a header line")
+    })?;
+    let names: Vec<&str> = header.split(',').map(str::trim).collect();
+    let mut rows = Vec::new();
+    for (k, line) in lines {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cells.len() != names.len() {
+            return Err(InputError::new(
+                path,
+                Some(k + 1),
+                None,
+                format!(
+                    "has {} values; allowed: {} (one per header column)",
+                    cells.len(),
+                    names.len()
+                ),
+            ));
+        }
+        rows.push((k + 1, cells));
+    }
+    Ok((names, rows))
+}
+
+pub(super) fn cell<T: std::str::FromStr>(
+    path: &Path,
+    line: usize,
+    column: &str,
+    text: &str,
+    allowed: &str,
+) -> Result<T, InputError> {
+    text.parse().map_err(|_| {
+        InputError::new(
+            path,
+            Some(line),
+            Some(column.to_string()),
+            format!("is '{text}'; allowed: {allowed}"),
+        )
+    })
+}
+
+/// `timeseries.csv` -> (column names with `t_s` first, one Vec per column).
+pub fn read_timeseries(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), InputError> {
+    let text = read_text(path, "time series")?;
+    let (names, rows) = csv_rows(path, &text)?;
+    if names.first() != Some(&"t_s") {
+        return Err(InputError::new(
+            path,
+            Some(1),
+            None,
+            format!(
+                "header starts with '{}'; expected t_s,<probe names>",
+                names[0]
+            ),
+        ));
+    }
+    let mut columns = vec![Vec::with_capacity(rows.len()); names.len()];
+    for (line, cells) in rows {
+        for (c, text) in cells.iter().enumerate() {
+            columns[c].push(cell(path, line, names[c], text, "a number")?);
+        }
+    }
+    Ok((names.into_iter().map(String::from).collect(), columns))
+}
+
+/// Particles of a snapshot: (x, y, pressure, is_fluid).
+pub type SnapshotPoints = Vec<(f64, f64, f64, bool)>;
+
+pub(super) fn bad_data(p: &Path, m: impl std::fmt::Display) -> std::io::Error {
+    std::io::Error::new(
+        std::io::ErrorKind::InvalidData,
+        format!("{}: {m}", p.display()),
+    )
+}
+
+/// A snapshot CSV (`snapshot_t<time>.csv`) -> (its time from the file
+/// name, its particles), for plotting; rows that do not parse are NaN.
+pub fn read_snapshot_points(path: &Path) -> std::io::Result<(f64, SnapshotPoints)> {
+    let text = std::fs::read_to_string(path)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| bad_data(path, "empty"))?
+        .split(',')
+        .collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| bad_data(path, format!("no column {n}")))
+    };
+    let (ck, cx, cy, cp) = (col("kind")?, col("x")?, col("y")?, col("pressure")?);
+    let mut pts = Vec::new();
+    for line in lines {
+        let c: Vec<&str> = line.split(',').collect();
+        if c.len() != header.len() {
+            continue;
+        }
+        let num = |k: usize| c[k].parse::<f64>().unwrap_or(f64::NAN);
+        pts.push((num(cx), num(cy), num(cp), c[ck] == "fluid"));
+    }
+    let t = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.rsplit("_t").next())
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or(f64::NAN);
+    Ok((t, pts))
+}
+
+/// `steps.csv` -> the step records.
+pub fn read_steps(path: &Path) -> Result<Vec<StepRecord>, InputError> {
+    let text = read_text(path, "step log")?;
+    let (names, rows) = csv_rows(path, &text)?;
+    let header = names.join(",");
+    if header != STEPS_HEADER && header != STEPS_HEADER_BEFORE_DT_BOUND {
+        return Err(InputError::new(
+            path,
+            Some(1),
+            None,
+            format!(
+                "header is '{header}'; expected {STEPS_HEADER} (or, from before dt_bound, \
+                 {STEPS_HEADER_BEFORE_DT_BOUND})"
+            ),
+        ));
+    }
+    let bounds = DtBound::ALL.map(DtBound::name).join(", ");
+    let whole = "a whole number >= 0";
+    rows.into_iter()
+        .map(|(line, c)| {
+            Ok(StepRecord {
+                step: cell(path, line, "step", c[0], whole)?,
+                t_s: cell(path, line, "t_s", c[1], "a number")?,
+                dt_s: cell(path, line, "dt_s", c[2], "a number")?,
+                ppe_iterations: cell(path, line, "ppe_iterations", c[3], whole)?,
+                ppe_residual: cell(path, line, "ppe_residual", c[4], "a number")?,
+                ppe_converged: cell(path, line, "ppe_converged", c[5], "true or false")?,
+                ppe_unknowns: cell(path, line, "ppe_unknowns", c[6], whole)?,
+                free_surface_particles: cell(path, line, "free_surface_particles", c[7], whole)?,
+                dt_bound: match c.get(8) {
+                    None => DtBound::DtMax,
+                    Some(v) => DtBound::parse(v.trim()).ok_or_else(|| {
+                        InputError::new(
+                            path,
+                            Some(line),
+                            Some("dt_bound".to_string()),
+                            format!("is '{v}'; allowed: {bounds}"),
+                        )
+                    })?,
+                },
+            })
+        })
+        .collect()
+}
+
+/// `summary.json` as plain JSON (never fails on a `null` number).
+pub fn read_summary_value(path: &Path) -> Result<serde_json::Value, InputError> {
+    let text = read_text(path, "summary")?;
+    parse_json(path, &text)
+}
+
+pub(super) fn parse_json(path: &Path, text: &str) -> Result<serde_json::Value, InputError> {
+    serde_json::from_str(text).map_err(|e| {
+        let message = strip_location(&e.to_string());
+        InputError::new(
+            path,
+            Some(e.line()),
+            None,
+            format!("malformed JSON: {message}"),
+        )
+    })
+}
+
+/// serde_json appends " at line L column C"; the error shows the line itself.
+pub(super) fn strip_location(message: &str) -> String {
+    match message.rfind(" at line ") {
+        Some(i) => message[..i].to_string(),
+        None => message.to_string(),
+    }
+}
+
+/// `summary.json` as written by [`write_run_dir`]. A number written as
+/// `null` (it was NaN or infinite) is an error naming its field; use
+/// [`read_summary_value`] to read such a file anyway.
+pub fn read_summary(path: &Path) -> Result<SummaryFile, InputError> {
+    let text = read_text(path, "summary")?;
+    let value = parse_json(path, &text)?;
+    // Field by field rather than through `flatten`, which hides the path.
+    fn part<T: serde::de::DeserializeOwned>(
+        path: &Path,
+        text: &str,
+        value: &serde_json::Value,
+        prefix: &str,
+    ) -> Result<T, InputError> {
+        serde_path_to_error::deserialize(value).map_err(|e| {
+            let mut field = e.path().to_string();
+            if field == "." {
+                field = String::new();
+            }
+            let mut message = strip_location(&e.into_inner().to_string());
+            if let Some(rest) = message.strip_prefix("missing field ") {
+                let name = rest.trim_matches('`');
+                field = if field.is_empty() {
+                    name.to_string()
+                } else {
+                    format!("{field}.{name}")
+                };
+                message = "required field is missing".into();
+            }
+            if message.contains("null") {
+                message.push_str(" (null stands for a NaN or infinite value)");
+            }
+            let field = match (prefix.is_empty(), field.is_empty()) {
+                (true, _) => field,
+                (false, true) => prefix.to_string(),
+                (false, false) => format!("{prefix}.{field}"),
+            };
+            let line = json_line(text, &field);
+            InputError::new(path, line, (!field.is_empty()).then_some(field), message)
+        })
+    }
+    let summary: Summary = part(path, &text, &value, "")?;
+    let null = serde_json::Value::Null;
+    let probe_names = part(
+        path,
+        &text,
+        value.get("probe_names").unwrap_or(&null),
+        "probe_names",
+    )?;
+    let fault = part(path, &text, value.get("fault").unwrap_or(&null), "fault")?;
+    Ok(SummaryFile {
+        summary,
+        probe_names,
+        fault,
+    })
+}
+
+/// First line naming the last key of `field` (`"key":`), for messages.
+pub(super) fn json_line(text: &str, field: &str) -> Option<usize> {
+    let last = crate::locate::parse_path(field)?
+        .into_iter()
+        .rev()
+        .find_map(|s| match s {
+            crate::locate::Seg::Key(k) => Some(k),
+            crate::locate::Seg::Index(_) => None,
+        })?;
+    let needle = format!("\"{last}\":");
+    text.lines()
+        .position(|l| l.contains(&needle))
+        .map(|i| i + 1)
+}
