@@ -181,19 +181,7 @@ pub fn run_stabilisation(
     );
     let done = isph_solver::team::fan_out(&ordered, cpus, 1, |j| {
         let d = stress::run_job(j.clone());
-        eprintln!(
-            "  {:<55} {:>7.1} s{}",
-            d.job.label,
-            d.wall_s,
-            match &d.out {
-                Err(e) => format!("  refused: {}", e.chars().take(300).collect::<String>()),
-                Ok(o) => o
-                    .fault
-                    .as_ref()
-                    .map(|f| format!("  fault: {f}"))
-                    .unwrap_or_default(),
-            }
-        );
+        eprintln!("  {:<55} {:>7.1} s{}", d.job.label, d.wall_s, d.log_note());
         d
     });
     let ran: Vec<Ran> = order

@@ -15,6 +15,19 @@ pub(crate) struct Done {
 }
 
 impl Done {
+    /// The end of a job's log line: why it was refused or how it faulted
+    /// (nothing for a clean run).
+    pub(crate) fn log_note(&self) -> String {
+        match &self.out {
+            Err(e) => format!("  refused: {}", e.chars().take(300).collect::<String>()),
+            Ok(o) => o
+                .fault
+                .as_ref()
+                .map(|f| format!("  fault: {f}"))
+                .unwrap_or_default(),
+        }
+    }
+
     pub(crate) fn ok(&self) -> Option<&RunOutput> {
         self.out.as_ref().ok()
     }
@@ -142,14 +155,7 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>
             d.job.preset.unwrap_or(""),
             d.job.label,
             d.wall_s,
-            match &d.out {
-                Err(e) => format!("  refused: {}", e.chars().take(300).collect::<String>()),
-                Ok(o) => o
-                    .fault
-                    .as_ref()
-                    .map(|f| format!("  fault: {f}"))
-                    .unwrap_or_default(),
-            }
+            d.log_note()
         );
         d
     });
