@@ -161,11 +161,14 @@ no_reference = "time-limit test: not scored"
 key = "long"
 title = "a case longer than the time limit"
 scene = "scenes/ko.toml"
-# to 100 s of flow with dt <= 0.4 ms: about 250,000 steps, over 2 minutes on
-# one core (at CFL 0.1 alone it finished in 59.7 s on a quiet machine, inside
-# the 1-minute limit)
+# to 100 s of flow with dt <= 0.2 ms: about 500,000 steps, minutes on one
+# core. At CFL 0.1 alone it once finished in 59.7 s on a quiet machine, and
+# with dt <= 0.4 ms (260,000 steps) in 77.0 s (2026-12-24), before Slurm
+# ended the task: both too close to the 1-minute limit. At 0.2 ms the run
+# takes 14 s to t = 10 s on 2 threads (stable: no fault), so well over two
+# minutes to 100 s on one.
 end_time_s = 100.0
-overrides = { "numerics.dt_max_s" = 0.0004 }
+overrides = { "numerics.dt_max_s" = 0.0002 }
 
 [[experiment.probe]]
 name = "front_x_m"
@@ -188,7 +191,7 @@ done_tl=$(find "$tl_out/cases" -mindepth 1 -maxdepth 1 -type d ! -name '*.*' | w
 [ "$(job_states "$report_id")" = "COMPLETED 0:0" ] || { cat "$tl_out"/slurm/logs/report-*.out; fail "report job after a timeout: $(job_states "$report_id")"; }
 grep -A4 '## Cases not finished' "$tl_out/README.md" || fail "the report does not list the case that ran out of time"
 for k in cubic wendland; do
-    grep -qF "(long $k dr=0.01 [numerics.dt_max_s=0.0004])" "$tl_out/README.md" || fail "the long $k case is not listed as not finished"
+    grep -qF "(long $k dr=0.01 [numerics.dt_max_s=0.0002])" "$tl_out/README.md" || fail "the long $k case is not listed as not finished"
 done
 grep -q '2 of 4 planned cases have no case folder' "$tl_out/README.md" || fail "the report does not count 2 of 4 cases missing"
 # Slurm's SIGTERM: the task releases the claim of the case it was running
