@@ -62,6 +62,26 @@ pub struct PpeInput<'a> {
     pub air_diagonal: Option<f64>,
     /// Rest density (air-ghost rows).
     pub rho0: f64,
+    /// w_i of the first-order-corrected Laplacian per particle
+    /// (`scheme::ppe_laplacian`); empty: eq. 7 in every row.
+    pub laplacian_correction: &'a [(f64, f64)],
+}
+
+/// The coupling a_ij >= 0 of row i to particle j: eq. 7's, or with the
+/// first-order correction of `scheme::ppe_laplacian` where w_i is set.
+#[inline(always)]
+fn coefficient(inp: &PpeInput, i: usize, pr: &Pair) -> f64 {
+    let j = pr.j as usize;
+    let rho_sum = inp.rho[i] + inp.rho[j];
+    // -c_ij >= 0 since r . grad W <= 0.
+    let a = -8.0 * inp.mass[j] * pr.lap / (rho_sum * rho_sum);
+    match inp.laplacian_correction.get(i) {
+        // scheme::ppe_laplacian: a_ij + V_j w_i . grad W_ij.
+        Some(&(wx, wy)) if wx != 0.0 || wy != 0.0 => {
+            a + inp.mass[j] / inp.rho[j] * (wx * pr.gx + wy * pr.gy)
+        }
+        _ => a,
+    }
 }
 
 impl PressurePoisson {
@@ -95,12 +115,7 @@ impl PressurePoisson {
         }
         team.for_each_mut(&mut self.rows, 256, |row, entries| {
             let i = particle_of[row] as usize;
-            let coefficient = |pr: &Pair| {
-                let j = pr.j as usize;
-                let rho_sum = inp.rho[i] + inp.rho[j];
-                // -c_ij >= 0 since r . grad W <= 0.
-                -8.0 * inp.mass[j] * pr.lap / (rho_sum * rho_sum)
-            };
+            let coefficient = |pr: &Pair| coefficient(inp, i, pr);
             entries.clear();
             let mut diag = 0.0;
             // Neighbours come in increasing index order (the cell search)

@@ -409,6 +409,12 @@ pub struct Numerics {
     /// only half of g); unset: the preset's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub free_surface_gradient: Option<FreeSurfaceGradient>,
+    /// The PPE's Laplacian: "shao_lo" (paper eq. 7), "corrected_surface"
+    /// (its first-order error removed in the surface layer's rows) or
+    /// "corrected" (in every fluid row); unset: the preset's
+    /// (`scheme::ppe_laplacian`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ppe_laplacian: Option<crate::scheme::ppe_laplacian::PpeLaplacian>,
     /// Skin of the neighbour lists, in h: a search finds every pair within
     /// the support plus the skin, and its lists serve while no particle has
     /// moved half the skin (checked before each use, so any skin gives the
@@ -713,6 +719,7 @@ impl Default for Numerics {
             wall_source: None,
             free_surface_pressure: None,
             free_surface_gradient: None,
+            ppe_laplacian: None,
             neighbour_skin_h: None,
             sampling: None,
             periodic_pressure_level_pa: 0.0,

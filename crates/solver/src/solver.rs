@@ -27,8 +27,8 @@ use crate::scene::{
 };
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
-    boundary, density, free_surface, kernel_correction, ppe_source, pressure_gradient, shifting,
-    viscosity, Constants, PpeSource, Scheme, Shifting,
+    boundary, density, free_surface, kernel_correction, ppe_laplacian, ppe_source,
+    pressure_gradient, shifting, viscosity, Constants, PpeSource, Scheme, Shifting,
 };
 use crate::team::Team;
 use nalgebra::Matrix2;
@@ -138,6 +138,8 @@ struct SchemeWork {
     div_r: Vec<f64>,
     /// Renormalisation matrices (empty when the correction is off).
     l: Vec<Matrix2<f64>>,
+    /// w_i of the corrected Laplacian (`scheme::ppe_laplacian`).
+    laplacian_correction: Vec<(f64, f64)>,
     surface_velocity: Vec<(u32, [f64; 4])>,
     shift: ShiftScratch,
     /// The split source's density-correction displacement (x, y).
@@ -618,6 +620,17 @@ impl<K: Kernel> Simulation<K> {
     }
 
     fn assemble(&mut self) -> sprs::CsMat<f64> {
+        self.work.laplacian_correction.clear();
+        if !self.scheme.ppe_laplacian.is_shao_lo() {
+            ppe_laplacian::correction_vectors(
+                &self.team,
+                self.scheme.ppe_laplacian,
+                &self.particles,
+                &self.nb.pairs,
+                self.c.period,
+                &mut self.work.laplacian_correction,
+            );
+        }
         self.pp.ppe.assemble(
             &self.team,
             &PpeInput {
@@ -631,6 +644,7 @@ impl<K: Kernel> Simulation<K> {
                 source: &self.pp.source,
                 air_diagonal: self.scheme.air_ghost().then_some(self.air_diagonal),
                 rho0: self.c.rho0,
+                laplacian_correction: &self.work.laplacian_correction,
             },
         )
     }

@@ -11,6 +11,7 @@ pub mod boundary;
 pub mod density;
 pub mod free_surface;
 pub mod kernel_correction;
+pub mod ppe_laplacian;
 pub mod ppe_source;
 pub mod pressure_gradient;
 pub mod shifting;
@@ -21,6 +22,7 @@ use crate::scene::{
     PpePreconditioner, PpeSourceKind, PressureGradientKind, Sampling, SchemePreset, ShiftingKind,
     WallSourceKind,
 };
+use ppe_laplacian::PpeLaplacian;
 use serde::{Deserialize, Serialize};
 
 /// The step's physical constants, read by every stage.
@@ -117,6 +119,9 @@ pub struct Scheme {
     /// The free-surface particles' pressure gradient (`pressure_gradient`).
     #[serde(default, skip_serializing_if = "is_as_interior")]
     pub free_surface_gradient: FreeSurfaceGradient,
+    /// The PPE's Laplacian (`ppe_laplacian`).
+    #[serde(default, skip_serializing_if = "PpeLaplacian::is_shao_lo")]
+    pub ppe_laplacian: PpeLaplacian,
     /// How the probes reach their sample times (the time loop in `solver`).
     #[serde(default, skip_serializing_if = "is_land")]
     pub sampling: Sampling,
@@ -185,6 +190,7 @@ impl Scheme {
             clamp_negative_pressure: n.clamp_negative_pressure.unwrap_or(false),
             wall_source: n.wall_source.unwrap_or_default(),
             free_surface_pressure: n.free_surface_pressure.unwrap_or_default(),
+            ppe_laplacian: n.ppe_laplacian.unwrap_or_default(),
             free_surface_gradient: n.free_surface_gradient.unwrap_or(if stabilised {
                 FreeSurfaceGradient::LiftScaled
             } else {
@@ -542,6 +548,7 @@ mod stage_tests {
                     source: &source,
                     air_diagonal: air,
                     rho0: 1000.0,
+                    laplacian_correction: &[],
                 },
             );
             let row = |i: usize| {
@@ -578,6 +585,87 @@ mod stage_tests {
         assert_eq!(rows, ps.len());
         assert!((diag - full).abs() < 1e-9 * full, "{diag} vs {full}");
         assert!(off > 0.6 * full && off < 0.75 * full, "{off} of {full}");
+    }
+
+    /// `ppe_laplacian`: under a free surface eq. 7 does not vanish on the
+    /// hydrostatic (linear) pressure, the corrected rows do, and in a full
+    /// support the correction is zero (eq. 7 is already exact there).
+    #[test]
+    fn the_corrected_laplacian_is_exact_on_a_linear_pressure_under_the_surface() {
+        use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
+        use ppe_laplacian::{correction_vectors, PpeLaplacian};
+        let (dr, n) = (0.01, 14);
+        let (mut ps, pairs, _) = test_block(n, n, dr);
+        let team = Team::new(2);
+        let top = (n - 1) as f64 * dr;
+        let rho_g = 1000.0 * 9.81;
+        let mut p = vec![0.0; ps.len()];
+        for i in 0..ps.len() {
+            ps.free_surface[i] = (ps.y[i] - top).abs() < 1e-12;
+            p[i] = rho_g * (top - ps.y[i]);
+        }
+        let at = |x: f64, y: f64| {
+            (0..ps.len())
+                .find(|&i| (ps.x[i] - x).abs() < 1e-9 && (ps.y[i] - y).abs() < 1e-9)
+                .unwrap()
+        };
+        let (below, centre) = (at(0.07, top - dr), at(0.07, 0.06));
+        let source = vec![0.0; ps.len()];
+        // Row i of A p, and its diagonal (the row's scale).
+        let residual = |choice: PpeLaplacian, i: usize| {
+            let mut w = Vec::new();
+            if !choice.is_shao_lo() {
+                correction_vectors(&team, choice, &ps, &pairs, None, &mut w);
+            }
+            let mut ppe = PressurePoisson::default();
+            let a = ppe.assemble(
+                &team,
+                &PpeInput {
+                    kind: &ps.kind,
+                    mass: &ps.mass,
+                    rho: &ps.rho,
+                    mirror: &ps.mirror,
+                    free_surface: &ps.free_surface,
+                    p_old: &p,
+                    pairs: &pairs,
+                    source: &source,
+                    air_diagonal: None,
+                    rho0: 1000.0,
+                    laplacian_correction: &w,
+                },
+            );
+            let r = ppe.unknown_of[i];
+            assert_ne!(r, NOT_UNKNOWN);
+            let view = a.outer_view(r as usize).unwrap();
+            let ap: f64 = view
+                .iter()
+                .map(|(c, v)| v * p[ppe.particle_of[c] as usize])
+                .sum();
+            (ap, *a.get(r as usize, r as usize).unwrap(), w)
+        };
+        let (eq7, diag, _) = residual(PpeLaplacian::ShaoLo, below);
+        let scale = diag * rho_g * dr;
+        // Eq. 7's first-order error (docs/stabilisation.md section 3).
+        assert!(
+            eq7.abs() > 0.01 * scale,
+            "eq. 7 residual {eq7:.3e} of {scale:.3e}"
+        );
+        for choice in [PpeLaplacian::CorrectedSurface, PpeLaplacian::Corrected] {
+            let (fixed, _, _) = residual(choice, below);
+            assert!(
+                fixed.abs() < 1e-9 * scale,
+                "{choice:?}: {fixed:.3e} of {scale:.3e}"
+            );
+        }
+        // A full support: eq. 7 is exact, the correction vanishes.
+        let (inside, diag_c, _) = residual(PpeLaplacian::ShaoLo, centre);
+        assert!(inside.abs() < 1e-9 * diag_c * rho_g * dr, "{inside:.3e}");
+        let (_, _, w) = residual(PpeLaplacian::Corrected, centre);
+        let wn = (w[centre].0.hypot(w[centre].1)) * dr;
+        let (_, _, w_surface) = residual(PpeLaplacian::CorrectedSurface, centre);
+        assert!(wn < 1e-9 * diag_c, "|w| dr = {wn:.3e} against {diag_c:.3e}");
+        assert_eq!(w_surface[centre], (0.0, 0.0), "no free-surface neighbour");
+        assert!(w_surface[below] != (0.0, 0.0));
     }
 
     /// With air ghosts a marked particle feels its neighbours' pressure
