@@ -45,6 +45,10 @@ const FILES: &[(&str, &[u8])] = &[
     ),
     ("src/scheme/mod.rs", include_bytes!("scheme/mod.rs")),
     (
+        "src/scheme/ppe_laplacian.rs",
+        include_bytes!("scheme/ppe_laplacian.rs"),
+    ),
+    (
         "src/scheme/ppe_source.rs",
         include_bytes!("scheme/ppe_source.rs"),
     ),
