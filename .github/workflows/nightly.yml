@@ -2,7 +2,10 @@
 # (`cargo xtask nightly`: absolute thresholds of
 # studies/nightly_thresholds.toml, and every row against the committed
 # reports/convergence/results.csv). The reports are kept as artifacts; a
-# regression fails the job with its table in the log.
+# regression fails the job with its table in the log. Then every committed
+# report written at another solver is regenerated (`cargo xtask reports
+# --regenerate`) and kept as an artifact: a reviewer reads current numbers
+# without waiting for a commit.
 name: nightly
 
 on:
@@ -34,4 +37,18 @@ jobs:
             reports/convergence/results.parquet
             reports/convergence/figures/
             reports/convergence/nightly.md
+          if-no-files-found: warn
+      - name: Regenerate the stale reports (cargo xtask reports --regenerate)
+        if: always()
+        timeout-minutes: 240
+        continue-on-error: true
+        run: cargo xtask reports --regenerate
+      - name: Keep the regenerated reports
+        if: always()
+        uses: actions/upload-artifact@v4
+        with:
+          name: regenerated-reports
+          path: |
+            reports/
+            !reports/**/cases/
           if-no-files-found: warn

@@ -7,7 +7,9 @@
 //!   cargo xtask study <name> --slurm [--array-size N] [--partition P] [--time T]
 //!                     [--cpus-per-task C] [--dry-run]
 //!   cargo xtask source-hash
-//!   cargo xtask reports          (which reports are current, which are labelled stale)
+//!   cargo xtask reports [--check | --regenerate]   (which reports are current, which
+//!                     are labelled stale, the command that writes each; --check:
+//!                     exit 1 on an unlabelled stale one; --regenerate: rerun the stale ones)
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
 //!   cargo xtask bench [--quick] [--repetitions N] [--no-profile] [--before BIN]
 //!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
@@ -118,9 +120,19 @@ enum Task {
     },
     /// Print the solver source hash this binary was built from.
     SourceHash,
-    /// Each committed report's solver hash against this binary's: exit 1 if
-    /// a report written at another solver is not labelled stale at its top.
-    Reports,
+    /// Each committed report's solver hash against this binary's, and the
+    /// command that writes it.
+    Reports {
+        /// Exit 1 if a report written at another solver is not labelled
+        /// stale at its top (CI).
+        #[arg(long)]
+        check: bool,
+        /// Rerun the `cargo xtask` command of every stale report (labelled
+        /// or not), each once, in the order listed (the nightly workflow;
+        /// exit 1 if one fails, after trying the rest).
+        #[arg(long, conflicts_with = "check")]
+        regenerate: bool,
+    },
     /// The fixed speed bench -> reports/bench/ (exit 1 if flagged against baseline.csv).
     Bench {
         /// One repetition of the dr = 0.008 cases, into reports/bench-quick/.
@@ -283,7 +295,7 @@ fn main() -> ExitCode {
             println!("{}", isph_study::case::solver_source_hash());
             ExitCode::SUCCESS
         }
-        Task::Reports => reports_status(),
+        Task::Reports { check, regenerate } => reports_status(check, regenerate),
         Task::Stress { quick, scheme } => {
             let scheme = match isph_tasks::stress::SchemeChoice::parse(&scheme) {
                 Ok(s) => s,
@@ -455,11 +467,15 @@ fn efficiency(report_only: bool, run: RunArgs) -> ExitCode {
 }
 
 /// `cargo xtask reports`: one line per committed report.
-fn reports_status() -> ExitCode {
-    use isph_harness::report_status::{report_files, status, Status};
+fn reports_status(check: bool, regenerate: bool) -> ExitCode {
+    use isph_harness::report_status::{
+        regenerate_command, report_files, status, xtask_args, Status,
+    };
     let current = isph_study::case::solver_source_hash();
     let root = root();
     let mut unlabelled = 0;
+    // The stale reports' commands, each once, in listing order.
+    let mut commands: Vec<String> = Vec::new();
     println!("solver source hash {current}");
     for path in report_files(&root.join("reports")) {
         let Ok(text) = std::fs::read_to_string(&path) else {
@@ -470,7 +486,9 @@ fn reports_status() -> ExitCode {
             .unwrap_or(&path)
             .display()
             .to_string();
-        let line = match status(&text, current) {
+        let command = regenerate_command(&text);
+        let state = status(&text, current);
+        let mut line = match &state {
             Status::Current => "current".to_string(),
             Status::LabelledStale { written_at } => {
                 format!("stale, labelled (written at {written_at})")
@@ -481,12 +499,71 @@ fn reports_status() -> ExitCode {
             }
             Status::NoHash => "names no solver source hash".to_string(),
         };
+        if state != Status::Current {
+            match &command {
+                Some(c) => {
+                    line += &format!("; written by `{c}`");
+                    if !commands.contains(c) {
+                        commands.push(c.clone());
+                    }
+                }
+                None => line += "; names no command that writes it",
+            }
+        }
         println!("{shown}: {line}");
+    }
+    if regenerate {
+        return regenerate_reports(&commands, xtask_args);
     }
     if unlabelled > 0 {
         eprintln!("{unlabelled} report(s) written at another solver without a stale label");
+    }
+    if check && unlabelled > 0 {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+/// Rerun each `cargo xtask` command (this binary, in the workspace root);
+/// other commands are named for a person to rerun.
+fn regenerate_reports(
+    commands: &[String],
+    xtask_args: fn(&str) -> Option<Vec<String>>,
+) -> ExitCode {
+    let me = match std::env::current_exe() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("cannot find this binary to rerun it: {e}");
+            return ExitCode::from(3);
+        }
+    };
+    let mut failed = Vec::new();
+    for c in commands {
+        let Some(args) = xtask_args(c) else {
+            println!("not rerun (not a cargo xtask command; rerun it by hand): {c}");
+            continue;
+        };
+        println!("== {c}");
+        let ok = std::process::Command::new(&me)
+            .args(&args)
+            .current_dir(root())
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        if !ok {
+            eprintln!("failed: {c}");
+            failed.push(c.clone());
+        }
+    }
+    if failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        eprintln!(
+            "{} regeneration(s) failed: {}",
+            failed.len(),
+            failed.join("; ")
+        );
+        ExitCode::from(1)
     }
 }
