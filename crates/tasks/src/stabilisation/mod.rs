@@ -384,7 +384,7 @@ mod tests {
         assert_eq!(spec.variants[0].name, "paper");
         assert!(spec.variants[0].overrides.is_empty());
         assert_eq!(spec.variants.last().unwrap().name, "stabilised");
-        assert_eq!(spec.variants.len(), 16);
+        assert_eq!(spec.variants.len(), 18);
         for c in &spec.cases {
             let scene = root.join("studies").join(&c.scene);
             for v in &spec.variants {
