@@ -124,7 +124,8 @@ enum Task {
     /// command that writes it.
     Reports {
         /// Exit 1 if a report written at another solver is not labelled
-        /// stale at its top (CI).
+        /// stale at its top, or a figure is named by no report of its
+        /// folder (CI).
         #[arg(long)]
         check: bool,
         /// Rerun the `cargo xtask` command of every stale report (labelled
@@ -518,7 +519,13 @@ fn reports_status(check: bool, regenerate: bool) -> ExitCode {
     if unlabelled > 0 {
         eprintln!("{unlabelled} report(s) written at another solver without a stale label");
     }
-    if check && unlabelled > 0 {
+    // A report folder holds only what its reports show.
+    let orphans = isph_harness::report_status::unreferenced_figures(&root.join("reports"));
+    for p in &orphans {
+        let shown = p.strip_prefix(&root).unwrap_or(p).display().to_string();
+        eprintln!("{shown}: a figure no report of its folder names: delete it or link it");
+    }
+    if check && (unlabelled > 0 || !orphans.is_empty()) {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS

@@ -112,11 +112,70 @@ pub fn report_files(reports: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// The figures (`.png`) under `reports/` that no Markdown file of their own
+/// report folder (the top-level folder under `reports/`) names: a folder
+/// holds only what its reports show. `-quick` and `cases` folders skipped.
+pub fn unreferenced_figures(reports: &Path) -> Vec<PathBuf> {
+    fn walk(dir: &Path, md: &mut String, png: &mut Vec<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            let name = e.file_name().to_string_lossy().to_string();
+            if p.is_dir() {
+                if !name.ends_with("-quick") && name != "cases" {
+                    walk(&p, md, png);
+                }
+            } else if name.ends_with(".md") {
+                md.push_str(&std::fs::read_to_string(&p).unwrap_or_default());
+            } else if name.ends_with(".png") {
+                png.push(p);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(reports) else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let dir = e.path();
+        let name = e.file_name().to_string_lossy().to_string();
+        if !dir.is_dir() || name.ends_with("-quick") {
+            continue;
+        }
+        let (mut md, mut png) = (String::new(), Vec::new());
+        walk(&dir, &mut md, &mut png);
+        out.extend(png.into_iter().filter(|p| {
+            let file = p.file_name().unwrap_or_default().to_string_lossy();
+            !md.contains(file.as_ref())
+        }));
+    }
+    out.sort();
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     const NOW: &str = "87a4191ebb42e622";
+
+    #[test]
+    fn finds_the_figures_no_report_names() {
+        let root = std::env::temp_dir().join(format!("isph-figures-{}", std::process::id()));
+        let study = root.join("study/figures");
+        std::fs::create_dir_all(&study).unwrap();
+        std::fs::create_dir_all(root.join("study-quick")).unwrap();
+        std::fs::write(root.join("study/README.md"), "![front](figures/front.png)").unwrap();
+        for f in ["front.png", "old_v1.png"] {
+            std::fs::write(study.join(f), b"png").unwrap();
+        }
+        std::fs::write(root.join("study-quick/x.png"), b"png").unwrap();
+        let found = unreferenced_figures(&root);
+        std::fs::remove_dir_all(&root).unwrap();
+        assert_eq!(found, vec![study.join("old_v1.png")]);
+    }
 
     #[test]
     fn names_the_command_that_wrote_a_report() {
