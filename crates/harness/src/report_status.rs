@@ -87,27 +87,35 @@ pub fn xtask_args(command: &str) -> Option<Vec<String>> {
     (!args.is_empty()).then_some(args)
 }
 
+/// Every file under `dir`, skipping the `-quick` folders (not committed),
+/// the case folders and, when `figures` is false, the `figures` folders.
+fn files_under(dir: &Path, figures: bool, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        let name = e.file_name().to_string_lossy().to_string();
+        if p.is_dir() {
+            if !name.ends_with("-quick") && name != "cases" && (figures || name != "figures") {
+                files_under(&p, figures, out);
+            }
+        } else {
+            out.push(p);
+        }
+    }
+}
+
+fn is_markdown(p: &Path) -> bool {
+    p.extension().is_some_and(|e| e == "md")
+}
+
 /// Every Markdown file under `reports/` (sorted), skipping the `-quick`
 /// folders, which are not committed.
 pub fn report_files(reports: &Path) -> Vec<PathBuf> {
-    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in entries.flatten() {
-            let p = e.path();
-            let name = e.file_name().to_string_lossy().to_string();
-            if p.is_dir() {
-                if !name.ends_with("-quick") && name != "cases" && name != "figures" {
-                    walk(&p, out);
-                }
-            } else if name.ends_with(".md") {
-                out.push(p);
-            }
-        }
-    }
     let mut out = Vec::new();
-    walk(reports, &mut out);
+    files_under(reports, false, &mut out);
+    out.retain(|p| is_markdown(p));
     out.sort();
     out
 }
@@ -116,39 +124,25 @@ pub fn report_files(reports: &Path) -> Vec<PathBuf> {
 /// report folder (the top-level folder under `reports/`) names: a folder
 /// holds only what its reports show. `-quick` and `cases` folders skipped.
 pub fn unreferenced_figures(reports: &Path) -> Vec<PathBuf> {
-    fn walk(dir: &Path, md: &mut String, png: &mut Vec<PathBuf>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in entries.flatten() {
-            let p = e.path();
-            let name = e.file_name().to_string_lossy().to_string();
-            if p.is_dir() {
-                if !name.ends_with("-quick") && name != "cases" {
-                    walk(&p, md, png);
-                }
-            } else if name.ends_with(".md") {
-                md.push_str(&std::fs::read_to_string(&p).unwrap_or_default());
-            } else if name.ends_with(".png") {
-                png.push(p);
-            }
-        }
-    }
     let mut out = Vec::new();
     let Ok(entries) = std::fs::read_dir(reports) else {
         return out;
     };
     for e in entries.flatten() {
         let dir = e.path();
-        let name = e.file_name().to_string_lossy().to_string();
-        if !dir.is_dir() || name.ends_with("-quick") {
+        if !dir.is_dir() || e.file_name().to_string_lossy().ends_with("-quick") {
             continue;
         }
-        let (mut md, mut png) = (String::new(), Vec::new());
-        walk(&dir, &mut md, &mut png);
-        out.extend(png.into_iter().filter(|p| {
+        let mut files = Vec::new();
+        files_under(&dir, true, &mut files);
+        let md: String = files
+            .iter()
+            .filter(|p| is_markdown(p))
+            .map(|p| std::fs::read_to_string(p).unwrap_or_default())
+            .collect();
+        out.extend(files.into_iter().filter(|p| {
             let file = p.file_name().unwrap_or_default().to_string_lossy();
-            !md.contains(file.as_ref())
+            p.extension().is_some_and(|e| e == "png") && !md.contains(file.as_ref())
         }));
     }
     out.sort();
