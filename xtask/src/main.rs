@@ -469,9 +469,7 @@ fn efficiency(report_only: bool, run: RunArgs) -> ExitCode {
 
 /// `cargo xtask reports`: one line per committed report.
 fn reports_status(check: bool, regenerate: bool) -> ExitCode {
-    use isph_harness::report_status::{
-        regenerate_command, report_files, status, xtask_args, Status,
-    };
+    use isph_harness::report_status::{regenerate_command, report_files, status, Status};
     let current = isph_study::case::solver_source_hash();
     let root = root();
     let mut unlabelled = 0;
@@ -514,7 +512,7 @@ fn reports_status(check: bool, regenerate: bool) -> ExitCode {
         println!("{shown}: {line}");
     }
     if regenerate {
-        return regenerate_reports(&commands, xtask_args);
+        return regenerate_reports(&commands);
     }
     if unlabelled > 0 {
         eprintln!("{unlabelled} report(s) written at another solver without a stale label");
@@ -534,10 +532,8 @@ fn reports_status(check: bool, regenerate: bool) -> ExitCode {
 
 /// Rerun each `cargo xtask` command (this binary, in the workspace root);
 /// other commands are named for a person to rerun.
-fn regenerate_reports(
-    commands: &[String],
-    xtask_args: fn(&str) -> Option<Vec<String>>,
-) -> ExitCode {
+fn regenerate_reports(commands: &[String]) -> ExitCode {
+    use isph_harness::report_status::xtask_args;
     let me = match std::env::current_exe() {
         Ok(p) => p,
         Err(e) => {
