@@ -68,19 +68,18 @@ pub struct PpeInput<'a> {
 }
 
 /// The coupling a_ij >= 0 of row i to particle j: eq. 7's, or with the
-/// first-order correction of `scheme::ppe_laplacian` where w_i is set.
+/// first-order correction of `scheme::ppe_laplacian` where row i's w_i
+/// (`w`, looked up once a row) is set.
 #[inline(always)]
-fn coefficient(inp: &PpeInput, i: usize, pr: &Pair) -> f64 {
+fn coefficient(inp: &PpeInput, i: usize, w: Option<(f64, f64)>, pr: &Pair) -> f64 {
     let j = pr.j as usize;
     let rho_sum = inp.rho[i] + inp.rho[j];
     // -c_ij >= 0 since r . grad W <= 0.
     let a = -8.0 * inp.mass[j] * pr.lap / (rho_sum * rho_sum);
-    match inp.laplacian_correction.get(i) {
+    match w {
         // scheme::ppe_laplacian: a_ij + V_j w_i . grad W_ij.
-        Some(&(wx, wy)) if wx != 0.0 || wy != 0.0 => {
-            a + inp.mass[j] / inp.rho[j] * (wx * pr.gx + wy * pr.gy)
-        }
-        _ => a,
+        Some((wx, wy)) => a + inp.mass[j] / inp.rho[j] * (wx * pr.gx + wy * pr.gy),
+        None => a,
     }
 }
 
@@ -115,7 +114,12 @@ impl PressurePoisson {
         }
         team.for_each_mut(&mut self.rows, 256, |row, entries| {
             let i = particle_of[row] as usize;
-            let coefficient = |pr: &Pair| coefficient(inp, i, pr);
+            let w = inp
+                .laplacian_correction
+                .get(i)
+                .copied()
+                .filter(|&(wx, wy)| wx != 0.0 || wy != 0.0);
+            let coefficient = |pr: &Pair| coefficient(inp, i, w, pr);
             entries.clear();
             let mut diag = 0.0;
             // Neighbours come in increasing index order (the cell search)

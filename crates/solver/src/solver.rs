@@ -631,7 +631,7 @@ impl<K: Kernel> Simulation<K> {
                 &mut self.work.laplacian_correction,
             );
         }
-        self.pp.ppe.assemble(
+        let mut a = self.pp.ppe.assemble(
             &self.team,
             &PpeInput {
                 kind: &self.particles.kind,
@@ -646,7 +646,11 @@ impl<K: Kernel> Simulation<K> {
                 rho0: self.c.rho0,
                 laplacian_correction: &self.work.laplacian_correction,
             },
-        )
+        );
+        if self.c.period.is_some() && !self.scheme.ppe_laplacian.is_shao_lo() {
+            pin_first_unknown(&mut a, &mut self.pp.ppe.rhs, &self.pp.ppe.solution);
+        }
+        a
     }
 
     /// The PPE solve, then every particle's pressure (free surface 0,
@@ -1240,6 +1244,34 @@ impl<K: Kernel> Simulation<K> {
     }
 }
 
+/// Dirichlet p = p_old at the first unknown of a periodic box's corrected
+/// PPE. Eq. 7 in a periodic box is pure Neumann and symmetric (A 1 = 0 and
+/// 1^T A = 0), so the mean-free source is in its range; the corrected rows
+/// (`scheme::ppe_laplacian`) keep A 1 = 0 but not 1^T A = 0, so the
+/// mean-free source is not, and BiCGSTAB diverged (residual 3e29 at the
+/// first step of Taylor-Green). Pinned, the system is regular and the other
+/// rows hold exactly; pinned at the warm start's value (not 0), the solve
+/// need not shift the whole field's level through one row (with p = 0 it
+/// took 16 SSOR iterations a step against eq. 7's 10). The level is set
+/// after the solve as before (`scatter_pressure`).
+fn pin_first_unknown(a: &mut sprs::CsMat<f64>, rhs: &mut [f64], warm_start: &[f64]) {
+    let Some(&value) = warm_start.first() else {
+        return;
+    };
+    for (row, mut vec) in a.outer_iterator_mut().enumerate() {
+        for (col, v) in vec.iter_mut() {
+            if row == 0 && col == 0 {
+                rhs[0] = *v * value;
+            } else if row == 0 || col == 0 {
+                if col == 0 {
+                    rhs[row] -= *v * value;
+                }
+                *v = 0.0;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1260,6 +1292,62 @@ mod tests {
         };
         let sim = Simulation::<CubicSpline>::new(&scene, &settings);
         (scene, settings, sim)
+    }
+
+    /// The corrected PPE Laplacian in a periodic box (Taylor-Green, L/dr
+    /// 25, stabilised): without `pin_first_unknown` the first step's solve
+    /// diverged (residual 3e29 with SSOR); now every step converges with
+    /// each preconditioner (SSOR and Jacobi take more iterations than with
+    /// eq. 7, AMG as many).
+    #[test]
+    fn the_corrected_laplacian_converges_on_the_periodic_ppe() {
+        use crate::scene::PpePreconditioner;
+        use crate::scheme::ppe_laplacian::PpeLaplacian;
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../studies/scenes/taylor_green.toml"
+        );
+        let text = std::fs::read_to_string(path).unwrap();
+        let settings = RunSettings {
+            spacing_m: 0.04,
+            kernel: KernelKind::Cubic,
+            end_time_s: Some(0.1),
+        };
+        for pc in [
+            PpePreconditioner::Ssor,
+            PpePreconditioner::Jacobi,
+            PpePreconditioner::Amg,
+        ] {
+            let mean_iterations = |laplacian: PpeLaplacian| {
+                let mut scene: Scene = toml::from_str(&text).unwrap();
+                scene.numerics.scheme = SchemePreset::Stabilised;
+                scene.numerics.ppe_preconditioner = Some(pc);
+                scene.numerics.ppe_laplacian = Some(laplacian);
+                let out = crate::run(&scene, &settings, &mut crate::output::Quiet).unwrap();
+                assert!(out.fault.is_none(), "{pc:?} {laplacian:?}: {:?}", out.fault);
+                assert_eq!(out.steps.len(), 10, "{pc:?} {laplacian:?}");
+                for st in &out.steps {
+                    assert!(
+                        st.ppe_converged && st.ppe_residual <= scene.numerics.ppe_tolerance,
+                        "{pc:?} {laplacian:?}, step {}: {} iterations, residual {:e}",
+                        st.step,
+                        st.ppe_iterations,
+                        st.ppe_residual
+                    );
+                }
+                out.steps
+                    .iter()
+                    .map(|st| st.ppe_iterations as f64)
+                    .sum::<f64>()
+                    / 10.0
+            };
+            let (eq7, corrected) = (
+                mean_iterations(PpeLaplacian::ShaoLo),
+                mean_iterations(PpeLaplacian::Corrected),
+            );
+            // Measured: 15.3 / 36.2 / 4.8 against 10.1 / 16.1 / 5.0.
+            assert!(corrected <= 3.0 * eq7, "{pc:?}: {corrected} against {eq7}");
+        }
     }
 
     /// The split source (Hu & Adams 2007) moves particles to correct the

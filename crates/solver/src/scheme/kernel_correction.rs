@@ -27,32 +27,48 @@ pub fn renormalise(
     l: &mut Vec<Matrix2<f64>>,
 ) -> usize {
     l.resize(ps.len(), Matrix2::identity());
-    let (kind, x, y, mass, rho, fs) = (&ps.kind, &ps.x, &ps.y, &ps.mass, &ps.rho, &ps.free_surface);
+    let (kind, fs) = (&ps.kind, &ps.free_surface);
     let skip = |i: usize| kind[i] != ParticleKind::Fluid || fs[i];
     team.for_each_mut(l, 512, |i, li| {
         *li = Matrix2::identity();
         if skip(i) {
             return;
         }
-        let mut b = Matrix2::<f64>::zeros();
-        for pr in &pairs[i] {
-            let j = pr.j as usize;
-            let v = mass[j] / rho[j];
-            let (dx, dy) = separation(period, x[j] - x[i], y[j] - y[i]);
-            b[(0, 0)] += v * pr.gx * dx;
-            b[(0, 1)] += v * pr.gx * dy;
-            b[(1, 0)] += v * pr.gy * dx;
-            b[(1, 1)] += v * pr.gy * dy;
-        }
-        if b.determinant().abs() >= MIN_DET {
-            if let Some(inv) = b.try_inverse() {
-                *li = inv;
-            }
+        if let Some(inv) = inverse_moment(ps, pairs, period, i, |_, _, _| {}) {
+            *li = inv;
         }
     });
     (0..ps.len())
         .filter(|&i| !skip(i) && l[i] == Matrix2::identity())
         .count()
+}
+
+/// L_i = B_i^-1, or None where |det B_i| < `MIN_DET` or B_i is singular;
+/// `each` sees every pair with its separation r_j - r_i as B is summed.
+#[inline(always)]
+pub fn inverse_moment(
+    ps: &Particles,
+    pairs: &[Vec<Pair>],
+    period: Option<Period>,
+    i: usize,
+    mut each: impl FnMut(&Pair, f64, f64),
+) -> Option<Matrix2<f64>> {
+    let (x, y, mass, rho) = (&ps.x, &ps.y, &ps.mass, &ps.rho);
+    let mut b = Matrix2::<f64>::zeros();
+    for pr in &pairs[i] {
+        let j = pr.j as usize;
+        let v = mass[j] / rho[j];
+        let (dx, dy) = separation(period, x[j] - x[i], y[j] - y[i]);
+        b[(0, 0)] += v * pr.gx * dx;
+        b[(0, 1)] += v * pr.gx * dy;
+        b[(1, 0)] += v * pr.gy * dx;
+        b[(1, 1)] += v * pr.gy * dy;
+        each(pr, dx, dy);
+    }
+    if b.determinant().abs() < MIN_DET {
+        return None;
+    }
+    b.try_inverse()
 }
 
 /// grad W of a pair as corrected for particle i (`l` empty: uncorrected).

@@ -507,12 +507,41 @@ mod stage_tests {
         }
     }
 
+    /// The PPE rows of a `test_block` (zero source).
+    fn assemble_block(
+        ppe: &mut crate::pressure_poisson::PressurePoisson,
+        team: &Team,
+        ps: &crate::particles::Particles,
+        pairs: &[Vec<crate::neighbours::Pair>],
+        p_old: &[f64],
+        air_diagonal: Option<f64>,
+        laplacian_correction: &[(f64, f64)],
+    ) -> sprs::CsMat<f64> {
+        let source = vec![0.0; ps.len()];
+        ppe.assemble(
+            team,
+            &crate::pressure_poisson::PpeInput {
+                kind: &ps.kind,
+                mass: &ps.mass,
+                rho: &ps.rho,
+                mirror: &ps.mirror,
+                free_surface: &ps.free_surface,
+                p_old,
+                pairs,
+                source: &source,
+                air_diagonal,
+                rho0: 1000.0,
+                laplacian_correction,
+            },
+        )
+    }
+
     /// The air-ghost free surface: a marked particle's row keeps the full
     /// lattice's diagonal, which an interior row has by itself.
     #[test]
     fn an_air_ghost_row_keeps_the_full_lattice_diagonal() {
         use crate::kernel::CubicSpline;
-        use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
+        use crate::pressure_poisson::{PressurePoisson, NOT_UNKNOWN};
         let (dr, n) = (0.01, 14);
         let (mut ps, pairs, h) = test_block(n, n, dr);
         let team = Team::new(2);
@@ -532,25 +561,10 @@ mod stage_tests {
         let surface = (0..ps.len())
             .find(|&i| (ps.x[i] - 0.07).abs() < 1e-9 && ps.free_surface[i])
             .unwrap();
-        let (source, p_old) = (vec![0.0; ps.len()], vec![0.0; ps.len()]);
+        let p_old = vec![0.0; ps.len()];
         let mut ppe = PressurePoisson::default();
         let mut assemble = |air: Option<f64>| {
-            let a = ppe.assemble(
-                &team,
-                &PpeInput {
-                    kind: &ps.kind,
-                    mass: &ps.mass,
-                    rho: &ps.rho,
-                    mirror: &ps.mirror,
-                    free_surface: &ps.free_surface,
-                    p_old: &p_old,
-                    pairs: &pairs,
-                    source: &source,
-                    air_diagonal: air,
-                    rho0: 1000.0,
-                    laplacian_correction: &[],
-                },
-            );
+            let a = assemble_block(&mut ppe, &team, &ps, &pairs, &p_old, air, &[]);
             let row = |i: usize| {
                 let r = ppe.unknown_of[i];
                 (r != NOT_UNKNOWN).then(|| {
@@ -592,7 +606,7 @@ mod stage_tests {
     /// support the correction is zero (eq. 7 is already exact there).
     #[test]
     fn the_corrected_laplacian_is_exact_on_a_linear_pressure_under_the_surface() {
-        use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
+        use crate::pressure_poisson::{PressurePoisson, NOT_UNKNOWN};
         use ppe_laplacian::{correction_vectors, PpeLaplacian};
         let (dr, n) = (0.01, 14);
         let (mut ps, pairs, _) = test_block(n, n, dr);
@@ -610,7 +624,6 @@ mod stage_tests {
                 .unwrap()
         };
         let (below, centre) = (at(0.07, top - dr), at(0.07, 0.06));
-        let source = vec![0.0; ps.len()];
         // Row i of A p, and its diagonal (the row's scale).
         let residual = |choice: PpeLaplacian, i: usize| {
             let mut w = Vec::new();
@@ -618,22 +631,7 @@ mod stage_tests {
                 correction_vectors(&team, choice, &ps, &pairs, None, &mut w);
             }
             let mut ppe = PressurePoisson::default();
-            let a = ppe.assemble(
-                &team,
-                &PpeInput {
-                    kind: &ps.kind,
-                    mass: &ps.mass,
-                    rho: &ps.rho,
-                    mirror: &ps.mirror,
-                    free_surface: &ps.free_surface,
-                    p_old: &p,
-                    pairs: &pairs,
-                    source: &source,
-                    air_diagonal: None,
-                    rho0: 1000.0,
-                    laplacian_correction: &w,
-                },
-            );
+            let a = assemble_block(&mut ppe, &team, &ps, &pairs, &p, None, &w);
             let r = ppe.unknown_of[i];
             assert_ne!(r, NOT_UNKNOWN);
             let view = a.outer_view(r as usize).unwrap();

@@ -18,11 +18,10 @@
 //!
 //! the same stencil, exact (zero) on a linear field, no longer symmetric.
 
-use super::kernel_correction::MIN_DET;
-use crate::neighbours::{separation, Pair, Period};
+use super::kernel_correction::inverse_moment;
+use crate::neighbours::{Pair, Period};
 use crate::particles::{ParticleKind, Particles};
 use crate::team::Team;
-use nalgebra::Matrix2;
 use serde::{Deserialize, Serialize};
 
 /// `numerics.ppe_laplacian`.
@@ -57,7 +56,7 @@ pub fn correction_vectors(
     w: &mut Vec<(f64, f64)>,
 ) {
     w.resize(ps.len(), (0.0, 0.0));
-    let (kind, x, y, mass, rho, fs) = (&ps.kind, &ps.x, &ps.y, &ps.mass, &ps.rho, &ps.free_surface);
+    let (kind, mass, rho, fs) = (&ps.kind, &ps.mass, &ps.rho, &ps.free_surface);
     let surface_only = choice == PpeLaplacian::CorrectedSurface;
     team.for_each_mut(w, 512, |i, wi| {
         *wi = (0.0, 0.0);
@@ -67,26 +66,15 @@ pub fn correction_vectors(
         if surface_only && !pairs[i].iter().any(|pr| fs[pr.j as usize]) {
             return;
         }
-        let mut b = Matrix2::<f64>::zeros();
         let (mut ex, mut ey) = (0.0, 0.0);
-        for pr in &pairs[i] {
+        let l = inverse_moment(ps, pairs, period, i, |pr, dx, dy| {
             let j = pr.j as usize;
-            let v = mass[j] / rho[j];
-            // (dx, dy) = r_j - r_i.
-            let (dx, dy) = separation(period, x[j] - x[i], y[j] - y[i]);
-            b[(0, 0)] += v * pr.gx * dx;
-            b[(0, 1)] += v * pr.gx * dy;
-            b[(1, 0)] += v * pr.gy * dx;
-            b[(1, 1)] += v * pr.gy * dy;
             let rho_sum = rho[i] + rho[j];
             let a = -8.0 * mass[j] * pr.lap / (rho_sum * rho_sum);
             ex -= a * dx;
             ey -= a * dy;
-        }
-        if b.determinant().abs() < MIN_DET {
-            return;
-        }
-        if let Some(l) = b.try_inverse() {
+        });
+        if let Some(l) = l {
             *wi = (
                 l[(0, 0)] * ex + l[(1, 0)] * ey,
                 l[(0, 1)] * ex + l[(1, 1)] * ey,
