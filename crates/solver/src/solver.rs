@@ -647,7 +647,12 @@ impl<K: Kernel> Simulation<K> {
                 laplacian_correction: &self.work.laplacian_correction,
             },
         );
-        if self.c.period.is_some() && !self.scheme.ppe_laplacian.is_shao_lo() {
+        let corrected = self
+            .work
+            .laplacian_correction
+            .iter()
+            .any(|&w| w != (0.0, 0.0));
+        if self.c.period.is_some() && corrected {
             pin_first_unknown(&mut a, &mut self.pp.ppe.rhs, &self.pp.ppe.solution);
         }
         a
@@ -1245,7 +1250,7 @@ impl<K: Kernel> Simulation<K> {
 }
 
 /// Dirichlet p = p_old at the first unknown of a periodic box's corrected
-/// PPE. Eq. 7 in a periodic box is pure Neumann and symmetric (A 1 = 0 and
+/// PPE (where any row is corrected: eq. 7's rows are left as they are). Eq. 7 in a periodic box is pure Neumann and symmetric (A 1 = 0 and
 /// 1^T A = 0), so the mean-free source is in its range; the corrected rows
 /// (`scheme::ppe_laplacian`) keep A 1 = 0 but not 1^T A = 0, so the
 /// mean-free source is not, and BiCGSTAB diverged (residual 3e29 at the
