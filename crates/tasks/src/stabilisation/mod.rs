@@ -25,6 +25,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// The task's study file, relative to the repository.
+pub const STUDY_FILE: &str = "studies/stabilisation.toml";
+
 /// What `cargo xtask stabilisation` was asked.
 #[derive(Clone, Debug, Default)]
 pub struct StabilisationOptions {
@@ -106,8 +109,8 @@ pub fn run_stabilisation(
     opts: &StabilisationOptions,
 ) -> Result<StabilisationReport, String> {
     let start = Instant::now();
-    let file = root.join("studies/stabilisation.toml");
-    let spec = load_spec(&file)?;
+    let file = root.join(STUDY_FILE);
+    let spec = load_spec(root, STUDY_FILE)?;
     let here = file.parent().unwrap_or(root).to_path_buf();
     // Every scene with every variant's overrides, checked before any run.
     let mut jobs = Vec::new();
@@ -380,7 +383,7 @@ mod tests {
     #[test]
     fn the_shipped_study_file_is_valid() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let spec = load_spec(&root.join("studies/stabilisation.toml")).unwrap();
+        let spec = load_spec(&root, STUDY_FILE).unwrap();
         assert_eq!(spec.variants[0].name, "paper");
         assert!(spec.variants[0].overrides.is_empty());
         assert_eq!(spec.variants.last().unwrap().name, "stabilised");
@@ -407,22 +410,35 @@ mod tests {
     fn a_bad_study_file_names_every_problem() {
         let dir = std::env::temp_dir().join(format!("isph-stab-spec-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join("s.toml");
         std::fs::write(
-            &p,
+            dir.join("s.toml"),
             "name = \"s\"\ndescription = \"d\"\n\
              [[variant]]\nname = \"a\"\noverrides = [\"nokey\"]\n\
              [[variant]]\nname = \"a\"\n\
              [[case]]\nkey = \"w\"\nkind = \"still_water\"\ntitle = \"t\"\nscene = \"x.toml\"\n\
-             spacings_m = [0.0]\nend_time_s = 1.0\n",
+             spacings_m = { full = [0.004], quick = [0.0] }\nend_time_s = 1.0\n",
         )
         .unwrap();
-        let e = load_spec(&p).unwrap_err();
-        assert!(e.contains("s.toml"), "{e}");
-        assert!(e.contains("listed twice"), "{e}");
-        assert!(e.contains("not of the form key=value"), "{e}");
-        assert!(e.contains("positive spacings"), "{e}");
-        assert!(e.contains("snapshot_interval_s"), "{e}");
+        let e = load_spec(&dir, "s.toml").unwrap_err();
+        let lines: Vec<&str> = e.lines().collect();
+        assert_eq!(lines.len(), 5, "{e}");
+        assert!(
+            lines.iter().all(|l| l.starts_with("s.toml: field `")),
+            "{e}"
+        );
+        for part in [
+            "field `variant[0].overrides[0]`: is \"nokey\"; allowed: a dotted key=value",
+            "field `variant[1].name`: `a` is listed twice",
+            "field `case[0].scene`: no scene file 'x.toml'",
+            "field `case[0].spacings_m.quick[0]`: is 0; allowed: a spacing in m",
+            "field `case[0].snapshot_interval_s`: is missing",
+        ] {
+            assert!(e.contains(part), "{part} not in:\n{e}");
+        }
+        // A TOML or type error names its line and key.
+        std::fs::write(dir.join("t.toml"), "name = \"s\"\ndescription = 3\n").unwrap();
+        let e = load_spec(&dir, "t.toml").unwrap_err();
+        assert!(e.starts_with("t.toml:2: field `description`"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -1,5 +1,7 @@
 //! The study file `studies/stabilisation.toml`: variants and cases.
 
+use isph_harness::case_file::{CaseFile, PerPlan};
+use isph_harness::error::InputError;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -42,10 +44,10 @@ pub struct CaseSpec {
     pub title: String,
     /// Scene file, relative to the study file.
     pub scene: String,
-    pub spacings_m: Vec<f64>,
-    pub quick_spacings_m: Option<Vec<f64>>,
-    pub end_time_s: f64,
-    pub quick_end_time_s: Option<f64>,
+    /// `[..]` or `{ full = [..], quick = [..] }` (`PerPlan`), as every
+    /// case file writes a value of the full and the quick plan.
+    pub spacings_m: PerPlan<Vec<f64>>,
+    pub end_time_s: PerPlan<f64>,
     /// Overrides of every variant of this case (before the variant's own).
     #[serde(default)]
     pub overrides: Vec<String>,
@@ -53,8 +55,7 @@ pub struct CaseSpec {
     pub snapshot_interval_s: Option<f64>,
     /// Still water: "after settling" is t >= settle_s; drift windows.
     pub settle_s: Option<f64>,
-    pub window_s: Option<f64>,
-    pub quick_window_s: Option<f64>,
+    pub window_s: Option<PerPlan<f64>>,
     /// Dam break: snapshot times at which the connected body is measured.
     #[serde(default)]
     pub connected_at_s: Vec<f64>,
@@ -68,108 +69,108 @@ pub struct CaseSpec {
 
 impl CaseSpec {
     pub(super) fn spacings(&self, quick: bool) -> Vec<f64> {
-        match (&self.quick_spacings_m, quick) {
-            (Some(q), true) => q.clone(),
-            _ => self.spacings_m.clone(),
-        }
+        self.spacings_m.get(quick).clone()
     }
     pub(super) fn end(&self, quick: bool) -> f64 {
-        if quick {
-            self.quick_end_time_s.unwrap_or(self.end_time_s)
-        } else {
-            self.end_time_s
-        }
+        *self.end_time_s.get(quick)
     }
     pub(super) fn window(&self, quick: bool) -> f64 {
-        let full = self.window_s.unwrap_or(1.0);
-        if quick {
-            self.quick_window_s.unwrap_or(full)
-        } else {
-            full
-        }
+        self.window_s.as_ref().map_or(1.0, |w| *w.get(quick))
     }
     pub(super) fn settle(&self) -> f64 {
         self.settle_s.unwrap_or(0.5)
     }
 }
 
-/// Read and check a study file (every problem named, with the file).
-pub fn load_spec(path: &Path) -> Result<StudySpec, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let spec: StudySpec = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut errs = Vec::new();
+/// Read and check the study file `rel` of the repository `root` with the
+/// case-file reader the stress, bench and study files share; every problem
+/// is named, each with the file, the field and what is allowed.
+pub fn load_spec(root: &Path, rel: &str) -> Result<StudySpec, String> {
+    let file = CaseFile::new(root, rel);
+    let spec: StudySpec = file.read().map_err(|e| e.to_string())?;
+    let mut errs: Vec<InputError> = Vec::new();
+    let mut check = |r: Result<(), InputError>| {
+        if let Err(e) = r {
+            errs.push(e);
+        }
+    };
     if spec.variants.is_empty() {
-        errs.push("no [[variant]]: the first variant is the baseline".to_string());
+        check(Err(file.err(
+            "variant",
+            "is missing; allowed: one or more [[variant]], the first the baseline",
+        )));
     }
     if spec.cases.is_empty() {
-        errs.push("no [[case]]".to_string());
+        check(Err(
+            file.err("case", "is missing; allowed: one or more [[case]]")
+        ));
     }
-    let mut names = std::collections::HashSet::new();
-    for v in &spec.variants {
-        if !names.insert(v.name.as_str()) {
-            errs.push(format!("variant `{}` is listed twice", v.name));
+    let overrides = |field: &str, list: &[String]| -> Result<(), InputError> {
+        file.overrides(field, list)?;
+        for (k, o) in list.iter().enumerate() {
+            isph_io::parse_override(o).map_err(|m| file.err(&format!("{field}[{k}]"), m))?;
         }
-        if v.name.is_empty() || v.name.contains(',') || v.name.contains('|') {
-            errs.push(format!(
-                "variant name `{}`: empty, or with ',' or '|' (it names table rows and CSV cells)",
-                v.name
+        Ok(())
+    };
+    let mut names = std::collections::HashSet::new();
+    for (k, v) in spec.variants.iter().enumerate() {
+        let f = |x: &str| format!("variant[{k}].{x}");
+        if !names.insert(v.name.as_str()) {
+            check(Err(
+                file.err(&f("name"), format!("`{}` is listed twice", v.name))
             ));
         }
-        for o in &v.overrides {
-            if let Err(e) = isph_io::parse_override(o) {
-                errs.push(format!("variant `{}`: {e}", v.name));
-            }
+        if v.name.is_empty() || v.name.contains(',') || v.name.contains('|') {
+            check(Err(file.err(
+                &f("name"),
+                format!("is `{}`; allowed: a non-empty name without ',' or '|' (it names table rows and CSV cells)", v.name),
+            )));
         }
+        check(overrides(&f("overrides"), &v.overrides));
     }
     let mut keys = std::collections::HashSet::new();
-    for c in &spec.cases {
-        let at = format!("case `{}`", c.key);
+    for (k, c) in spec.cases.iter().enumerate() {
+        let f = |x: &str| format!("case[{k}].{x}");
         if !keys.insert(c.key.as_str()) {
-            errs.push(format!("{at} is listed twice"));
+            check(Err(
+                file.err(&f("key"), format!("`{}` is listed twice", c.key))
+            ));
         }
-        for (what, list) in [
-            ("spacings_m", Some(&c.spacings_m)),
-            ("quick_spacings_m", c.quick_spacings_m.as_ref()),
-        ] {
-            if let Some(l) = list {
-                if l.is_empty() || l.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
-                    errs.push(format!("{at}: {what} must be positive spacings, got {l:?}"));
-                }
+        check(file.scene(&f("scene"), &c.scene).map(drop));
+        for quick in [false, true] {
+            let sf = f(&format!("spacings_m{}", c.spacings_m.suffix(quick)));
+            check(
+                file.list(&sf, c.spacings_m.get(quick), |x, v| file.spacing(x, v))
+                    .map(drop),
+            );
+            let ef = f(&format!("end_time_s{}", c.end_time_s.suffix(quick)));
+            check(file.positive(&ef, *c.end_time_s.get(quick)).map(drop));
+            if let Some(w) = &c.window_s {
+                check(
+                    file.positive(&f(&format!("window_s{}", w.suffix(quick))), *w.get(quick))
+                        .map(drop),
+                );
             }
         }
-        for (what, v) in [
-            ("end_time_s", Some(c.end_time_s)),
-            ("quick_end_time_s", c.quick_end_time_s),
-        ] {
-            if let Some(v) = v {
-                if !(v.is_finite() && v > 0.0) {
-                    errs.push(format!("{at}: {what} must be positive, got {v}"));
-                }
-            }
-        }
-        for o in &c.overrides {
-            if let Err(e) = isph_io::parse_override(o) {
-                errs.push(format!("{at}: {e}"));
-            }
-        }
+        check(overrides(&f("overrides"), &c.overrides));
         match c.kind {
-            CaseKind::StillWater => {
-                if !c.snapshot_interval_s.is_some_and(|v| v > 0.0) {
-                    errs.push(format!(
-                        "{at}: a still_water case needs snapshot_interval_s > 0 (speeds and disorder are measured on snapshots)"
-                    ));
-                }
-            }
+            CaseKind::StillWater => check(match c.snapshot_interval_s {
+                Some(v) => file.positive(&f("snapshot_interval_s"), v).map(drop),
+                None => Err(file.err(
+                    &f("snapshot_interval_s"),
+                    "is missing; allowed: a time > 0 in s (a still_water case's speeds and disorder are measured on snapshots)",
+                )),
+            }),
             CaseKind::DamBreak => {
                 if c.connected_at_s.is_empty() {
-                    errs.push(format!("{at}: a dam_break case needs connected_at_s"));
+                    check(Err(file.err(&f("connected_at_s"), "is missing; allowed: snapshot times of the scene (a dam_break case measures its connected body there)")));
                 }
-                if c.front_reference.is_none() {
-                    errs.push(format!("{at}: a dam_break case needs front_reference"));
+                match &c.front_reference {
+                    Some(r) => check(file.existing_file(&f("front_reference"), r, "reference CSV").map(drop)),
+                    None => check(Err(file.err(&f("front_reference"), "is missing; allowed: a front CSV, relative to this file"))),
                 }
                 if c.pressure_sensor.is_none() {
-                    errs.push(format!("{at}: a dam_break case needs pressure_sensor"));
+                    check(Err(file.err(&f("pressure_sensor"), "is missing; allowed: a pressure probe's column name")));
                 }
             }
         }
@@ -177,6 +178,7 @@ pub fn load_spec(path: &Path) -> Result<StudySpec, String> {
     if errs.is_empty() {
         Ok(spec)
     } else {
-        Err(format!("{}:\n  {}", path.display(), errs.join("\n  ")))
+        let lines: Vec<String> = errs.iter().map(|e| e.to_string()).collect();
+        Err(lines.join("\n"))
     }
 }
