@@ -263,6 +263,15 @@ impl<T> PerPlan<T> {
             }
         }
     }
+    /// Each value written, with its field-path suffix: ("", x) for a value
+    /// of both plans, (".full", x) and (".quick", y) for a split one, so
+    /// that a check of both plans names a shared value once.
+    pub fn each(&self) -> Vec<(&'static str, &T)> {
+        match self {
+            PerPlan::Both(x) => vec![("", x)],
+            PerPlan::Split { full, quick } => vec![(".full", full), (".quick", quick)],
+        }
+    }
     /// Which one `get(quick)` reads, for field paths: "" or ".full"/".quick".
     pub fn suffix(&self, quick: bool) -> &'static str {
         match (self, quick) {

@@ -416,12 +416,13 @@ mod tests {
              [[variant]]\nname = \"a\"\noverrides = [\"nokey\"]\n\
              [[variant]]\nname = \"a\"\n\
              [[case]]\nkey = \"w\"\nkind = \"still_water\"\ntitle = \"t\"\nscene = \"x.toml\"\n\
-             spacings_m = { full = [0.004], quick = [0.0] }\nend_time_s = 1.0\n",
+             spacings_m = { full = [0.004], quick = [0.0] }\nend_time_s = -1.0\n",
         )
         .unwrap();
         let e = load_spec(&dir, "s.toml").unwrap_err();
         let lines: Vec<&str> = e.lines().collect();
-        assert_eq!(lines.len(), 5, "{e}");
+        // end_time_s, a value of both plans, is named once.
+        assert_eq!(lines.len(), 6, "{e}");
         assert!(
             lines.iter().all(|l| l.starts_with("s.toml: field `")),
             "{e}"
@@ -432,6 +433,7 @@ mod tests {
             "field `case[0].scene`: no scene file 'x.toml'",
             "field `case[0].spacings_m.quick[0]`: is 0; allowed: a spacing in m",
             "field `case[0].snapshot_interval_s`: is missing",
+            "field `case[0].end_time_s`: must be > 0, got -1",
         ] {
             assert!(e.contains(part), "{part} not in:\n{e}");
         }

@@ -137,20 +137,20 @@ pub fn load_spec(root: &Path, rel: &str) -> Result<StudySpec, String> {
             ));
         }
         check(file.scene(&f("scene"), &c.scene).map(drop));
-        for quick in [false, true] {
-            let sf = f(&format!("spacings_m{}", c.spacings_m.suffix(quick)));
+        // Each value written checked once: a value of both plans is one
+        // field, a { full, quick } one two.
+        for (suffix, list) in c.spacings_m.each() {
+            let sf = f(&format!("spacings_m{suffix}"));
+            check(file.list(&sf, list, |x, v| file.spacing(x, v)).map(drop));
+        }
+        for (suffix, &end) in c.end_time_s.each() {
             check(
-                file.list(&sf, c.spacings_m.get(quick), |x, v| file.spacing(x, v))
+                file.positive(&f(&format!("end_time_s{suffix}")), end)
                     .map(drop),
             );
-            let ef = f(&format!("end_time_s{}", c.end_time_s.suffix(quick)));
-            check(file.positive(&ef, *c.end_time_s.get(quick)).map(drop));
-            if let Some(w) = &c.window_s {
-                check(
-                    file.positive(&f(&format!("window_s{}", w.suffix(quick))), *w.get(quick))
-                        .map(drop),
-                );
-            }
+        }
+        for (suffix, &w) in c.window_s.iter().flat_map(PerPlan::each) {
+            check(file.positive(&f(&format!("window_s{suffix}")), w).map(drop));
         }
         check(overrides(&f("overrides"), &c.overrides));
         match c.kind {
