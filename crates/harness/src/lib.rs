@@ -2,7 +2,8 @@
 //! case files (`case_file`: scenes, spacings, overrides, references of
 //! study, bench and stress files), figures (`plots`), interpolation and the error measures of eq. 20-21
 //! (`metrics`), reference CSV files with their units and windows
-//! (`reference`), machine facts (`machine`), the FNV hash (`hash`) and UTC
+//! (`reference`), Markdown tables (`table`) and their numbers (`format`),
+//! machine facts (`machine`), the FNV hash (`hash`) and UTC
 //! dates (`date`). No polars: the bench and the stress task build without it.
 
 pub mod case_file;
@@ -16,4 +17,5 @@ pub mod metrics;
 pub mod plots;
 pub mod reference;
 pub mod report_status;
+pub mod table;
 pub mod testing;
