@@ -104,6 +104,33 @@ pub fn step_phases(steps: &[StepRecord], wall_s: Option<f64>) -> Vec<StepPhase> 
     }
 }
 
+/// The largest peak resident set of `runs` (MB), NaN if none was read.
+pub fn peak_mb(runs: &[ChildResult]) -> f64 {
+    runs.iter()
+        .filter_map(|r| r.vm_hwm_kb)
+        .max()
+        .map_or(f64::NAN, |kb| kb as f64 / 1024.0)
+}
+
+/// `n` runs of `spec` in children of `exe` (None: this binary), tagged
+/// `<tag>-<k>`; `each` is told of every run (its index and result).
+pub fn repeat(
+    exe: Option<&Path>,
+    spec: &CaseSpec,
+    work: &Path,
+    tag: &str,
+    n: usize,
+    each: impl Fn(usize, &ChildResult),
+) -> Result<Vec<ChildResult>, String> {
+    let mut runs = Vec::new();
+    for k in 0..n {
+        let r = run_child(exe, spec, work, &format!("{tag}-{k}"), &[], &[])?;
+        each(k, &r);
+        runs.push(r);
+    }
+    Ok(runs)
+}
+
 /// A value in kB from /proc/self/status text (e.g. "VmHWM:   12345 kB").
 pub fn status_kb(status: &str, key: &str) -> Option<u64> {
     status.lines().find_map(|l| {
@@ -179,29 +206,20 @@ pub fn child_main_from_args() -> Option<ExitCode> {
     })
 }
 
-/// Run `spec` in a child: `prefix` (e.g. valgrind and its options) then this
-/// binary. Returns the child's result and the folder of its files.
+/// Run `spec` in a child: `prefix` (e.g. valgrind and its options) then
+/// `exe`, another bench binary (an older build, timed beside this one:
+/// `cargo xtask bench --before`), or this one (None). Returns the child's
+/// result; its files are `<tag>.*` in `work`.
 pub fn run_child(
+    exe: Option<&Path>,
     spec: &CaseSpec,
     work: &Path,
     tag: &str,
     prefix: &[String],
     envs: &[(&str, &str)],
 ) -> Result<ChildResult, String> {
-    let exe = std::env::current_exe().map_err(|e| format!("current executable: {e}"))?;
-    run_child_of(&exe, spec, work, tag, prefix, envs)
-}
-
-/// [`run_child`] with another bench binary `exe` (an older build, timed
-/// beside this one: `cargo xtask bench --before`).
-pub fn run_child_of(
-    exe: &Path,
-    spec: &CaseSpec,
-    work: &Path,
-    tag: &str,
-    prefix: &[String],
-    envs: &[(&str, &str)],
-) -> Result<ChildResult, String> {
+    let this = std::env::current_exe().map_err(|e| format!("current executable: {e}"))?;
+    let exe = exe.unwrap_or(&this);
     std::fs::create_dir_all(work).map_err(|e| format!("{}: {e}", work.display()))?;
     let spec_path = work.join(format!("{tag}.case.json"));
     let out_path = work.join(format!("{tag}.result.json"));

@@ -9,7 +9,8 @@
 use crate::stats;
 use isph_harness::csv::parse_table;
 use isph_harness::format::fixed as f;
-use isph_harness::plots::register_fonts;
+use isph_harness::plots::{register_fonts, PlotResult, PALETTE};
+use isph_harness::table::Table;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -104,30 +105,21 @@ pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
         )
     })?;
     let (header, rows) = parse_table(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h == name)
-            .ok_or(format!("{}: no column {name}", path.display()))
-    };
-    let (ie, ik, isp, ip, ir, irole, im, iw, ist, iid) = (
-        col("experiment")?,
-        col("kernel")?,
-        col("spacing_m")?,
-        col("probe")?,
-        col("reference")?,
-        col("role")?,
-        col("mre_pct")?,
-        col("wall_s")?,
-        col("status")?,
-        col("case_id")?,
-    );
+    let col = |name: &str| header.iter().position(|h| h == name);
+    for name in
+        "experiment kernel spacing_m probe reference role mre_pct wall_s status case_id".split(' ')
+    {
+        col(name).ok_or(format!("{}: no column {name}", path.display()))?;
+    }
+    // a cell of a row by its column's name (checked above)
+    let at = |r: &[String], name: &str| r[col(name).unwrap()].clone();
+    let num = |r: &[String], name: &str| at(r, name).parse().unwrap_or(f64::NAN);
     let mut out = Vec::new();
     for r in rows {
-        if r[ip] != "front_x_m" || r[irole] != "primary" {
+        if at(&r, "probe") != "front_x_m" || at(&r, "role") != "primary" {
             continue;
         }
-        let case_dir = dir.join("cases").join(&r[iid]);
+        let case_dir = dir.join("cases").join(at(&r, "case_id"));
         let case: serde_json::Value = std::fs::read_to_string(case_dir.join("case.json"))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
@@ -136,18 +128,18 @@ pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
         let sn = |p: &[&str], d: f64| scene.and_then(|s| num_at(s, p)).unwrap_or(d);
         out.push(Point {
             study: study.to_string(),
-            experiment: r[ie].clone(),
-            kernel: r[ik].clone(),
-            spacing_m: r[isp].parse().unwrap_or(f64::NAN),
+            experiment: at(&r, "experiment"),
+            kernel: at(&r, "kernel"),
+            spacing_m: num(&r, "spacing_m"),
             cfl: sn(&["numerics", "cfl"], DEFAULT_CFL),
             tolerance: sn(&["numerics", "ppe_tolerance"], DEFAULT_TOLERANCE),
-            wall_s: r[iw].parse().unwrap_or(f64::NAN),
-            mre_pct: r[im].parse().unwrap_or(f64::NAN),
-            reference: r[ir].clone(),
+            wall_s: num(&r, "wall_s"),
+            mre_pct: num(&r, "mre_pct"),
+            reference: at(&r, "reference"),
             self_pct: f64::NAN,
             finest: String::new(),
-            status: r[ist].clone(),
-            case_id: r[iid].clone(),
+            status: at(&r, "status"),
+            case_id: at(&r, "case_id"),
             case_dir,
             tank_length_m: sn(&["tank", "length_m"], f64::NAN),
         });
@@ -160,28 +152,19 @@ pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
 /// that order. In a one-factor study that is the finest spacing, the
 /// smallest CFL or the tightest tolerance of the sweep.
 pub fn finest_of(points: &[Point]) -> Vec<usize> {
+    let key = |x: &Point| (x.spacing_m, x.cfl, x.tolerance);
+    let less = |q: &Point, b: &Point| key(q).partial_cmp(&key(b)) == Some(std::cmp::Ordering::Less);
     points
         .iter()
         .map(|p| {
-            let mut best = None::<usize>;
-            for (j, q) in points.iter().enumerate() {
-                if q.study != p.study || q.experiment != p.experiment || q.kernel != p.kernel {
-                    continue;
-                }
-                let key = |x: &Point| (x.spacing_m, x.cfl, x.tolerance);
-                best = match best {
-                    None => Some(j),
-                    Some(b) => {
-                        let (kq, kb) = (key(q), key(&points[b]));
-                        if kq.partial_cmp(&kb) == Some(std::cmp::Ordering::Less) {
-                            Some(j)
-                        } else {
-                            Some(b)
-                        }
-                    }
-                };
-            }
-            best.unwrap_or(0)
+            let same = |q: &&Point| {
+                q.study == p.study && q.experiment == p.experiment && q.kernel == p.kernel
+            };
+            // the first of the smallest keys
+            (0..points.len())
+                .filter(|&j| same(&&points[j]))
+                .reduce(|b, j| if less(&points[j], &points[b]) { j } else { b })
+                .unwrap_or(0)
         })
         .collect()
 }
@@ -221,14 +204,8 @@ pub fn fill_self_errors(points: &mut [Point]) {
     }
 }
 
-const COLORS: [RGBColor; 4] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-];
-
-type PlotResult = Result<(), Box<dyn std::error::Error>>;
+/// Blue, red, green, orange.
+const COLORS: [RGBColor; 4] = [PALETTE[0], PALETTE[1], PALETTE[2], PALETTE[3]];
 
 fn log_range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = v
@@ -570,32 +547,33 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
                 front_self[i] = fr[k];
             }
         }
-        s.push_str(
-            "| study | setting | wall s | front MRE % | Pareto (MRE) | vs finest % | Pareto in its sweep (finest) | status | case |\n\
-             |---|---|---|---|---|---|---|---|---|\n",
+        let mut t = Table::new(
+            "study | setting | wall s | front MRE % | Pareto (MRE) | vs finest % | \
+             Pareto in its sweep (finest) | status | case"
+                .split(" | "),
         );
         let mut order: Vec<usize> = (0..pts.len()).collect();
         order.sort_by(|&a, &b| pts[a].wall_s.total_cmp(&pts[b].wall_s));
+        let yes = |on: bool| (if on { "**yes**" } else { "" }).to_string();
         for i in order {
             let p = pts[i];
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | `{}` |",
-                p.study.trim_start_matches("efficiency_"),
+            t.row([
+                p.study.trim_start_matches("efficiency_").to_string(),
                 p.label(),
                 f(p.wall_s, 2),
                 f(p.mre_pct, 2),
-                if front_mre[i] { "**yes**" } else { "" },
+                yes(front_mre[i]),
                 if p.finest.is_empty() {
                     "(finest)".to_string()
                 } else {
                     f(p.self_pct, 2)
                 },
-                if front_self[i] { "**yes**" } else { "" },
-                p.status,
-                p.case_id
-            );
+                yes(front_self[i]),
+                p.status.clone(),
+                format!("`{}`", p.case_id),
+            ]);
         }
+        t.write_to(&mut s);
         s.push('\n');
     }
     isph_io::write_atomic(&out.join("README.md"), s.as_bytes()).map_err(|e| e.to_string())

@@ -4,6 +4,7 @@
 //! only to report whether they work here (on a VM they usually do not).
 
 use crate::child::{run_child, CaseSpec};
+use isph_harness::table::Table;
 use isph_solver::KernelKind;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -227,6 +228,7 @@ pub fn profile_short_case(root: &Path, work: &Path, quick: bool) -> Result<Profi
         format!("--callgrind-out-file={}", out.display()),
     ];
     let r = run_child(
+        None,
         &spec,
         work,
         "profile",
@@ -238,6 +240,9 @@ pub fn profile_short_case(root: &Path, work: &Path, quick: bool) -> Result<Profi
     if costs.total == 0 {
         return Err("callgrind recorded no instructions".into());
     }
+    // a source line's entry: where it is and its text
+    let line =
+        |(f, l): &(String, u64)| (format!("{}:{l}", short_path(f)), source_line(root, f, *l));
     Ok(Profile {
         tool: "valgrind --tool=callgrind (self instructions), RAYON_NUM_THREADS=1".into(),
         case: format!(
@@ -245,10 +250,12 @@ pub fn profile_short_case(root: &Path, work: &Path, quick: bool) -> Result<Profi
             r.summary.particles.total, r.summary.steps
         ),
         total_instructions: costs.total,
-        functions: top_entries(&costs, root, 12).0,
-        lines: top_entries(&costs, root, 15).1,
-        own_lines: line_entries(&costs.by_own_line, costs.total, root, 15),
-        files: top_entries(&costs, root, 10).2,
+        functions: top(&costs.by_function, costs.total, 12, |(f, name)| {
+            (format!("{}: {}", short_path(f), name), None)
+        }),
+        lines: top(&costs.by_line, costs.total, 15, line),
+        own_lines: top(&costs.by_own_line, costs.total, 15, line),
+        files: top(&costs.by_file, costs.total, 10, |f| (short_path(f), None)),
         perf_note: perf_note(),
     })
 }
@@ -265,54 +272,27 @@ fn source_line(root: &Path, file: &str, line: u64) -> Option<String> {
     Some(l.chars().take(110).collect())
 }
 
-fn line_entries(
-    v: &[((String, u64), u64)],
+/// The first `n` of `costs` (sorted, dearest first) as entries, `what`
+/// giving each key's name and, for a source line, its text.
+fn top<K>(
+    costs: &[(K, u64)],
     total: u64,
-    root: &Path,
     n: usize,
+    what: impl Fn(&K) -> (String, Option<String>),
 ) -> Vec<ProfileEntry> {
-    v.iter()
+    costs
+        .iter()
         .take(n)
-        .map(|((f, l), ir)| ProfileEntry {
-            instructions: *ir,
-            percent: *ir as f64 / total.max(1) as f64 * 100.0,
-            what: format!("{}:{l}", short_path(f)),
-            source: source_line(root, f, *l),
+        .map(|(k, ir)| {
+            let (what, source) = what(k);
+            ProfileEntry {
+                instructions: *ir,
+                percent: *ir as f64 / total.max(1) as f64 * 100.0,
+                what,
+                source,
+            }
         })
         .collect()
-}
-
-/// The top `n` functions, source lines and files of a profile.
-pub fn top_entries(
-    c: &CallgrindCosts,
-    root: &Path,
-    n: usize,
-) -> (Vec<ProfileEntry>, Vec<ProfileEntry>, Vec<ProfileEntry>) {
-    let pct = |x: u64| x as f64 / c.total.max(1) as f64 * 100.0;
-    let functions = c
-        .by_function
-        .iter()
-        .take(n)
-        .map(|((f, name), ir)| ProfileEntry {
-            instructions: *ir,
-            percent: pct(*ir),
-            what: format!("{}: {}", short_path(f), name),
-            source: None,
-        })
-        .collect();
-    let lines = line_entries(&c.by_line, c.total, root, n);
-    let files = c
-        .by_file
-        .iter()
-        .take(n)
-        .map(|(f, ir)| ProfileEntry {
-            instructions: *ir,
-            percent: pct(*ir),
-            what: short_path(f),
-            source: None,
-        })
-        .collect();
-    (functions, lines, files)
 }
 
 fn cell(s: &str, n: usize) -> String {
@@ -333,54 +313,44 @@ pub fn markdown(p: &Profile) -> String {
          and line) say where the instructions go. The first table charges inlined \
          standard-library and dependency code (iterator adapters, comparisons, sums) to the \
          project's line that called it (the last own line before it in the same function: a \
-         heuristic, callgrind keeps no inline stack); the second is the raw count per line.\n\n\
-         ### Top source lines of the project, inlined library code included\n\n\
-         | # | % of instructions | file:line | source |\n|---|---|---|---|\n",
+         heuristic, callgrind keeps no inline stack); the second is the raw count per line.\n\n",
     );
-    for (k, e) in p.own_lines.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "| {} | {:.2} | `{}` | `{}` |",
-            k + 1,
-            e.percent,
-            cell(&e.what, 90),
-            cell(e.source.as_deref().unwrap_or(""), 110)
-        );
-    }
-    s.push_str(
-        "\n### Top source lines, raw\n\n| # | % of instructions | file:line | source |\n|---|---|---|---|\n",
-    );
-    for (k, e) in p.lines.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "| {} | {:.2} | `{}` | `{}` |",
-            k + 1,
-            e.percent,
-            cell(&e.what, 90),
-            cell(e.source.as_deref().unwrap_or(""), 110)
-        );
-    }
-    s.push_str("\n### Top files\n\n| # | % of instructions | file |\n|---|---|---|\n");
-    for (k, e) in p.files.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "| {} | {:.2} | `{}` |",
-            k + 1,
-            e.percent,
-            cell(&e.what, 120)
-        );
-    }
-    s.push_str(
-        "\n### Top functions (self)\n\n| # | % of instructions | file: function |\n|---|---|---|\n",
-    );
-    for (k, e) in p.functions.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "| {} | {:.2} | `{}` |",
-            k + 1,
-            e.percent,
-            cell(&e.what, 160)
-        );
+    let tables = [
+        (
+            "### Top source lines of the project, inlined library code included",
+            &p.own_lines,
+            "file:line",
+            90,
+        ),
+        ("\n### Top source lines, raw", &p.lines, "file:line", 90),
+        ("\n### Top files", &p.files, "file", 120),
+        (
+            "\n### Top functions (self)",
+            &p.functions,
+            "file: function",
+            160,
+        ),
+    ];
+    for (title, entries, what, width) in tables {
+        // line entries have a column of their source text
+        let lines = what == "file:line";
+        let heads = ["#", "% of instructions", what, "source"];
+        let mut t = Table::new(heads.into_iter().take(if lines { 4 } else { 3 }));
+        for (k, e) in entries.iter().enumerate() {
+            let mut row = vec![
+                (k + 1).to_string(),
+                format!("{:.2}", e.percent),
+                format!("`{}`", cell(&e.what, width)),
+            ];
+            if lines {
+                row.push(format!(
+                    "`{}`",
+                    cell(e.source.as_deref().unwrap_or(""), 110)
+                ));
+            }
+            t.row(row);
+        }
+        let _ = write!(s, "{title}\n\n{}", t.render());
     }
     s
 }
@@ -388,6 +358,40 @@ pub fn markdown(p: &Profile) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_profile_tables() {
+        let e = |what: &str, source: Option<&str>| ProfileEntry {
+            instructions: 10,
+            percent: 12.345,
+            what: what.into(),
+            source: source.map(String::from),
+        };
+        let p = Profile {
+            tool: "callgrind".into(),
+            case: "a case".into(),
+            total_instructions: 1234,
+            functions: vec![e("crates/a.rs: f", None)],
+            lines: vec![e("crates/a.rs:3", Some("x | `y`")), e("b.rs:1", None)],
+            own_lines: vec![e("crates/a.rs:3", Some("x"))],
+            files: vec![e("crates/a.rs", None)],
+            perf_note: "no perf".into(),
+        };
+        let md = markdown(&p);
+        assert!(md.starts_with("callgrind on a case; 1.234e3 instructions in all. no perf.\n\n"));
+        assert!(md.contains(
+            "per line.\n\n### Top source lines of the project, inlined library code included\n\n\
+             | # | % of instructions | file:line | source |\n|---|---|---|---|\n\
+             | 1 | 12.35 | `crates/a.rs:3` | `x` |\n\n### Top source lines, raw\n\n\
+             | # | % of instructions | file:line | source |\n|---|---|---|---|\n\
+             | 1 | 12.35 | `crates/a.rs:3` | `x \\| 'y'` |\n| 2 | 12.35 | `b.rs:1` | `` |\n\n\
+             ### Top files\n\n| # | % of instructions | file |\n|---|---|---|\n\
+             | 1 | 12.35 | `crates/a.rs` |\n\n### Top functions (self)\n\n\
+             | # | % of instructions | file: function |\n|---|---|---|\n\
+             | 1 | 12.35 | `crates/a.rs: f` |\n"
+        ));
+        assert!(md.ends_with("`crates/a.rs: f` |\n"));
+    }
 
     #[test]
     fn parses_the_callgrind_format() {

@@ -6,8 +6,9 @@
 //!
 //!   cargo xtask bench --scaling [--quick]
 
-use crate::child::{run_child, CaseSpec, ChildResult};
+use crate::child::{peak_mb, repeat, CaseSpec, ChildResult};
 use crate::stats::median;
+use isph_harness::plots::{PlotResult, PALETTE};
 use isph_solver::KernelKind;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -111,11 +112,7 @@ fn row(variant: &str, dr: f64, end: f64, runs: &[ChildResult]) -> ScalingRow {
         us_per_particle_step: wall / (steps * particles.max(1)) as f64 * 1e6,
         ppe_iterations: s.ppe_iterations.mean,
         solve_share: s.wall_time.solve_s / s.wall_time.total_s.max(1e-12),
-        peak_rss_mb: runs
-            .iter()
-            .filter_map(|r| r.vm_hwm_kb)
-            .max()
-            .map_or(f64::NAN, |kb| kb as f64 / 1024.0),
+        peak_rss_mb: peak_mb(runs),
         fault: runs[0].fault.clone(),
     }
 }
@@ -143,11 +140,8 @@ pub fn run_scaling(
                 end_time_s: Some(end),
                 overrides: v.overrides.clone(),
             };
-            let mut runs = Vec::new();
-            for rep in 0..repetitions.max(1) {
-                let tag = format!("scaling-{dr}-{}-{rep}", v.name.split(' ').next().unwrap());
-                runs.push(run_child(&spec, &work, &tag, &[], &[])?);
-            }
+            let tag = format!("scaling-{dr}-{}", v.name.split(' ').next().unwrap());
+            let runs = repeat(None, &spec, &work, &tag, repetitions.max(1), |_, _| ())?;
             let r = row(&v.name, dr, end, &runs);
             eprintln!(
                 "scaling: {} dr {dr}: {} particles, {} steps, {:.2} s, {:.3} us/particle-step, {:.1} PPE its/step",
@@ -279,16 +273,11 @@ fn markdown(
     s
 }
 
-type PlotResult = Result<(), Box<dyn std::error::Error>>;
 /// One figure panel's quantity.
 type Measure = dyn Fn(&ScalingRow) -> f64;
 
-const COLORS: [RGBColor; 4] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-];
+/// Blue, orange, green, red.
+const COLORS: [RGBColor; 4] = [PALETTE[0], PALETTE[3], PALETTE[2], PALETTE[1]];
 
 fn figure(path: &Path, rows: &[ScalingRow], variants: &[Variant]) -> Result<(), String> {
     isph_harness::plots::register_fonts();

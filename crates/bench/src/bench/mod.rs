@@ -161,8 +161,8 @@ fn compare_rows(
             let c = reference.and_then(|b| {
                 b.iter().find(|x| x.case == r.case).map(|x| {
                     let mut c = stats::compare(
-                        (r.wall_median_s, r.mre_pct),
-                        (x.wall_median_s, x.mre_pct),
+                        (r.wall_median_s, r.front_mre_pct),
+                        (x.wall_median_s, x.front_mre_pct),
                         THRESHOLDS,
                     );
                     // Wall times of two CPUs say nothing of the code.
@@ -176,9 +176,9 @@ fn compare_rows(
                     }
                     // MREs over different reference points are different
                     // measures (the initial-condition rule, studies/README.md).
-                    if x.mre_points != r.mre_points {
+                    if x.front_mre_points != r.front_mre_points {
                         c.less_accurate = false;
-                        c.other_points = Some((r.mre_points, x.mre_points));
+                        c.other_points = Some((r.front_mre_points, x.front_mre_points));
                     }
                     c
                 })
@@ -278,30 +278,10 @@ struct CaseAt<'a> {
 
 /// The case once more, to the end of its reference window only.
 fn auto_end_row(at: &CaseAt) -> Result<SkipRow, String> {
-    let CaseAt {
-        root,
-        case,
-        scene,
-        spec,
-        work,
-        full,
-        full_wall,
-        mre,
-        progress,
-    } = *at;
-    // The same case to the end of its reference window, once.
-    let auto_end = auto_end_time_s(root, case, scene)?;
-    let short = run_child(
-        &CaseSpec {
-            end_time_s: Some(auto_end),
-            ..spec.clone()
-        },
-        work,
-        &format!("{}-auto", case.key),
-        &[],
-        &[],
-    )?;
-    let short_mre = front_mre(root, case, scene, &short)?;
+    let auto_end = auto_end_time_s(at.root, at.case, at.scene)?;
+    let short = at.run_again("auto", |spec| spec.end_time_s = Some(auto_end))?;
+    let short_mre = front_mre(at.root, at.case, at.scene, &short)?;
+    let full = at.full;
     // The short run's last step is cut to land on its end time, so its
     // last sample may fall between the full run's: compare the others.
     let before_end = short.t_s.len().saturating_sub(1);
@@ -315,19 +295,17 @@ fn auto_end_row(at: &CaseAt) -> Result<SkipRow, String> {
                     .position(|ft| ft.to_bits() == t.to_bits())
                     .is_some_and(|k| full.front_x_m[k].to_bits() == x.to_bits())
             });
-    if progress {
-        eprintln!(
-            "bench: {} to the reference window's end ({auto_end:.3} s): {:.2} s",
-            case.key, short.summary.wall_time.total_s
-        );
-    }
+    at.note(
+        &format!("to the reference window's end ({auto_end:.3} s)"),
+        &short,
+    );
     Ok(SkipRow {
-        case: case.key.clone(),
+        case: at.case.key.clone(),
         full_end_s: full.summary.t_reached_s,
         auto_end_s: auto_end,
-        full_wall_s: full_wall,
+        full_wall_s: at.full_wall,
         auto_wall_s: short.summary.wall_time.total_s,
-        full_mre_pct: mre.0,
+        full_mre_pct: at.mre.0,
         auto_mre_pct: short_mre.0,
         samples_identical,
     })
@@ -335,72 +313,63 @@ fn auto_end_row(at: &CaseAt) -> Result<SkipRow, String> {
 
 /// A case whose gate was dropped once clear, once more keeping it.
 fn gate_row(at: &CaseAt) -> Result<Option<GateSkipRow>, String> {
-    let CaseAt {
-        root,
-        case,
-        scene,
-        spec,
-        work,
-        full,
-        full_wall,
-        mre,
-        progress,
-    } = *at;
-    // A case whose gate was dropped once clear, once more keeping it.
-    if let Some(dropped_at_s) = full.summary.gate_dropped_at_s {
-        let kept = run_child(
-            &CaseSpec {
-                overrides: [
-                    spec.overrides.clone(),
-                    vec!["numerics.drop_clear_gate=false".into()],
-                ]
-                .concat(),
-                ..spec.clone()
-            },
-            work,
-            &format!("{}-gate", case.key),
-            &[],
-            &[],
-        )?;
-        let kept_mre = front_mre(root, case, scene, &kept)?;
-        let samples_identical = full.t_s.len() == kept.t_s.len()
-            && full
-                .t_s
-                .iter()
-                .zip(&kept.t_s)
-                .all(|(a, b)| a.to_bits() == b.to_bits())
-            && full
-                .front_x_m
-                .iter()
-                .zip(&kept.front_x_m)
-                .all(|(a, b)| a.to_bits() == b.to_bits());
-        let max_front_diff_m = full
-            .t_s
-            .iter()
-            .zip(&full.front_x_m)
-            .filter_map(|(t, x)| {
-                let k = kept.t_s.iter().position(|kt| kt.to_bits() == t.to_bits())?;
-                Some((x - kept.front_x_m[k]).abs())
-            })
-            .fold(0.0, f64::max);
-        if progress {
+    let (full, bits) = (at.full, |v: &[f64]| {
+        v.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+    });
+    let Some(dropped_at_s) = full.summary.gate_dropped_at_s else {
+        return Ok(None);
+    };
+    let kept = at.run_again("gate", |spec| {
+        spec.overrides.push("numerics.drop_clear_gate=false".into())
+    })?;
+    let kept_mre = front_mre(at.root, at.case, at.scene, &kept)?;
+    let samples_identical =
+        bits(&full.t_s) == bits(&kept.t_s) && bits(&full.front_x_m) == bits(&kept.front_x_m);
+    let max_front_diff_m = full
+        .t_s
+        .iter()
+        .zip(&full.front_x_m)
+        .filter_map(|(t, x)| {
+            let k = kept.t_s.iter().position(|kt| kt.to_bits() == t.to_bits())?;
+            Some((x - kept.front_x_m[k]).abs())
+        })
+        .fold(0.0, f64::max);
+    at.note("keeping the gate", &kept);
+    Ok(Some(GateSkipRow {
+        case: at.case.key.clone(),
+        dropped_at_s,
+        drop_wall_s: at.full_wall,
+        keep_wall_s: kept.summary.wall_time.total_s,
+        drop_mre_pct: at.mre.0,
+        keep_mre_pct: kept_mre.0,
+        max_front_diff_m,
+        samples_identical,
+    }))
+}
+
+impl CaseAt<'_> {
+    /// The case once more in a child (files tagged `<key>-<tag>`), its
+    /// spec changed by `change`.
+    fn run_again(
+        &self,
+        tag: &str,
+        change: impl FnOnce(&mut CaseSpec),
+    ) -> Result<ChildResult, String> {
+        let mut spec = self.spec.clone();
+        change(&mut spec);
+        let tag = format!("{}-{tag}", self.case.key);
+        run_child(None, &spec, self.work, &tag, &[], &[])
+    }
+
+    /// The progress line of an extra run.
+    fn note(&self, what: &str, r: &ChildResult) {
+        if self.progress {
             eprintln!(
-                "bench: {} keeping the gate: {:.2} s",
-                case.key, kept.summary.wall_time.total_s
+                "bench: {} {what}: {:.2} s",
+                self.case.key, r.summary.wall_time.total_s
             );
         }
-        return Ok(Some(GateSkipRow {
-            case: case.key.clone(),
-            dropped_at_s,
-            drop_wall_s: full_wall,
-            keep_wall_s: kept.summary.wall_time.total_s,
-            drop_mre_pct: mre.0,
-            keep_mre_pct: kept_mre.0,
-            max_front_diff_m,
-            samples_identical,
-        }));
     }
-    Ok(None)
 }
 
 /// Run the fixed set, write `reports/bench/` (or `reports/bench-quick/`):
@@ -430,7 +399,6 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
     let mut gate_skips = Vec::new();
     let mut step_sources = Vec::new();
     let mut before_after = Vec::new();
-    let this_binary = std::env::current_exe().map_err(|e| format!("current executable: {e}"))?;
     for (case, scene) in cases.iter().zip(&scenes) {
         let spec = CaseSpec {
             scene: root.join(&case.scene),
@@ -441,32 +409,26 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         };
         // `reps` runs of the case by one binary; `which` names them ("" for
         // this binary, "-before" for `--before`).
-        let repeat = |exe: &Path, which: &str| -> Result<Vec<ChildResult>, String> {
-            let mut runs = Vec::new();
-            for rep in 0..reps {
-                let tag = format!("{}{which}-{rep}", case.key);
-                let r = crate::child::run_child_of(exe, &spec, &work, &tag, &[], &[])?;
+        let repeat = |exe: Option<&Path>, which: &str| {
+            let tag = format!("{}{which}", case.key);
+            crate::child::repeat(exe, &spec, &work, &tag, reps, |rep, r| {
                 if opts.progress {
                     eprintln!(
-                        "bench: {}{which} run {}/{}: {:.2} s, {} particles, {} steps, load {}",
-                        case.key,
+                        "bench: {tag} run {}/{reps}: {:.2} s, {} particles, {} steps, load {}",
                         rep + 1,
-                        reps,
                         r.summary.wall_time.total_s,
                         r.summary.particles.total,
                         r.summary.steps,
                         loadavg()
                     );
                 }
-                runs.push(r);
-            }
-            Ok(runs)
+            })
         };
-        let runs = repeat(&this_binary, "")?;
+        let runs = repeat(None, "")?;
         let mre = front_mre(root, case, scene, &runs[0])?;
         rows.push(case_row(case, &runs, mre));
         if let Some(exe) = &opts.before {
-            let before = repeat(exe, "-before")?;
+            let before = repeat(Some(exe), "-before")?;
             let before_mre = front_mre(root, case, scene, &before[0])?;
             before_after.push((
                 case_row(case, &before, before_mre),
@@ -500,16 +462,18 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
     let loadavg_end = loadavg();
     let _ = std::fs::remove_dir_all(&work);
 
+    // The rows of a CSV in the folder, if it is there.
+    let read = |name: &str| -> Result<Option<Vec<CaseRow>>, String> {
+        let path = out_dir.join(name);
+        std::fs::read_to_string(&path).ok().map_or(Ok(None), |t| {
+            parse_rows(&t)
+                .map(Some)
+                .map_err(|e| format!("{}: {e}", path.display()))
+        })
+    };
     let baseline_path = out_dir.join("baseline.csv");
-    let baseline = match std::fs::read_to_string(&baseline_path) {
-        Ok(t) => Some(parse_rows(&t).map_err(|e| format!("{}: {e}", baseline_path.display()))?),
-        Err(_) => None,
-    };
-    let previous_path = out_dir.join("bench.csv");
-    let previous = match std::fs::read_to_string(&previous_path) {
-        Ok(t) => Some(parse_rows(&t).map_err(|e| format!("{}: {e}", previous_path.display()))?),
-        Err(_) => None,
-    };
+    let baseline = read("baseline.csv")?;
+    let previous = read("bench.csv")?;
     let comparisons = compare_rows(&rows, baseline.as_deref());
     let previous_comparisons = compare_rows(&rows, previous.as_deref());
     let csv = rows_csv(&rows);

@@ -5,8 +5,14 @@ use super::*;
 use crate::profile::{self};
 use crate::stats::{Comparison, THRESHOLDS};
 use isph_harness::format::fixed as fmt;
+use isph_harness::table::Table;
 use std::fmt::Write as _;
 use std::path::Path;
+/// A table with the headings of `heads`, separated by " | ".
+fn table(heads: &str) -> Table {
+    Table::new(heads.split(" | "))
+}
+
 pub(super) fn pct(x: f64) -> String {
     fmt(100.0 * x, 1)
 }
@@ -79,36 +85,34 @@ fn cases_section(s: &mut String, reps: usize, rows: &[CaseRow]) {
         "## Cases ({reps} repetition{})\n",
         if reps == 1 { "" } else { "s" }
     );
-    s.push_str(
-        "| case | particles (fluid) | steps | wall median s | min - max s | µs/particle-step | \
-         PPE iters/step | peak MB | front MRE % (points) | threads | status |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    let mut t = table(
+        "case | particles (fluid) | steps | wall median s | min - max s | µs/particle-step | \
+         PPE iters/step | peak MB | front MRE % (points) | threads | status",
     );
     for r in rows {
-        let _ = writeln!(
-            s,
-            "| {} | {} ({}) | {} | {} | {} - {} | {} | {} | {} | {} ({}) | {} | {}{} |",
-            r.case,
-            r.particles,
-            r.fluid_particles,
-            r.steps,
+        t.row([
+            r.case.clone(),
+            format!("{} ({})", r.particles, r.fluid_particles),
+            r.steps.to_string(),
             fmt(r.wall_median_s, 2),
-            fmt(r.wall_min_s, 2),
-            fmt(r.wall_max_s, 2),
+            format!("{} - {}", fmt(r.wall_min_s, 2), fmt(r.wall_max_s, 2)),
             fmt(r.us_per_particle_step, 3),
             fmt(r.ppe_iters_per_step, 1),
             fmt(r.peak_rss_mb, 1),
-            fmt(r.mre_pct, 2),
-            r.mre_points,
-            r.threads,
-            r.status,
-            if r.reproducible {
-                ""
-            } else {
-                " (repetitions differ!)"
-            }
-        );
+            format!("{} ({})", fmt(r.front_mre_pct, 2), r.front_mre_points),
+            r.threads.to_string(),
+            format!(
+                "{}{}",
+                r.status,
+                if r.reproducible {
+                    ""
+                } else {
+                    " (repetitions differ!)"
+                }
+            ),
+        ]);
     }
+    t.write_to(s);
     s.push_str(
         "\n### Share of the wall time per phase (median over repetitions)\n\n\
          Neighbours: cell sort, permutation of the arrays, candidate search. Density: pair \
@@ -117,23 +121,23 @@ fn cases_section(s: &mut String, reps: usize, rows: &[CaseRow]) {
          preconditioner's set-up. Rest: predictor, corrector, pressure scatter, checks, gate. \
          *Without the solve*: the median wall time times (1 - the solve's share), what the \
          case would take at the same steps were the PPE solve free: a floor that no \
-         faster solver can go below.\n\n\
-         | case | neighbours % | density % | assembly % | solve % | rest % | without the solve s |\n\
-         |---|---|---|---|---|---|---|\n",
+         faster solver can go below.\n\n",
+    );
+    let mut t = table(
+        "case | neighbours % | density % | assembly % | solve % | rest % | without the solve s",
     );
     for r in rows {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {:.2} |",
-            r.case,
+        t.row([
+            r.case.clone(),
             pct(r.share_neighbours),
             pct(r.share_density),
             pct(r.share_assembly),
             pct(r.share_solve),
             pct(r.share_rest),
-            r.wall_median_s * (1.0 - r.share_solve)
-        );
+            format!("{:.2}", r.wall_median_s * (1.0 - r.share_solve)),
+        ]);
     }
+    t.write_to(s);
     if let [a, b, ..] = rows {
         if a.experiment == b.experiment && a.wall_median_s > 0.0 {
             let _ = writeln!(
@@ -167,27 +171,27 @@ fn skips_section(s: &mut String, rep: &BenchReport) {
          right wall plus one sample interval). Each case once more, to that time: the front MRE \
          and every sample before the last must be the full run's, bit for bit (the step \
          sequence does not depend on the end time; only the last step is cut to land on it). Wall times: the full run's median above, the short \
-         run's single run.\n\n| case | end s (full) | end s (auto) | wall s (full) | wall s (auto) | wall ratio | front MRE % (full) | front MRE % (auto) | samples identical |\n|---|---|---|---|---|---|---|---|---|\n",
+         run's single run.\n\n",
+    );
+    let mut t = table(
+        "case | end s (full) | end s (auto) | wall s (full) | wall s (auto) | wall ratio | \
+         front MRE % (full) | front MRE % (auto) | samples identical",
     );
     for k in &rep.skips {
-        let _ = writeln!(
-            s,
-            "| {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.3} | {} | {} | {} |",
-            k.case,
-            k.full_end_s,
-            k.auto_end_s,
-            k.full_wall_s,
-            k.auto_wall_s,
-            k.auto_wall_s / k.full_wall_s,
+        let same = k.samples_identical && k.full_mre_pct.to_bits() == k.auto_mre_pct.to_bits();
+        t.row([
+            k.case.clone(),
+            format!("{:.3}", k.full_end_s),
+            format!("{:.3}", k.auto_end_s),
+            format!("{:.2}", k.full_wall_s),
+            format!("{:.2}", k.auto_wall_s),
+            format!("{:.3}", k.auto_wall_s / k.full_wall_s),
             fmt(k.full_mre_pct, 2),
             fmt(k.auto_mre_pct, 2),
-            if k.samples_identical && k.full_mre_pct.to_bits() == k.auto_mre_pct.to_bits() {
-                "yes"
-            } else {
-                "**no**"
-            }
-        );
+            (if same { "yes" } else { "**no**" }).to_string(),
+        ]);
     }
+    t.write_to(s);
     if !rep.gate_skips.is_empty() {
         s.push_str("\n## Skips: removing the gate once it is clear\n\n");
         s.push_str(
@@ -199,26 +203,28 @@ fn skips_section(s: &mut String, rep: &BenchReport) {
              PPE systems to differ at all, round-off and the flow's chaos would show it. Each \
              case with a gate once more, keeping the gate to the end; wall times: the median \
              above, the single run. Front samples identical: every front sample of the two runs \
-             equal, bit for bit.\n\n\
-             | case | gate removed at s | wall s (removed) | wall s (kept) | wall ratio | front MRE % (removed) | front MRE % (kept) | MRE change, points | largest front difference (m) | front samples identical |\n\
-             |---|---|---|---|---|---|---|---|---|---|\n",
+             equal, bit for bit.\n\n",
+        );
+        let mut t = table(
+            "case | gate removed at s | wall s (removed) | wall s (kept) | wall ratio | \
+             front MRE % (removed) | front MRE % (kept) | MRE change, points | \
+             largest front difference (m) | front samples identical",
         );
         for g in &rep.gate_skips {
-            let _ = writeln!(
-                s,
-                "| {} | {:.3} | {:.2} | {:.2} | {:.3} | {} | {} | {:+.2} | {:.1e} | {} |",
-                g.case,
-                g.dropped_at_s,
-                g.drop_wall_s,
-                g.keep_wall_s,
-                g.drop_wall_s / g.keep_wall_s,
+            t.row([
+                g.case.clone(),
+                format!("{:.3}", g.dropped_at_s),
+                format!("{:.2}", g.drop_wall_s),
+                format!("{:.2}", g.keep_wall_s),
+                format!("{:.3}", g.drop_wall_s / g.keep_wall_s),
                 fmt(g.drop_mre_pct, 2),
                 fmt(g.keep_mre_pct, 2),
-                g.drop_mre_pct - g.keep_mre_pct,
-                g.max_front_diff_m,
-                if g.samples_identical { "yes" } else { "no" }
-            );
+                format!("{:+.2}", g.drop_mre_pct - g.keep_mre_pct),
+                format!("{:.1e}", g.max_front_diff_m),
+                (if g.samples_identical { "yes" } else { "no" }).to_string(),
+            ]);
         }
+        t.write_to(s);
     }
 }
 
@@ -278,35 +284,34 @@ pub(super) fn before_after_section(s: &mut String, exe: &Path, pairs: &[(CaseRow
          share over the steps. Ratio: after / before.\n",
         exe.display()
     );
-    s.push_str(
-        "| case | wall s before | after | ratio | steps before | after | solve ms/step before | after | \
+    let mut t = table(
+        "case | wall s before | after | ratio | steps before | after | solve ms/step before | after | \
          outside the solve µs/particle-step before | after | PPE iters/step before | after | \
-         front MRE % before | after |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         front MRE % before | after",
     );
     let solve_ms = |r: &CaseRow| r.wall_median_s * r.share_solve / r.steps.max(1) as f64 * 1e3;
     let outside_us = |r: &CaseRow| {
         r.wall_median_s * (1.0 - r.share_solve) / (r.particles * r.steps).max(1) as f64 * 1e6
     };
     for (b, a) in pairs {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            a.case,
+        t.row([
+            a.case.clone(),
             fmt(b.wall_median_s, 2),
             fmt(a.wall_median_s, 2),
             fmt(a.wall_median_s / b.wall_median_s, 3),
-            b.steps,
-            a.steps,
+            b.steps.to_string(),
+            a.steps.to_string(),
             fmt(solve_ms(b), 2),
             fmt(solve_ms(a), 2),
             fmt(outside_us(b), 3),
             fmt(outside_us(a), 3),
             fmt(b.ppe_iters_per_step, 1),
             fmt(a.ppe_iters_per_step, 1),
-            fmt(b.mre_pct, 2),
-            fmt(a.mre_pct, 2)
-        );
+            fmt(b.front_mre_pct, 2),
+            fmt(a.front_mre_pct, 2),
+        ]);
     }
+    t.write_to(s);
     s.push('\n');
 }
 
@@ -326,9 +331,12 @@ pub(super) fn step_sources_section(
          `steps_by_dt_bound`); *landing* steps are shortened to land on a sample time or the \
          end. Phases: the collapse, until the surge front is within half a spacing of the \
          right wall (the first sample there), and the impact and after. First repetition of \
-         each case.\n\n| case | phase | t (s) | steps | dt_max | CFL | viscous | force | gravity wave \
-         | landing | mean dt (ms) | smallest dt (ms) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         each case.\n\n",
         isph_solver::scene::STABILISED_GRAVITY_WAVE,
+    );
+    let mut t = table(
+        "case | phase | t (s) | steps | dt_max | CFL | viscous | force | gravity wave | landing | \
+         mean dt (ms) | smallest dt (ms)",
     );
     for (case, phases) in sources {
         for p in phases {
@@ -340,12 +348,11 @@ pub(super) fn step_sources_section(
                     format!("{k} ({:.0} %)", 100.0 * k as f64 / n as f64)
                 }
             };
-            let _ = writeln!(
-                s,
-                "| {case} | {} | {:.3} - {:.3} | {n} | {} | {} | {} | {} | {} | {} | {} | {} |",
-                p.name,
-                p.t_from_s,
-                p.t_to_s,
+            t.row([
+                case.clone(),
+                p.name.clone(),
+                format!("{:.3} - {:.3}", p.t_from_s, p.t_to_s),
+                n.to_string(),
                 share(p.steps.dt_max),
                 share(p.steps.cfl),
                 share(p.steps.viscous),
@@ -354,9 +361,10 @@ pub(super) fn step_sources_section(
                 share(p.steps.landing),
                 fmt(1e3 * p.dt_mean_s, 3),
                 fmt(1e3 * p.dt_min_s, 3),
-            );
+            ]);
         }
     }
+    t.write_to(s);
 }
 
 /// The rows against `reference` (the baseline or the previous run), with
@@ -375,6 +383,8 @@ pub(super) fn comparison_table(
         THRESHOLDS.slowdown * 100.0,
         THRESHOLDS.mre_points
     );
+    // not a `Table`: a case missing from the reference has a row of empty
+    // cells written `| |`
     let _ = writeln!(
         s,
         "| case | wall s ({name}) | wall ratio | µs/particle-step ({name}) | MRE % ({name}) | \
@@ -404,17 +414,13 @@ pub(super) fn comparison_table(
                     );
                     flag.push(&points);
                 }
-                let _ = writeln!(
-                    s,
-                    "| {} | {} ({}) | {} | {} ({}) | {} ({}) | {} | {} |",
-                    r.case,
-                    fmt(r.wall_median_s, 2),
-                    fmt(b.wall_median_s, 2),
+                let both = |a: f64, b: f64, prec| format!("{} ({})", fmt(a, prec), fmt(b, prec));
+                let cells = [
+                    r.case.clone(),
+                    both(r.wall_median_s, b.wall_median_s, 2),
                     fmt(c.wall_ratio, 3),
-                    fmt(r.us_per_particle_step, 3),
-                    fmt(b.us_per_particle_step, 3),
-                    fmt(r.mre_pct, 2),
-                    fmt(b.mre_pct, 2),
+                    both(r.us_per_particle_step, b.us_per_particle_step, 3),
+                    both(r.front_mre_pct, b.front_mre_pct, 2),
                     if c.other_points.is_some() {
                         "–".to_string()
                     } else {
@@ -424,8 +430,9 @@ pub(super) fn comparison_table(
                         "ok".to_string()
                     } else {
                         flag.join(" ")
-                    }
-                );
+                    },
+                ];
+                let _ = writeln!(s, "| {} |", cells.join(" | "));
             }
             _ => {
                 let _ = writeln!(s, "| {} | not in the {name} | | | | | |", r.case);

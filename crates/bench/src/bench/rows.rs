@@ -4,100 +4,125 @@ use super::*;
 use crate::child::ChildResult;
 use crate::stats::{self};
 use isph_harness::csv::parse_table;
-/// The figures of one case (a row of bench.csv).
-#[derive(Clone, Debug, PartialEq)]
-pub struct CaseRow {
-    pub case: String,
-    pub experiment: String,
-    pub kernel: String,
-    pub spacing_m: f64,
-    pub end_time_s: f64,
-    pub t_reached_s: f64,
-    pub repetitions: usize,
-    pub particles: usize,
-    pub fluid_particles: usize,
-    pub steps: usize,
-    pub wall_median_s: f64,
-    pub wall_min_s: f64,
-    pub wall_max_s: f64,
-    pub process_median_s: f64,
-    pub us_per_particle_step: f64,
-    pub ppe_iters_per_step: f64,
-    pub ppe_unconverged_steps: usize,
-    pub share_neighbours: f64,
-    pub share_density: f64,
-    pub share_assembly: f64,
-    pub share_solve: f64,
-    pub share_rest: f64,
-    pub peak_rss_mb: f64,
-    pub mre_pct: f64,
-    pub mre_points: usize,
-    pub threads: usize,
-    /// Every repetition gave the same front series, bit for bit.
-    pub reproducible: bool,
-    /// "complete" or the fault.
-    pub status: String,
-    /// The CPU model the case ran on: wall times are compared only
-    /// between rows of the same one.
-    pub cpu: String,
+/// The figures of one case (a row of bench.csv): the struct, its CSV line
+/// and its reading back, from one list of fields (each a column of the same
+/// name, written and read by [`Cell`]).
+macro_rules! case_row {
+    ($($(#[$doc:meta])* $field:ident: $ty:ty,)*) => {
+        /// The figures of one case (a row of bench.csv).
+        #[derive(Clone, Debug, PartialEq)]
+        pub struct CaseRow {
+            $($(#[$doc])* pub $field: $ty,)*
+        }
+
+        /// The columns of bench.csv, in order.
+        pub const COLUMNS: &[&str] = &[$(stringify!($field)),*];
+
+        impl CaseRow {
+            pub fn csv_line(&self) -> String {
+                [$(self.$field.to_cell()),*].join(",")
+            }
+
+            /// A row from its cells by column name (a missing column reads
+            /// as an empty cell).
+            fn from_cells<'a>(cell: impl Fn(&str) -> Option<&'a str>) -> CaseRow {
+                CaseRow {
+                    $($field: Cell::from_cell(cell(stringify!($field))),)*
+                }
+            }
+        }
+    };
 }
 
-pub const CSV_HEADER: &str = "case,experiment,kernel,spacing_m,end_time_s,t_reached_s,repetitions,particles,fluid_particles,steps,wall_median_s,wall_min_s,wall_max_s,process_median_s,us_per_particle_step,ppe_iters_per_step,ppe_unconverged_steps,share_neighbours,share_density,share_assembly,share_solve,share_rest,peak_rss_mb,front_mre_pct,front_mre_points,threads,reproducible,status,cpu";
+case_row! {
+    case: String,
+    experiment: String,
+    kernel: String,
+    spacing_m: f64,
+    end_time_s: f64,
+    t_reached_s: f64,
+    repetitions: usize,
+    particles: usize,
+    fluid_particles: usize,
+    steps: usize,
+    wall_median_s: f64,
+    wall_min_s: f64,
+    wall_max_s: f64,
+    process_median_s: f64,
+    us_per_particle_step: f64,
+    ppe_iters_per_step: f64,
+    ppe_unconverged_steps: usize,
+    share_neighbours: f64,
+    share_density: f64,
+    share_assembly: f64,
+    share_solve: f64,
+    share_rest: f64,
+    peak_rss_mb: f64,
+    front_mre_pct: f64,
+    front_mre_points: usize,
+    threads: usize,
+    /// Every repetition gave the same front series, bit for bit.
+    reproducible: bool,
+    /// "complete" or the fault.
+    status: String,
+    /// The CPU model the case ran on: wall times are compared only
+    /// between rows of the same one.
+    cpu: String,
+}
 
-pub(super) fn csv_quote(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
-    } else {
-        s.to_string()
+/// A value in a cell of bench.csv: written, and read back (an empty or
+/// unreadable cell is NaN, 0, false or empty).
+trait Cell {
+    fn to_cell(&self) -> String;
+    fn from_cell(cell: Option<&str>) -> Self;
+}
+
+impl Cell for f64 {
+    fn to_cell(&self) -> String {
+        if self.is_finite() {
+            format!("{self}")
+        } else {
+            String::new()
+        }
+    }
+    fn from_cell(cell: Option<&str>) -> f64 {
+        cell.and_then(|c| c.parse().ok()).unwrap_or(f64::NAN)
     }
 }
 
-impl CaseRow {
-    pub fn csv_line(&self) -> String {
-        let f = |x: f64| {
-            if x.is_finite() {
-                format!("{x}")
-            } else {
-                String::new()
-            }
-        };
-        [
-            csv_quote(&self.case),
-            csv_quote(&self.experiment),
-            csv_quote(&self.kernel),
-            f(self.spacing_m),
-            f(self.end_time_s),
-            f(self.t_reached_s),
-            self.repetitions.to_string(),
-            self.particles.to_string(),
-            self.fluid_particles.to_string(),
-            self.steps.to_string(),
-            f(self.wall_median_s),
-            f(self.wall_min_s),
-            f(self.wall_max_s),
-            f(self.process_median_s),
-            f(self.us_per_particle_step),
-            f(self.ppe_iters_per_step),
-            self.ppe_unconverged_steps.to_string(),
-            f(self.share_neighbours),
-            f(self.share_density),
-            f(self.share_assembly),
-            f(self.share_solve),
-            f(self.share_rest),
-            f(self.peak_rss_mb),
-            f(self.mre_pct),
-            self.mre_points.to_string(),
-            self.threads.to_string(),
-            self.reproducible.to_string(),
-            csv_quote(&self.status),
-            csv_quote(&self.cpu),
-        ]
-        .join(",")
+impl Cell for usize {
+    fn to_cell(&self) -> String {
+        self.to_string()
+    }
+    fn from_cell(cell: Option<&str>) -> usize {
+        cell.and_then(|c| c.parse().ok()).unwrap_or(0)
+    }
+}
+
+impl Cell for bool {
+    fn to_cell(&self) -> String {
+        self.to_string()
+    }
+    fn from_cell(cell: Option<&str>) -> bool {
+        cell == Some("true")
+    }
+}
+
+impl Cell for String {
+    fn to_cell(&self) -> String {
+        if self.contains([',', '"', '\n']) {
+            format!("\"{}\"", self.replace('"', "\"\"").replace('\n', " "))
+        } else {
+            self.clone()
+        }
+    }
+    fn from_cell(cell: Option<&str>) -> String {
+        cell.unwrap_or_default().to_string()
     }
 }
 
 pub fn rows_csv(rows: &[CaseRow]) -> String {
-    let mut s = String::from(CSV_HEADER);
+    let mut s = COLUMNS.join(",");
     s.push('\n');
     for r in rows {
         s.push_str(&r.csv_line());
@@ -111,56 +136,12 @@ pub fn rows_csv(rows: &[CaseRow]) -> String {
 pub fn parse_rows(text: &str) -> Result<Vec<CaseRow>, String> {
     let (header, rows) = parse_table(text)?;
     let col = |name: &str| header.iter().position(|h| h == name);
-    let need = |name: &str| col(name).ok_or(format!("no column {name}"));
-    let (ic, iw, im) = (
-        need("case")?,
-        need("wall_median_s")?,
-        need("front_mre_pct")?,
-    );
-    let num = |r: &[String], name: &str| -> f64 {
-        col(name)
-            .and_then(|i| r[i].parse::<f64>().ok())
-            .unwrap_or(f64::NAN)
-    };
-    let int = |r: &[String], name: &str| -> usize {
-        col(name)
-            .and_then(|i| r[i].parse::<usize>().ok())
-            .unwrap_or(0)
-    };
-    let text_of = |r: &[String], name: &str| col(name).map(|i| r[i].clone()).unwrap_or_default();
+    for name in ["case", "wall_median_s", "front_mre_pct"] {
+        col(name).ok_or(format!("no column {name}"))?;
+    }
     Ok(rows
         .iter()
-        .map(|r| CaseRow {
-            case: r[ic].clone(),
-            experiment: text_of(r, "experiment"),
-            kernel: text_of(r, "kernel"),
-            spacing_m: num(r, "spacing_m"),
-            end_time_s: num(r, "end_time_s"),
-            t_reached_s: num(r, "t_reached_s"),
-            repetitions: int(r, "repetitions"),
-            particles: int(r, "particles"),
-            fluid_particles: int(r, "fluid_particles"),
-            steps: int(r, "steps"),
-            wall_median_s: r[iw].parse().unwrap_or(f64::NAN),
-            wall_min_s: num(r, "wall_min_s"),
-            wall_max_s: num(r, "wall_max_s"),
-            process_median_s: num(r, "process_median_s"),
-            us_per_particle_step: num(r, "us_per_particle_step"),
-            ppe_iters_per_step: num(r, "ppe_iters_per_step"),
-            ppe_unconverged_steps: int(r, "ppe_unconverged_steps"),
-            share_neighbours: num(r, "share_neighbours"),
-            share_density: num(r, "share_density"),
-            share_assembly: num(r, "share_assembly"),
-            share_solve: num(r, "share_solve"),
-            share_rest: num(r, "share_rest"),
-            peak_rss_mb: num(r, "peak_rss_mb"),
-            mre_pct: r[im].parse().unwrap_or(f64::NAN),
-            mre_points: int(r, "front_mre_points"),
-            threads: int(r, "threads"),
-            reproducible: text_of(r, "reproducible") == "true",
-            status: text_of(r, "status"),
-            cpu: text_of(r, "cpu"),
-        })
+        .map(|r| CaseRow::from_cells(|name| col(name).and_then(|i| r.get(i)).map(String::as_str)))
         .collect())
 }
 
@@ -213,17 +194,45 @@ pub fn case_row(case: &BenchCase, runs: &[ChildResult], mre: (f64, usize)) -> Ca
         share_assembly: share(&|p| p.assembly_s),
         share_solve: share(&|p| p.solve_s),
         share_rest: share(&|p| p.rest_s),
-        peak_rss_mb: runs
-            .iter()
-            .filter_map(|r| r.vm_hwm_kb)
-            .max()
-            .map(|kb| kb as f64 / 1024.0)
-            .unwrap_or(f64::NAN),
-        mre_pct: mre.0,
-        mre_points: mre.1,
+        peak_rss_mb: crate::child::peak_mb(runs),
+        front_mre_pct: mre.0,
+        front_mre_points: mre.1,
         threads: s0.threads,
         reproducible,
         status,
         cpu: cpu_model(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_go_to_csv_and_back_unchanged() {
+        // the header bench.csv has always had
+        let header = "case,experiment,kernel,spacing_m,end_time_s,t_reached_s,repetitions,particles,fluid_particles,steps,wall_median_s,wall_min_s,wall_max_s,process_median_s,us_per_particle_step,ppe_iters_per_step,ppe_unconverged_steps,share_neighbours,share_density,share_assembly,share_solve,share_rest,peak_rss_mb,front_mre_pct,front_mre_points,threads,reproducible,status,cpu";
+        assert_eq!(COLUMNS.join(","), header);
+        let line = "exp1-cubic-0.008,exp1,cubic,0.008,1,1,3,1131,666,1685,7.38,7.3,7.5,8.25,3.872,10,0,0.118,0.38,0.127,0.161,0.214,10.3,9.68,8,2,true,\"fault: a, \"\"b\"\"\",AMD EPYC";
+        let text = format!("{header}\n{line}\n");
+        let rows = parse_rows(&text).unwrap();
+        assert_eq!(rows_csv(&rows), text);
+        let r = &rows[0];
+        assert_eq!(
+            (r.steps, r.front_mre_points, r.reproducible),
+            (1685, 8, true)
+        );
+        assert_eq!(
+            (r.wall_median_s, r.status.as_str()),
+            (7.38, "fault: a, \"b\"")
+        );
+        // an older file: missing columns read as empty, a NaN is written empty
+        let old = parse_rows("case,wall_median_s,front_mre_pct\na,2.5,\n").unwrap();
+        assert!(old[0].front_mre_pct.is_nan() && old[0].cpu.is_empty() && old[0].steps == 0);
+        assert!(old[0].csv_line().starts_with("a,,,,,,0,0,0,0,2.5,,"));
+        assert_eq!(
+            parse_rows("case,wall_median_s\na,1\n").unwrap_err(),
+            "no column front_mre_pct"
+        );
     }
 }
