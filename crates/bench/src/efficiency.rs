@@ -255,6 +255,21 @@ fn tick_label(x: &f64) -> String {
     s.to_string()
 }
 
+/// Which points are on the Pareto front of (wall time, `err`): among all
+/// of them, or (`per_study`) among those of their own study.
+fn on_front(points: &[&Point], err: &dyn Fn(&Point) -> f64, per_study: bool) -> Vec<bool> {
+    let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.wall_s, err(p))).collect();
+    (0..points.len())
+        .map(|i| {
+            let group: Vec<usize> = (0..points.len())
+                .filter(|&j| !per_study || points[j].study == points[i].study)
+                .collect();
+            let k = group.iter().position(|&j| j == i).unwrap();
+            stats::pareto_front(&group.iter().map(|&j| xy[j]).collect::<Vec<_>>())[k]
+        })
+        .collect()
+}
+
 /// One log-log panel: error (`err`) over wall time, one colour per study,
 /// the Pareto front joined by a line and ringed.
 fn panel(
@@ -289,26 +304,18 @@ fn panel(
         .axis_desc_style(("sans-serif", 16))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    let groups: Vec<Vec<usize>> = if front_per_study {
-        studies
-            .iter()
-            .map(|s| {
-                (0..points.len())
-                    .filter(|&i| points[i].study == *s)
-                    .collect()
-            })
-            .collect()
+    let front = on_front(points, err, front_per_study);
+    // one front line for each sweep, or one for all
+    let groups: Vec<Option<&str>> = if front_per_study {
+        studies.iter().map(|s| Some(*s)).collect()
     } else {
-        vec![(0..points.len()).collect()]
+        vec![None]
     };
-    for (g, idx) in groups.iter().enumerate() {
-        let sub: Vec<(f64, f64)> = idx.iter().map(|&i| pts[i]).collect();
-        let front = stats::pareto_front(&sub);
-        let mut fp: Vec<(f64, f64)> = sub
-            .iter()
-            .zip(&front)
-            .filter(|(p, f)| **f && ok(p))
-            .map(|(p, _)| *p)
+    for (g, study) in groups.iter().enumerate() {
+        let mine = |i: &usize| study.is_none_or(|s| points[*i].study == s);
+        let mut fp: Vec<(f64, f64)> = (0..points.len())
+            .filter(|i| mine(i) && front[*i] && ok(&pts[*i]))
+            .map(|i| pts[i])
             .collect();
         fp.sort_by(|a, b| a.0.total_cmp(&b.0));
         if fp.is_empty() {
@@ -458,10 +465,8 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
     fill_self_errors(&mut points);
     let out = root.join("reports/efficiency");
     std::fs::create_dir_all(out.join("figures")).map_err(|e| format!("{}: {e}", out.display()))?;
-    let mut experiments: Vec<String> = points.iter().map(|p| p.experiment.clone()).collect();
-    experiments.dedup();
-    experiments.sort();
-    experiments.dedup();
+    let experiments: std::collections::BTreeSet<&String> =
+        points.iter().map(|p| &p.experiment).collect();
 
     let mut s = String::new();
     s.push_str("# Efficiency: run time against error\n\n");
@@ -496,7 +501,7 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
          its wall times is the measurement noise.\n\n",
     );
     for exp in &experiments {
-        let pts: Vec<&Point> = points.iter().filter(|p| &p.experiment == exp).collect();
+        let pts: Vec<&Point> = points.iter().filter(|p| &p.experiment == *exp).collect();
         let fig = out.join(format!("figures/efficiency_{exp}.png"));
         figure(&fig, exp, &pts, study_names)?;
         let _ = writeln!(
@@ -529,24 +534,9 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
             }
         }
         s.push('\n');
-        let front_mre = stats::pareto_front(
-            &pts.iter()
-                .map(|p| (p.wall_s, p.mre_pct))
-                .collect::<Vec<_>>(),
-        );
+        let front_mre = on_front(&pts, &|p| p.mre_pct, false);
         // the Pareto front against the finest run, within each sweep
-        let mut front_self = vec![false; pts.len()];
-        for st in study_names {
-            let idx: Vec<usize> = (0..pts.len()).filter(|&i| pts[i].study == *st).collect();
-            let fr = stats::pareto_front(
-                &idx.iter()
-                    .map(|&i| (pts[i].wall_s, pts[i].self_pct))
-                    .collect::<Vec<_>>(),
-            );
-            for (k, &i) in idx.iter().enumerate() {
-                front_self[i] = fr[k];
-            }
-        }
+        let front_self = on_front(&pts, &|p| p.self_pct, true);
         let mut t = Table::new(
             "study | setting | wall s | front MRE % | Pareto (MRE) | vs finest % | \
              Pareto in its sweep (finest) | status | case"
@@ -619,6 +609,22 @@ mod tests {
         assert_eq!(p[0].short_label(), "default");
         assert_eq!(p[3].short_label(), "quintic, dr 0.005");
         assert_eq!(p[4].short_label(), "tol 1e-3");
+    }
+
+    #[test]
+    fn pareto_fronts_over_all_points_and_within_each_sweep() {
+        let mut p = vec![
+            pt("sp", "cubic", 0.006, 0.2, 1e-6),
+            pt("sp", "cubic", 0.004, 0.2, 1e-6),
+            pt("tol", "cubic", 0.006, 0.2, 1e-3),
+        ];
+        // (wall, error): sp (1, 5), sp (2, 4), tol (3, 4.5)
+        for (q, (w, e)) in p.iter_mut().zip([(1.0, 5.0), (2.0, 4.0), (3.0, 4.5)]) {
+            (q.wall_s, q.mre_pct) = (w, e);
+        }
+        let refs: Vec<&Point> = p.iter().collect();
+        assert_eq!(on_front(&refs, &|q| q.mre_pct, false), [true, true, false]);
+        assert_eq!(on_front(&refs, &|q| q.mre_pct, true), [true, true, true]);
     }
 
     #[test]

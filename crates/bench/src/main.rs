@@ -19,6 +19,10 @@ fn main() -> ExitCode {
     }
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage = "usage: isph-bench bench [--quick] [--repetitions N] [--no-profile] [--before BIN] | isph-bench profile [--quick] | isph-bench efficiency [STUDY ...]";
+    let wrong = |what: String| {
+        eprintln!("{what}\n{usage}");
+        ExitCode::from(2)
+    };
     match args.first().map(String::as_str) {
         Some("bench") => {
             let mut opts = isph_bench::BenchOptions::default();
@@ -29,22 +33,13 @@ fn main() -> ExitCode {
                     "--no-profile" => opts.profile = false,
                     "--before" => match it.next() {
                         Some(p) => opts.before = Some(PathBuf::from(p)),
-                        None => {
-                            eprintln!("--before needs the path of a bench binary\n{usage}");
-                            return ExitCode::from(2);
-                        }
+                        None => return wrong("--before needs the path of a bench binary".into()),
                     },
                     "--repetitions" => match it.next().and_then(|n| n.parse().ok()) {
                         Some(n) => opts.repetitions = n,
-                        None => {
-                            eprintln!("--repetitions needs a number\n{usage}");
-                            return ExitCode::from(2);
-                        }
+                        None => return wrong("--repetitions needs a number".into()),
                     },
-                    _ => {
-                        eprintln!("unknown argument {a}\n{usage}");
-                        return ExitCode::from(2);
-                    }
+                    _ => return wrong(format!("unknown argument {a}")),
                 }
             }
             isph_bench::bench_exit_code(isph_bench::run_bench(&root(), &opts))

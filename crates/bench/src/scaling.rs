@@ -9,6 +9,7 @@
 use crate::child::{peak_mb, repeat, CaseSpec, ChildResult};
 use crate::stats::median;
 use isph_harness::plots::{PlotResult, PALETTE};
+use isph_harness::table::Table;
 use isph_solver::KernelKind;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -213,35 +214,37 @@ fn markdown(
             .file_name()
             .map_or(plan.scene.clone(), |n| n.to_string_lossy().to_string())
     );
-    let _ = writeln!(s, "| variant | dr (m) | t end (s) | particles | steps | wall s | us / step | us / particle-step | PPE its / step | solve share | peak RSS MB | fault |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut t = Table::new(
+        "variant | dr (m) | t end (s) | particles | steps | wall s | us / step | \
+         us / particle-step | PPE its / step | solve share | peak RSS MB | fault"
+            .split(" | "),
+    );
     for r in rows {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {:.2} | {:.0} | {:.3} | {:.1} | {:.0} % | {:.1} | {} |",
-            r.variant,
-            r.spacing_m,
-            r.end_time_s,
-            r.particles,
-            r.steps,
-            r.wall_s,
-            r.us_per_step,
-            r.us_per_particle_step,
-            r.ppe_iterations,
-            100.0 * r.solve_share,
-            r.peak_rss_mb,
-            r.fault.as_deref().unwrap_or("-")
-        );
+        t.row([
+            r.variant.clone(),
+            r.spacing_m.to_string(),
+            r.end_time_s.to_string(),
+            r.particles.to_string(),
+            r.steps.to_string(),
+            format!("{:.2}", r.wall_s),
+            format!("{:.0}", r.us_per_step),
+            format!("{:.3}", r.us_per_particle_step),
+            format!("{:.1}", r.ppe_iterations),
+            format!("{:.0} %", 100.0 * r.solve_share),
+            format!("{:.1}", r.peak_rss_mb),
+            r.fault.clone().unwrap_or("-".into()),
+        ]);
     }
+    t.write_to(&mut s);
     let _ = writeln!(
         s,
         "\n**Growth** (least-squares slopes on log axes over every spacing of the table; 0 = independent of N, 1 = proportional):\n"
     );
-    let _ = writeln!(
-        s,
-        "| variant | us / particle-step vs N | PPE its / step vs N | peak memory vs N | PPE its at dr 0.0015 / at dr 0.006 | at dr 0.00075 / at dr 0.006 |"
+    let mut t = Table::new(
+        "variant | us / particle-step vs N | PPE its / step vs N | peak memory vs N | \
+         PPE its at dr 0.0015 / at dr 0.006 | at dr 0.00075 / at dr 0.006"
+            .split(" | "),
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|");
     for v in &plan.variants {
         let mine: Vec<&ScalingRow> = rows.iter().filter(|r| r.variant == v.name).collect();
         let pts = |f: &Measure| -> Vec<(f64, f64)> {
@@ -259,16 +262,17 @@ fn markdown(
             ),
             _ => "-".into(),
         };
-        let its_ratio = format!("{} | {}", ratio_at(0.0015), ratio_at(0.00075));
-        let _ = writeln!(
-            s,
-            "| {} | {:.2} | {:.2} | {:.2} | {its_ratio} |",
-            v.name,
-            loglog_slope(&pts(&|r| r.us_per_particle_step)),
-            loglog_slope(&pts(&|r| r.ppe_iterations)),
-            loglog_slope(&pts(&|r| r.peak_rss_mb)),
-        );
+        let slope = |f: &Measure| format!("{:.2}", loglog_slope(&pts(f)));
+        t.row([
+            v.name.clone(),
+            slope(&|r| r.us_per_particle_step),
+            slope(&|r| r.ppe_iterations),
+            slope(&|r| r.peak_rss_mb),
+            ratio_at(0.0015),
+            ratio_at(0.00075),
+        ]);
     }
+    t.write_to(&mut s);
     let _ = writeln!(s, "\n![cost against particle count](figures/scaling.png)");
     s
 }

@@ -202,6 +202,7 @@ fn load1(s: &str) -> f64 {
 }
 
 use isph_harness::date::utc_now;
+use isph_harness::machine::command_output;
 use isph_harness::machine::logical_cpus as cpus;
 
 fn cpu_model() -> String {
@@ -211,15 +212,8 @@ fn cpu_model() -> String {
 /// Which solver the figures belong to: the source hash the binary was
 /// built from, whether that is the source on disk, and the git state.
 pub(crate) fn solver_provenance(root: &Path) -> String {
-    let run = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .current_dir(root)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
+    let dir = root.to_string_lossy();
+    let run = |args: &[&str]| command_output("git", &[&["-C", &dir], args].concat());
     let head = run(&["rev-parse", "--short", "HEAD"]).unwrap_or_else(|| "unknown".into());
     let last = run(&["log", "-1", "--format=%h %s", "--", "crates/solver"])
         .unwrap_or_else(|| "unknown".into());
