@@ -613,7 +613,7 @@ mod tests {
 
     #[test]
     fn pareto_fronts_over_all_points_and_within_each_sweep() {
-        let mut p = vec![
+        let mut p = [
             pt("sp", "cubic", 0.006, 0.2, 1e-6),
             pt("sp", "cubic", 0.004, 0.2, 1e-6),
             pt("tol", "cubic", 0.006, 0.2, 1e-3),
