@@ -85,14 +85,6 @@ impl Point {
     }
 }
 
-fn num_at(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
-    let mut x = v;
-    for k in path {
-        x = x.get(k)?;
-    }
-    x.as_f64()
-}
-
 /// The front-probe rows of a study's results.csv against the primary
 /// reference, with the settings from each case's case.json.
 pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
@@ -124,15 +116,18 @@ pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
             .unwrap_or(serde_json::Value::Null);
-        let scene = case.get("config").and_then(|c| c.get("scene"));
-        let sn = |p: &[&str], d: f64| scene.and_then(|s| num_at(s, p)).unwrap_or(d);
+        // a number of the case's scene, `d` if it has none
+        let sn = |p: &str, d: f64| {
+            let at = case.pointer(&format!("/config/scene/{p}"));
+            at.and_then(serde_json::Value::as_f64).unwrap_or(d)
+        };
         out.push(Point {
             study: study.to_string(),
             experiment: at(&r, "experiment"),
             kernel: at(&r, "kernel"),
             spacing_m: num(&r, "spacing_m"),
-            cfl: sn(&["numerics", "cfl"], DEFAULT_CFL),
-            tolerance: sn(&["numerics", "ppe_tolerance"], DEFAULT_TOLERANCE),
+            cfl: sn("numerics/cfl", DEFAULT_CFL),
+            tolerance: sn("numerics/ppe_tolerance", DEFAULT_TOLERANCE),
             wall_s: num(&r, "wall_s"),
             mre_pct: num(&r, "mre_pct"),
             reference: at(&r, "reference"),
@@ -141,7 +136,7 @@ pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
             status: at(&r, "status"),
             case_id: at(&r, "case_id"),
             case_dir,
-            tank_length_m: sn(&["tank", "length_m"], f64::NAN),
+            tank_length_m: sn("tank/length_m", f64::NAN),
         });
     }
     Ok(out)
@@ -625,6 +620,41 @@ mod tests {
         let refs: Vec<&Point> = p.iter().collect();
         assert_eq!(on_front(&refs, &|q| q.mre_pct, false), [true, true, false]);
         assert_eq!(on_front(&refs, &|q| q.mre_pct, true), [true, true, true]);
+    }
+
+    #[test]
+    fn a_study_is_read_by_column_name_with_its_cases_settings() {
+        let root = isph_harness::testing::temp("efficiency-read");
+        let dir = root.join("reports/s");
+        std::fs::create_dir_all(dir.join("cases/c1")).unwrap();
+        std::fs::write(
+            dir.join("results.csv"),
+            "case_id,status,wall_s,mre_pct,role,reference,probe,spacing_m,kernel,experiment,x\n\
+             c1,complete,2.5,10.5,primary,ref,front_x_m,0.004,cubic,exp1,\n\
+             c1,complete,2.5,1,secondary,ref,front_x_m,0.004,cubic,exp1,\n\
+             c2,complete,,,primary,ref,front_x_m,0.006,quintic,exp2,\n",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("cases/c1/case.json"),
+            r#"{"config": {"scene": {"numerics": {"cfl": 0.3}, "tank": {"length_m": 0.584}}}}"#,
+        )
+        .unwrap();
+        let p = read_study(&root, "s").unwrap();
+        assert_eq!(p.len(), 2);
+        assert_eq!((p[0].experiment.as_str(), p[0].spacing_m), ("exp1", 0.004));
+        assert_eq!((p[0].wall_s, p[0].mre_pct, p[0].cfl), (2.5, 10.5, 0.3));
+        assert_eq!(
+            (p[0].tolerance, p[0].tank_length_m),
+            (DEFAULT_TOLERANCE, 0.584)
+        );
+        // no case.json: the defaults; empty cells: NaN
+        assert_eq!((p[1].cfl, p[1].kernel.as_str()), (DEFAULT_CFL, "quintic"));
+        assert!(p[1].wall_s.is_nan() && p[1].tank_length_m.is_nan());
+        std::fs::write(dir.join("results.csv"), "case_id,status\n").unwrap();
+        let e = read_study(&root, "s").unwrap_err();
+        assert!(e.ends_with("no column experiment"), "{e}");
+        let _ = std::fs::remove_dir_all(&root);
     }
 
     #[test]

@@ -370,17 +370,11 @@ impl CaseAt<'_> {
 /// README.md, bench.csv and, if absent, baseline.csv.
 pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String> {
     let started = std::time::Instant::now();
-    let out_dir = root.join(if opts.quick {
-        "reports/bench-quick"
-    } else {
-        "reports/bench"
-    });
+    let out_dir = root
+        .join("reports")
+        .join(if opts.quick { "bench-quick" } else { "bench" });
     std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
-    let reps = if opts.quick {
-        1
-    } else {
-        opts.repetitions.max(1)
-    };
+    let reps = if opts.quick { 1 } else { opts.repetitions }.max(1);
     let work = std::env::temp_dir().join(format!("isph-bench-{}", std::process::id()));
     let loadavg_start = loadavg();
     if opts.progress {
@@ -420,17 +414,15 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         };
         let runs = repeat(None, "")?;
         let mre = front_mre(root, case, scene, &runs[0])?;
-        rows.push(case_row(case, &runs, mre));
+        let row = case_row(case, &runs, mre);
         if let Some(exe) = &opts.before {
             let before = repeat(Some(exe), "-before")?;
             let before_mre = front_mre(root, case, scene, &before[0])?;
-            before_after.push((
-                case_row(case, &before, before_mre),
-                rows.last().unwrap().clone(),
-            ));
+            before_after.push((case_row(case, &before, before_mre), row.clone()));
         }
         step_sources.push((case.key.clone(), runs[0].step_phases.clone()));
-        let full_wall = rows.last().map_or(f64::NAN, |r: &CaseRow| r.wall_median_s);
+        let full_wall = row.wall_median_s;
+        rows.push(row);
         let at = CaseAt {
             root,
             case,
@@ -445,14 +437,12 @@ pub fn run_bench(root: &Path, opts: &BenchOptions) -> Result<BenchReport, String
         skips.push(auto_end_row(&at)?);
         gate_skips.extend(gate_row(&at)?);
     }
-    let prof = if opts.profile {
-        if opts.progress {
-            eprintln!("bench: profiling a short case (callgrind, 1 thread) ...");
-        }
-        Some(profile::profile_short_case(root, &work, opts.quick))
-    } else {
-        None
-    };
+    if opts.profile && opts.progress {
+        eprintln!("bench: profiling a short case (callgrind, 1 thread) ...");
+    }
+    let prof = opts
+        .profile
+        .then(|| profile::profile_short_case(root, &work, opts.quick));
     let loadavg_end = loadavg();
     let _ = std::fs::remove_dir_all(&work);
 
