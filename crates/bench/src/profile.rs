@@ -138,14 +138,13 @@ pub fn parse_callgrind(text: &str) -> CallgrindCosts {
         {
             let mut it = line.split_whitespace();
             let pos = it.next().unwrap_or("*");
-            let ln = if pos == "*" {
-                last_line
-            } else if let Some(d) = pos.strip_prefix('+') {
-                last_line + d.parse::<u64>().unwrap_or(0)
-            } else if let Some(d) = pos.strip_prefix('-') {
-                last_line.saturating_sub(d.parse::<u64>().unwrap_or(0))
-            } else {
-                pos.parse().unwrap_or(0)
+            // the same line, a line relative to the last, or a line
+            let n = |d: &str| d.parse::<u64>().unwrap_or(0);
+            let ln = match pos.split_at(1) {
+                ("*", _) => last_line,
+                ("+", d) => last_line + n(d),
+                ("-", d) => last_line.saturating_sub(n(d)),
+                _ => n(pos),
             };
             last_line = ln;
             let cost: u64 = it.next().and_then(|c| c.parse().ok()).unwrap_or(0);

@@ -203,9 +203,9 @@ fn load1(s: &str) -> f64 {
 
 use isph_harness::date::utc_now;
 use isph_harness::machine::command_output;
-use isph_harness::machine::logical_cpus as cpus;
+pub(crate) use isph_harness::machine::logical_cpus as cpus;
 
-fn cpu_model() -> String {
+pub(crate) fn cpu_model() -> String {
     isph_harness::machine::cpu_model().unwrap_or_else(|| "unknown CPU".into())
 }
 
