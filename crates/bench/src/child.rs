@@ -5,6 +5,7 @@
 
 use isph_solver::{KernelKind, RunSettings, StepRecord, StepsByBound, Summary};
 use serde::{Deserialize, Serialize};
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;
@@ -226,19 +227,16 @@ pub fn run_child(
     let _ = std::fs::remove_file(&out_path);
     std::fs::write(&spec_path, serde_json::to_vec_pretty(spec).unwrap())
         .map_err(|e| format!("{}: {e}", spec_path.display()))?;
-    let mut cmd = match prefix.split_first() {
-        Some((tool, rest)) => {
-            let mut c = Command::new(tool);
-            c.args(rest).arg(exe);
-            c
-        }
-        None => Command::new(exe),
-    };
-    cmd.arg(CHILD_ARG).arg(&spec_path).arg(&out_path);
-    for (k, v) in envs {
-        cmd.env(k, v);
-    }
+    // the prefix's tool runs the binary, or the binary runs itself
+    let mut argv: Vec<OsString> = prefix.iter().map(OsString::from).collect();
+    argv.push(exe.into());
+    let mut cmd = Command::new(&argv[0]);
+    cmd.args(&argv[1..])
+        .arg(CHILD_ARG)
+        .arg(&spec_path)
+        .arg(&out_path);
     let output = cmd
+        .envs(envs.iter().copied())
         .output()
         .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
     if !output.status.success() {
