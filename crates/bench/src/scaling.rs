@@ -64,17 +64,13 @@ fn parse_plan(text: &str) -> Result<ScalingPlan, String> {
         return Err("no [[spacing]]: at least one is needed".into());
     }
     for (k, c) in plan.spacings.iter().enumerate() {
-        if !(c.spacing_m.is_finite() && c.spacing_m > 0.0) {
-            return Err(format!(
-                "spacing[{k}].spacing_m is {}; allowed: > 0 (m)",
-                c.spacing_m
-            ));
-        }
-        if !(c.end_time_s.is_finite() && c.end_time_s > 0.0) {
-            return Err(format!(
-                "spacing[{k}].end_time_s is {}; allowed: > 0 (s)",
-                c.end_time_s
-            ));
+        for (name, v, unit) in [
+            ("spacing_m", c.spacing_m, "m"),
+            ("end_time_s", c.end_time_s, "s"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("spacing[{k}].{name} is {v}; allowed: > 0 ({unit})"));
+            }
         }
     }
     Ok(plan)
@@ -438,6 +434,11 @@ mod tests {
             e.contains("spacing[0].spacing_m") && e.contains("> 0"),
             "{e}"
         );
+        let e = parse_plan(&format!(
+            "{base}[[spacing]]\nspacing_m = 0.01\nend_time_s = 0.0\n"
+        ))
+        .unwrap_err();
+        assert_eq!(e, "spacing[0].end_time_s is 0; allowed: > 0 (s)");
         let e = parse_plan(base).unwrap_err();
         assert!(e.contains("[[spacing]]"), "{e}");
         let e = parse_plan(&format!(
