@@ -427,26 +427,23 @@ pub fn efficiency_exit_code(root: &Path, studies: &[&str]) -> std::process::Exit
 /// One row of the "cheapest setting within 10 % of the best error" table.
 fn best_line(s: &mut String, what: &str, sel: &[&Point], err: &dyn Fn(&Point) -> f64) {
     let xy: Vec<(f64, f64)> = sel.iter().map(|p| (p.wall_s, err(p))).collect();
-    match stats::cheapest_within(&xy, 0.10, FLOOR_POINTS) {
-        Some(k) => {
-            let best = xy
-                .iter()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .map(|p| p.1)
-                .fold(f64::INFINITY, f64::min);
-            let _ = writeln!(
-                s,
-                "| {what} | {} | {} | {} | {} |",
-                f(best, 2),
-                sel[k].label(),
-                f(sel[k].wall_s, 2),
-                f(xy[k].1, 2)
-            );
-        }
-        None => {
-            let _ = writeln!(s, "| {what} | – | no finite error | | |");
-        }
-    }
+    let Some(k) = stats::cheapest_within(&xy, 0.10, FLOOR_POINTS) else {
+        let _ = writeln!(s, "| {what} | – | no finite error | | |");
+        return;
+    };
+    let best = xy
+        .iter()
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .map(|p| p.1)
+        .fold(f64::INFINITY, f64::min);
+    let _ = writeln!(
+        s,
+        "| {what} | {} | {} | {} | {} |",
+        f(best, 2),
+        sel[k].label(),
+        f(sel[k].wall_s, 2),
+        f(xy[k].1, 2)
+    );
 }
 
 pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String> {
