@@ -307,9 +307,9 @@ fn auto_end_row(at: &CaseAt) -> Result<SkipRow, String> {
 
 /// A case whose gate was dropped once clear, once more keeping it.
 fn gate_row(at: &CaseAt) -> Result<Option<GateSkipRow>, String> {
-    let (full, bits) = (at.full, |v: &[f64]| {
-        v.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
-    });
+    let full = at.full;
+    // a series' bits, to compare two runs exactly
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     let Some(dropped_at_s) = full.summary.gate_dropped_at_s else {
         return Ok(None);
     };
