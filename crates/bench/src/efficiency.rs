@@ -9,7 +9,8 @@
 use crate::stats;
 use isph_harness::csv::parse_table;
 use isph_harness::format::fixed as f;
-use isph_harness::plots::register_fonts;
+use isph_harness::plots::{register_fonts, PlotResult, PALETTE};
+use isph_harness::table::Table;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -84,14 +85,6 @@ impl Point {
     }
 }
 
-fn num_at(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
-    let mut x = v;
-    for k in path {
-        x = x.get(k)?;
-    }
-    x.as_f64()
-}
-
 /// The front-probe rows of a study's results.csv against the primary
 /// reference, with the settings from each case's case.json.
 pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
@@ -104,52 +97,46 @@ pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
         )
     })?;
     let (header, rows) = parse_table(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h == name)
-            .ok_or(format!("{}: no column {name}", path.display()))
-    };
-    let (ie, ik, isp, ip, ir, irole, im, iw, ist, iid) = (
-        col("experiment")?,
-        col("kernel")?,
-        col("spacing_m")?,
-        col("probe")?,
-        col("reference")?,
-        col("role")?,
-        col("mre_pct")?,
-        col("wall_s")?,
-        col("status")?,
-        col("case_id")?,
-    );
+    let col = |name: &str| header.iter().position(|h| h == name);
+    for name in
+        "experiment kernel spacing_m probe reference role mre_pct wall_s status case_id".split(' ')
+    {
+        col(name).ok_or(format!("{}: no column {name}", path.display()))?;
+    }
+    // a cell of a row by its column's name (checked above)
+    let at = |r: &[String], name: &str| r[col(name).unwrap()].clone();
+    let num = |r: &[String], name: &str| at(r, name).parse().unwrap_or(f64::NAN);
     let mut out = Vec::new();
     for r in rows {
-        if r[ip] != "front_x_m" || r[irole] != "primary" {
+        if at(&r, "probe") != "front_x_m" || at(&r, "role") != "primary" {
             continue;
         }
-        let case_dir = dir.join("cases").join(&r[iid]);
+        let case_dir = dir.join("cases").join(at(&r, "case_id"));
         let case: serde_json::Value = std::fs::read_to_string(case_dir.join("case.json"))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
             .unwrap_or(serde_json::Value::Null);
-        let scene = case.get("config").and_then(|c| c.get("scene"));
-        let sn = |p: &[&str], d: f64| scene.and_then(|s| num_at(s, p)).unwrap_or(d);
+        // a number of the case's scene, `d` if it has none
+        let sn = |p: &str, d: f64| {
+            let at = case.pointer(&format!("/config/scene/{p}"));
+            at.and_then(serde_json::Value::as_f64).unwrap_or(d)
+        };
         out.push(Point {
             study: study.to_string(),
-            experiment: r[ie].clone(),
-            kernel: r[ik].clone(),
-            spacing_m: r[isp].parse().unwrap_or(f64::NAN),
-            cfl: sn(&["numerics", "cfl"], DEFAULT_CFL),
-            tolerance: sn(&["numerics", "ppe_tolerance"], DEFAULT_TOLERANCE),
-            wall_s: r[iw].parse().unwrap_or(f64::NAN),
-            mre_pct: r[im].parse().unwrap_or(f64::NAN),
-            reference: r[ir].clone(),
+            experiment: at(&r, "experiment"),
+            kernel: at(&r, "kernel"),
+            spacing_m: num(&r, "spacing_m"),
+            cfl: sn("numerics/cfl", DEFAULT_CFL),
+            tolerance: sn("numerics/ppe_tolerance", DEFAULT_TOLERANCE),
+            wall_s: num(&r, "wall_s"),
+            mre_pct: num(&r, "mre_pct"),
+            reference: at(&r, "reference"),
             self_pct: f64::NAN,
             finest: String::new(),
-            status: r[ist].clone(),
-            case_id: r[iid].clone(),
+            status: at(&r, "status"),
+            case_id: at(&r, "case_id"),
             case_dir,
-            tank_length_m: sn(&["tank", "length_m"], f64::NAN),
+            tank_length_m: sn("tank/length_m", f64::NAN),
         });
     }
     Ok(out)
@@ -160,28 +147,19 @@ pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
 /// that order. In a one-factor study that is the finest spacing, the
 /// smallest CFL or the tightest tolerance of the sweep.
 pub fn finest_of(points: &[Point]) -> Vec<usize> {
+    let key = |x: &Point| (x.spacing_m, x.cfl, x.tolerance);
+    let less = |q: &Point, b: &Point| key(q).partial_cmp(&key(b)) == Some(std::cmp::Ordering::Less);
     points
         .iter()
         .map(|p| {
-            let mut best = None::<usize>;
-            for (j, q) in points.iter().enumerate() {
-                if q.study != p.study || q.experiment != p.experiment || q.kernel != p.kernel {
-                    continue;
-                }
-                let key = |x: &Point| (x.spacing_m, x.cfl, x.tolerance);
-                best = match best {
-                    None => Some(j),
-                    Some(b) => {
-                        let (kq, kb) = (key(q), key(&points[b]));
-                        if kq.partial_cmp(&kb) == Some(std::cmp::Ordering::Less) {
-                            Some(j)
-                        } else {
-                            Some(b)
-                        }
-                    }
-                };
-            }
-            best.unwrap_or(0)
+            let same = |q: &&Point| {
+                q.study == p.study && q.experiment == p.experiment && q.kernel == p.kernel
+            };
+            // the first of the smallest keys
+            (0..points.len())
+                .filter(|&j| same(&&points[j]))
+                .reduce(|b, j| if less(&points[j], &points[b]) { j } else { b })
+                .unwrap_or(0)
         })
         .collect()
 }
@@ -221,14 +199,8 @@ pub fn fill_self_errors(points: &mut [Point]) {
     }
 }
 
-const COLORS: [RGBColor; 4] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-];
-
-type PlotResult = Result<(), Box<dyn std::error::Error>>;
+/// Blue, red, green, orange.
+const COLORS: [RGBColor; 4] = [PALETTE[0], PALETTE[1], PALETTE[2], PALETTE[3]];
 
 fn log_range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = v
@@ -278,6 +250,21 @@ fn tick_label(x: &f64) -> String {
     s.to_string()
 }
 
+/// Which points are on the Pareto front of (wall time, `err`): among all
+/// of them, or (`per_study`) among those of their own study.
+fn on_front(points: &[&Point], err: &dyn Fn(&Point) -> f64, per_study: bool) -> Vec<bool> {
+    let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.wall_s, err(p))).collect();
+    (0..points.len())
+        .map(|i| {
+            let group: Vec<usize> = (0..points.len())
+                .filter(|&j| !per_study || points[j].study == points[i].study)
+                .collect();
+            let k = group.iter().position(|&j| j == i).unwrap();
+            stats::pareto_front(&group.iter().map(|&j| xy[j]).collect::<Vec<_>>())[k]
+        })
+        .collect()
+}
+
 /// One log-log panel: error (`err`) over wall time, one colour per study,
 /// the Pareto front joined by a line and ringed.
 fn panel(
@@ -312,26 +299,18 @@ fn panel(
         .axis_desc_style(("sans-serif", 16))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    let groups: Vec<Vec<usize>> = if front_per_study {
-        studies
-            .iter()
-            .map(|s| {
-                (0..points.len())
-                    .filter(|&i| points[i].study == *s)
-                    .collect()
-            })
-            .collect()
+    let front = on_front(points, err, front_per_study);
+    // one front line for each sweep, or one for all
+    let groups: Vec<Option<&str>> = if front_per_study {
+        studies.iter().map(|s| Some(*s)).collect()
     } else {
-        vec![(0..points.len()).collect()]
+        vec![None]
     };
-    for (g, idx) in groups.iter().enumerate() {
-        let sub: Vec<(f64, f64)> = idx.iter().map(|&i| pts[i]).collect();
-        let front = stats::pareto_front(&sub);
-        let mut fp: Vec<(f64, f64)> = sub
-            .iter()
-            .zip(&front)
-            .filter(|(p, f)| **f && ok(p))
-            .map(|(p, _)| *p)
+    for (g, study) in groups.iter().enumerate() {
+        let mine = |i: &usize| study.is_none_or(|s| points[*i].study == s);
+        let mut fp: Vec<(f64, f64)> = (0..points.len())
+            .filter(|i| mine(i) && front[*i] && ok(&pts[*i]))
+            .map(|i| pts[i])
             .collect();
         fp.sort_by(|a, b| a.0.total_cmp(&b.0));
         if fp.is_empty() {
@@ -448,26 +427,23 @@ pub fn efficiency_exit_code(root: &Path, studies: &[&str]) -> std::process::Exit
 /// One row of the "cheapest setting within 10 % of the best error" table.
 fn best_line(s: &mut String, what: &str, sel: &[&Point], err: &dyn Fn(&Point) -> f64) {
     let xy: Vec<(f64, f64)> = sel.iter().map(|p| (p.wall_s, err(p))).collect();
-    match stats::cheapest_within(&xy, 0.10, FLOOR_POINTS) {
-        Some(k) => {
-            let best = xy
-                .iter()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .map(|p| p.1)
-                .fold(f64::INFINITY, f64::min);
-            let _ = writeln!(
-                s,
-                "| {what} | {} | {} | {} | {} |",
-                f(best, 2),
-                sel[k].label(),
-                f(sel[k].wall_s, 2),
-                f(xy[k].1, 2)
-            );
-        }
-        None => {
-            let _ = writeln!(s, "| {what} | – | no finite error | | |");
-        }
-    }
+    let Some(k) = stats::cheapest_within(&xy, 0.10, FLOOR_POINTS) else {
+        let _ = writeln!(s, "| {what} | – | no finite error | | |");
+        return;
+    };
+    let best = xy
+        .iter()
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .map(|p| p.1)
+        .fold(f64::INFINITY, f64::min);
+    let _ = writeln!(
+        s,
+        "| {what} | {} | {} | {} | {} |",
+        f(best, 2),
+        sel[k].label(),
+        f(sel[k].wall_s, 2),
+        f(xy[k].1, 2)
+    );
 }
 
 pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String> {
@@ -481,10 +457,8 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
     fill_self_errors(&mut points);
     let out = root.join("reports/efficiency");
     std::fs::create_dir_all(out.join("figures")).map_err(|e| format!("{}: {e}", out.display()))?;
-    let mut experiments: Vec<String> = points.iter().map(|p| p.experiment.clone()).collect();
-    experiments.dedup();
-    experiments.sort();
-    experiments.dedup();
+    let experiments: std::collections::BTreeSet<&String> =
+        points.iter().map(|p| &p.experiment).collect();
 
     let mut s = String::new();
     s.push_str("# Efficiency: run time against error\n\n");
@@ -519,7 +493,7 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
          its wall times is the measurement noise.\n\n",
     );
     for exp in &experiments {
-        let pts: Vec<&Point> = points.iter().filter(|p| &p.experiment == exp).collect();
+        let pts: Vec<&Point> = points.iter().filter(|p| &p.experiment == *exp).collect();
         let fig = out.join(format!("figures/efficiency_{exp}.png"));
         figure(&fig, exp, &pts, study_names)?;
         let _ = writeln!(
@@ -552,50 +526,36 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
             }
         }
         s.push('\n');
-        let front_mre = stats::pareto_front(
-            &pts.iter()
-                .map(|p| (p.wall_s, p.mre_pct))
-                .collect::<Vec<_>>(),
-        );
+        let front_mre = on_front(&pts, &|p| p.mre_pct, false);
         // the Pareto front against the finest run, within each sweep
-        let mut front_self = vec![false; pts.len()];
-        for st in study_names {
-            let idx: Vec<usize> = (0..pts.len()).filter(|&i| pts[i].study == *st).collect();
-            let fr = stats::pareto_front(
-                &idx.iter()
-                    .map(|&i| (pts[i].wall_s, pts[i].self_pct))
-                    .collect::<Vec<_>>(),
-            );
-            for (k, &i) in idx.iter().enumerate() {
-                front_self[i] = fr[k];
-            }
-        }
-        s.push_str(
-            "| study | setting | wall s | front MRE % | Pareto (MRE) | vs finest % | Pareto in its sweep (finest) | status | case |\n\
-             |---|---|---|---|---|---|---|---|---|\n",
+        let front_self = on_front(&pts, &|p| p.self_pct, true);
+        let mut t = Table::new(
+            "study | setting | wall s | front MRE % | Pareto (MRE) | vs finest % | \
+             Pareto in its sweep (finest) | status | case"
+                .split(" | "),
         );
         let mut order: Vec<usize> = (0..pts.len()).collect();
         order.sort_by(|&a, &b| pts[a].wall_s.total_cmp(&pts[b].wall_s));
+        let yes = |on: bool| (if on { "**yes**" } else { "" }).to_string();
         for i in order {
             let p = pts[i];
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | `{}` |",
-                p.study.trim_start_matches("efficiency_"),
+            t.row([
+                p.study.trim_start_matches("efficiency_").to_string(),
                 p.label(),
                 f(p.wall_s, 2),
                 f(p.mre_pct, 2),
-                if front_mre[i] { "**yes**" } else { "" },
+                yes(front_mre[i]),
                 if p.finest.is_empty() {
                     "(finest)".to_string()
                 } else {
                     f(p.self_pct, 2)
                 },
-                if front_self[i] { "**yes**" } else { "" },
-                p.status,
-                p.case_id
-            );
+                yes(front_self[i]),
+                p.status.clone(),
+                format!("`{}`", p.case_id),
+            ]);
         }
+        t.write_to(&mut s);
         s.push('\n');
     }
     isph_io::write_atomic(&out.join("README.md"), s.as_bytes()).map_err(|e| e.to_string())
@@ -641,6 +601,57 @@ mod tests {
         assert_eq!(p[0].short_label(), "default");
         assert_eq!(p[3].short_label(), "quintic, dr 0.005");
         assert_eq!(p[4].short_label(), "tol 1e-3");
+    }
+
+    #[test]
+    fn pareto_fronts_over_all_points_and_within_each_sweep() {
+        let mut p = [
+            pt("sp", "cubic", 0.006, 0.2, 1e-6),
+            pt("sp", "cubic", 0.004, 0.2, 1e-6),
+            pt("tol", "cubic", 0.006, 0.2, 1e-3),
+        ];
+        // (wall, error): sp (1, 5), sp (2, 4), tol (3, 4.5)
+        for (q, (w, e)) in p.iter_mut().zip([(1.0, 5.0), (2.0, 4.0), (3.0, 4.5)]) {
+            (q.wall_s, q.mre_pct) = (w, e);
+        }
+        let refs: Vec<&Point> = p.iter().collect();
+        assert_eq!(on_front(&refs, &|q| q.mre_pct, false), [true, true, false]);
+        assert_eq!(on_front(&refs, &|q| q.mre_pct, true), [true, true, true]);
+    }
+
+    #[test]
+    fn a_study_is_read_by_column_name_with_its_cases_settings() {
+        let root = isph_harness::testing::temp("efficiency-read");
+        let dir = root.join("reports/s");
+        std::fs::create_dir_all(dir.join("cases/c1")).unwrap();
+        std::fs::write(
+            dir.join("results.csv"),
+            "case_id,status,wall_s,mre_pct,role,reference,probe,spacing_m,kernel,experiment,x\n\
+             c1,complete,2.5,10.5,primary,ref,front_x_m,0.004,cubic,exp1,\n\
+             c1,complete,2.5,1,secondary,ref,front_x_m,0.004,cubic,exp1,\n\
+             c2,complete,,,primary,ref,front_x_m,0.006,quintic,exp2,\n",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("cases/c1/case.json"),
+            r#"{"config": {"scene": {"numerics": {"cfl": 0.3}, "tank": {"length_m": 0.584}}}}"#,
+        )
+        .unwrap();
+        let p = read_study(&root, "s").unwrap();
+        assert_eq!(p.len(), 2);
+        assert_eq!((p[0].experiment.as_str(), p[0].spacing_m), ("exp1", 0.004));
+        assert_eq!((p[0].wall_s, p[0].mre_pct, p[0].cfl), (2.5, 10.5, 0.3));
+        assert_eq!(
+            (p[0].tolerance, p[0].tank_length_m),
+            (DEFAULT_TOLERANCE, 0.584)
+        );
+        // no case.json: the defaults; empty cells: NaN
+        assert_eq!((p[1].cfl, p[1].kernel.as_str()), (DEFAULT_CFL, "quintic"));
+        assert!(p[1].wall_s.is_nan() && p[1].tank_length_m.is_nan());
+        std::fs::write(dir.join("results.csv"), "case_id,status\n").unwrap();
+        let e = read_study(&root, "s").unwrap_err();
+        assert!(e.ends_with("no column experiment"), "{e}");
+        let _ = std::fs::remove_dir_all(&root);
     }
 
     #[test]
