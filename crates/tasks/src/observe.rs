@@ -147,37 +147,47 @@ impl Observer for Watcher {
     }
 }
 
-/// Distance from each listed particle to its nearest listed neighbour
-/// (searched within 2 dr; particles with none that close are skipped).
-pub fn nearest_neighbour(idx: &[usize], x: &[f64], y: &[f64], dr: f64) -> Vec<f64> {
+/// Every pair of listed points in the same or neighbouring cells of a grid
+/// of `cell` (so every pair closer than `cell`, and some farther): `f(i, j,
+/// squared distance)` for each listed `i` in order and each other `j` near it.
+pub fn near_pairs(
+    idx: &[usize],
+    x: &[f64],
+    y: &[f64],
+    cell: f64,
+    mut f: impl FnMut(usize, usize, f64),
+) {
     use std::collections::HashMap;
-    let cell = 2.0 * dr;
     let key = |i: usize| ((x[i] / cell).floor() as i64, (y[i] / cell).floor() as i64);
     let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
     for &i in idx {
         grid.entry(key(i)).or_default().push(i);
     }
-    let mut out = Vec::with_capacity(idx.len());
     for &i in idx {
         let (cx, cy) = key(i);
-        let mut best = f64::INFINITY;
         for dx in -1..=1 {
             for dy in -1..=1 {
-                if let Some(list) = grid.get(&(cx + dx, cy + dy)) {
-                    for &j in list {
-                        if j != i {
-                            let d2 = (x[i] - x[j]).powi(2) + (y[i] - y[j]).powi(2);
-                            best = best.min(d2);
-                        }
+                for &j in grid.get(&(cx + dx, cy + dy)).into_iter().flatten() {
+                    if j != i {
+                        f(i, j, (x[i] - x[j]).powi(2) + (y[i] - y[j]).powi(2));
                     }
                 }
             }
         }
-        if best.sqrt() <= cell {
-            out.push(best.sqrt());
-        }
     }
-    out
+}
+
+/// Distance from each listed particle to its nearest listed neighbour
+/// (searched within 2 dr; particles with none that close are skipped).
+pub fn nearest_neighbour(idx: &[usize], x: &[f64], y: &[f64], dr: f64) -> Vec<f64> {
+    let cell = 2.0 * dr;
+    // Nearest squared distance, by listed position.
+    let mut best = vec![f64::INFINITY; x.len()];
+    near_pairs(idx, x, y, cell, |i, _, d2| best[i] = best[i].min(d2));
+    idx.iter()
+        .map(|&i| best[i].sqrt())
+        .filter(|d| *d <= cell)
+        .collect()
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! Measures of a snapshot: the main body, the front reference, the
 //! snapshot at a time.
 
-use crate::observe::nearest_neighbour;
+use crate::observe::{near_pairs, nearest_neighbour};
 use isph_harness::reference::{TimeUnit, ValueUnit, Window};
 use isph_solver::{ParticleKind, Scene, Snapshot};
 use std::collections::HashMap;
@@ -22,34 +22,16 @@ pub fn connected_sizes(x: &[f64], y: &[f64], link: f64) -> Vec<usize> {
         }
         i
     }
-    let key = |i: usize| ((x[i] / link).floor() as i64, (y[i] / link).floor() as i64);
-    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-    for i in 0..n {
-        grid.entry(key(i)).or_default().push(i);
-    }
+    let all: Vec<usize> = (0..n).collect();
     let link2 = link * link;
-    for i in 0..n {
-        let (cx, cy) = key(i);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                let Some(list) = grid.get(&(cx + dx, cy + dy)) else {
-                    continue;
-                };
-                for &j in list {
-                    if j <= i {
-                        continue;
-                    }
-                    let d2 = (x[i] - x[j]).powi(2) + (y[i] - y[j]).powi(2);
-                    if d2 < link2 {
-                        let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-                        if a != b {
-                            parent[a.max(b)] = a.min(b);
-                        }
-                    }
-                }
+    near_pairs(&all, x, y, link, |i, j, d2| {
+        if j > i && d2 < link2 {
+            let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+            if a != b {
+                parent[a.max(b)] = a.min(b);
             }
         }
-    }
+    });
     let mut size: HashMap<usize, usize> = HashMap::new();
     for i in 0..n {
         *size.entry(root(&mut parent, i)).or_default() += 1;

@@ -169,28 +169,18 @@ pub fn run_stabilisation(
             references.insert(ci, read_front_reference(&here.join(rel), s)?);
         }
     }
-    let cpus = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    // Longest first: end time over dr^2.
-    let mut order: Vec<usize> = (0..jobs.len()).collect();
-    let cost = |j: &Job| j.settings.end_time_s.unwrap_or(1.0) / j.settings.spacing_m.powi(2);
-    order.sort_by(|a, b| cost(&jobs[*b]).total_cmp(&cost(&jobs[*a])));
-    let ordered: Vec<Job> = order.iter().map(|&i| jobs[i].clone()).collect();
+    let cpus = stress::cpus();
     eprintln!(
         "stabilisation: {} runs ({} variants) on {cpus} threads, one thread each",
-        ordered.len(),
+        jobs.len(),
         spec.variants.len()
     );
-    let done = isph_solver::team::fan_out(&ordered, cpus, 1, |j| {
-        let d = stress::run_job(j.clone());
-        eprintln!("  {:<55} {:>7.1} s{}", d.job.label, d.wall_s, d.log_note());
-        d
-    });
-    let ran: Vec<Ran> = order
-        .iter()
-        .zip(done)
-        .map(|(&i, d)| Ran {
+    // Longest first: end time over dr^2.
+    let cost = |j: &Job| j.settings.end_time_s.unwrap_or(1.0) / j.settings.spacing_m.powi(2);
+    let log = |d: &Done| eprintln!("  {:<55} {:>7.1} s{}", d.job.label, d.wall_s, d.log_note());
+    let ran: Vec<Ran> = stress::fan_out_jobs(&jobs, (cpus, 1), cost, log)
+        .into_iter()
+        .map(|(i, d)| Ran {
             case: keys[i].0,
             dr: keys[i].1,
             variant: keys[i].2,

@@ -4,8 +4,8 @@
 use super::*;
 
 use crate::stress::{e3, f, noise_rms, outcome, still_water, Done};
+use isph_harness::table::Table as MdTable;
 use isph_solver::ParticleKind;
-use std::fmt::Write as _;
 
 // ---------------------------------------------------------------------------
 // Tables: rows are variants, columns are measures.
@@ -51,20 +51,12 @@ pub(super) fn fmt_effect(c: &Col, v: f64, base: f64) -> String {
         return "n/a".into();
     }
     match c.cmp {
-        Cmp::Ratio => {
-            if base == 0.0 {
-                if v == 0.0 {
-                    "x1".into()
-                } else {
-                    "n/a (paper 0)".into()
-                }
-            } else {
-                format!("x{}", f(v / base, 2))
-            }
-        }
+        Cmp::Ratio if base == 0.0 && v == 0.0 => "x1".into(),
+        Cmp::Ratio if base == 0.0 => "n/a (paper 0)".into(),
+        Cmp::Ratio => format!("x{}", f(v / base, 2)),
         Cmp::Diff => {
             let d = v - base;
-            let s = if c.sci { e3(d) } else { f(d, c.digits) };
+            let s = fmt_val(c, d);
             if d > 0.0 {
                 format!("+{s}")
             } else {
@@ -93,23 +85,21 @@ impl Table {
     }
 
     pub(super) fn markdown(&self) -> String {
-        let mut md = String::from("| variant | outcome |");
-        for c in &self.cols {
-            let _ = write!(md, " {} |", c.head);
-        }
-        md.push_str("\n|---|---|");
-        for _ in &self.cols {
-            md.push_str("---|");
-        }
-        md.push('\n');
+        let heads = self.cols.iter().map(|c| c.head.clone());
+        let mut t = MdTable::new(
+            ["variant".to_string(), "outcome".into()]
+                .into_iter()
+                .chain(heads),
+        );
         for (name, oc, vals) in &self.rows {
-            let _ = write!(md, "| `{name}` | {} |", oc.replace('|', "/"));
-            for (c, v) in self.cols.iter().zip(vals) {
-                let _ = write!(md, " {} |", fmt_val(c, *v));
-            }
-            md.push('\n');
+            let cells = self.cols.iter().zip(vals).map(|(c, v)| fmt_val(c, *v));
+            t.row(
+                [format!("`{name}`"), oc.replace('|', "/")]
+                    .into_iter()
+                    .chain(cells),
+            );
         }
-        md
+        t.render()
     }
 
     /// Each variant's measures against the first row's.
@@ -117,32 +107,21 @@ impl Table {
         let Some((base_name, _, base)) = self.rows.first() else {
             return String::new();
         };
-        let mut md = format!("| variant vs `{base_name}` |");
-        for c in &self.cols {
-            let _ = write!(
-                md,
-                " {} ({}) |",
-                c.head,
-                if c.cmp == Cmp::Ratio {
-                    "ratio"
-                } else {
-                    "difference"
-                }
-            );
-        }
-        md.push_str("\n|---|");
-        for _ in &self.cols {
-            md.push_str("---|");
-        }
-        md.push('\n');
+        let heads = self.cols.iter().map(|c| match c.cmp {
+            Cmp::Ratio => format!("{} (ratio)", c.head),
+            Cmp::Diff => format!("{} (difference)", c.head),
+        });
+        let mut t = MdTable::new(
+            [format!("variant vs `{base_name}`")]
+                .into_iter()
+                .chain(heads),
+        );
         for (name, _, vals) in self.rows.iter().skip(1) {
-            let _ = write!(md, "| `{name}` |");
-            for ((c, v), b) in self.cols.iter().zip(vals).zip(base) {
-                let _ = write!(md, " {} |", fmt_effect(c, *v, *b));
-            }
-            md.push('\n');
+            let cells =
+                (self.cols.iter().zip(vals).zip(base)).map(|((c, v), b)| fmt_effect(c, *v, *b));
+            t.row([format!("`{name}`")].into_iter().chain(cells));
         }
-        md
+        t.render()
     }
 }
 

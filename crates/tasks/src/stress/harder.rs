@@ -58,31 +58,17 @@ pub(super) fn section_harder(
                     o.summary.ppe_unconverged_steps,
                     f(growth * 100.0, 2),
                 );
-                csv.put(
+                csv.put_all(
                     "harder",
                     &d.job.label,
-                    "fluid_particles",
-                    o.summary.particles.fluid as f64,
-                );
-                csv.put("harder", &d.job.label, "t_reached_s", o.summary.t_reached_s);
-                csv.put("harder", &d.job.label, "wall_s", d.wall_s);
-                csv.put(
-                    "harder",
-                    &d.job.label,
-                    "memory_added_mb",
-                    d.rss_added_mb.unwrap_or(f64::NAN),
-                );
-                csv.put(
-                    "harder",
-                    &d.job.label,
-                    "fault",
-                    f64::from(o.fault.is_some() as u8),
-                );
-                csv.put(
-                    "harder",
-                    &d.job.label,
-                    "max_energy_growth_pct",
-                    growth * 100.0,
+                    [
+                        ("fluid_particles", o.summary.particles.fluid as f64),
+                        ("t_reached_s", o.summary.t_reached_s),
+                        ("wall_s", d.wall_s),
+                        ("memory_added_mb", d.rss_added_mb.unwrap_or(f64::NAN)),
+                        ("fault", f64::from(o.fault.is_some() as u8)),
+                        ("max_energy_growth_pct", growth * 100.0),
+                    ],
                 );
                 lines.push(Line::new(d.job.label.clone(), d.series("front_x_m"), k));
             }

@@ -127,29 +127,18 @@ pub(super) fn section_hydro(
     d: &Done,
     plan: &Plan,
     figs: &Path,
-) -> Result<(f64, f64), Box<dyn std::error::Error>> {
+) -> Result<(), Box<dyn std::error::Error>> {
     let _ = writeln!(md, "## 1. Still water\n");
     let Some(o) = d.ok() else {
         let _ = writeln!(md, "The still-water case did not run: {}\n", outcome(d));
-        return Ok((f64::NAN, f64::NAN));
+        return Ok(());
     };
     let s = d.scene();
     let depth = s.column.height_m;
-    let win = if plan.still.end_s.unwrap_or(0.0) > 5.0 {
-        1.0
-    } else {
-        0.2
-    };
+    let win = plan.still_window();
     let settle = plan.hydro_settle;
     let w = still_water(d, settle, win).expect("a run implies measures");
-    let (p_ref, end, drift, max_err) = (w.p_ref, w.end, w.drift, w.max_err);
-    let pe = d.series("potential_energy_j_per_m");
-    let ke = d.series("kinetic_energy_j_per_m");
-    let pe0 = pe.first().map_or(f64::NAN, |p| p.1);
-    let pe_drift = pe.last().map_or(f64::NAN, |p| (p.1 - pe0) / pe0 * 100.0);
-    let ke_max = ke.iter().map(|p| p.1).fold(0.0, f64::max);
-    let level = d.series("gauge_x0.100_height_m");
-    let level_drift = mean_in(&level, end - win, end) - mean_in(&level, settle, settle + win);
+    let (p_ref, end) = (w.p_ref, w.end);
     let _ = writeln!(
         md,
         "`hydrostatic_tank.toml` (water {depth} m deep in a {} x {} m closed tank, \
@@ -168,20 +157,8 @@ pub(super) fn section_hydro(
         f(p_ref, 1),
         plan.still.snapshot_interval_s.unwrap_or(f64::NAN),
     );
-    let _ = writeln!(md, "| measure | value |\n|---|---|");
-    let energy = EnergyLevel {
-        ke_max,
-        pe0,
-        pe_drift,
-        level_drift,
-    };
-    let rows = still_water_rows(d, &w, settle, win, &energy);
-    for (name, text, key, v) in rows {
-        let _ = writeln!(md, "| {name} | {text} |");
-        if !key.is_empty() {
-            csv.put("still_water", "hydrostatic_tank", key, v);
-        }
-    }
+    let rows = still_water_rows(d, &w, settle, win);
+    measure_table(md, csv, "still_water", "hydrostatic_tank", rows);
     let _ = writeln!(
         md,
         "\nThe error at the start is the SPH pressure of a column whose top particles are \
@@ -190,38 +167,12 @@ pub(super) fn section_hydro(
     );
     still_water_figure(d, &w.err, figs)?;
     let _ = writeln!(md, "![still water](figures/still_water.png)\n");
-    Ok((drift, max_err))
+    Ok(())
 }
 
-/// The still-water run's energies and level: what its table adds to the
-/// measures.
-struct EnergyLevel {
-    ke_max: f64,
-    pe0: f64,
-    pe_drift: f64,
-    level_drift: f64,
-}
-
-/// The still-water table's rows: name, text, CSV key ("" for none), value.
-fn still_water_rows(
-    d: &Done,
-    w: &StillWater,
-    settle: f64,
-    win: f64,
-    e: &EnergyLevel,
-) -> Vec<(&'static str, String, &'static str, f64)> {
-    let StillWater {
-        end,
-        max_err,
-        early,
-        late,
-        drift,
-        trend,
-        noise,
-        worst_window,
-        ..
-    } = *w;
-    let windows = &w.windows;
+/// The still-water table's rows.
+fn still_water_rows(d: &Done, w: &StillWater, settle: f64, win: f64) -> Vec<MeasureRow> {
+    let (end, early, late, drift) = (w.end, w.early, w.late, w.drift);
     let mut rows = vec![
         ("outcome", outcome(d), "", f64::NAN),
         (
@@ -249,67 +200,57 @@ fn still_water_rows(
         ),
         (
             "trend (least-squares slope after settling)",
-            format!("{} %/s", f(trend, 3)),
+            format!("{} %/s", f(w.trend, 3)),
             "hydro_trend_pct_per_s",
-            trend,
+            w.trend,
         ),
         (
             "largest |window mean of the error| after settling",
             format!(
                 "{} % over {} windows of {win} s (bound: {HYDRO_ERR_TOL_PCT} %)",
-                f(worst_window, 2),
-                windows.len()
+                f(w.worst_window, 2),
+                w.windows.len()
             ),
             "hydro_worst_window_err_pct",
-            worst_window,
+            w.worst_window,
         ),
         (
             "largest |error| of a single sample after settling",
-            format!("{} % (isolated pressure spikes)", f(max_err, 2)),
+            format!("{} % (isolated pressure spikes)", f(w.max_err, 2)),
             "hydro_max_err_pct",
-            max_err,
+            w.max_err,
         ),
         (
             "std of the error after settling (pressure noise)",
-            format!("{} %", f(noise, 3)),
+            format!("{} %", f(w.noise, 3)),
             "hydro_err_std_pct",
-            noise,
+            w.noise,
         ),
     ];
-    rows.extend(motion_rows(d, w, e));
+    rows.extend(motion_rows(d, w, settle, win));
     rows
 }
 
-/// The still-water table's rows on motion, disorder and the run itself.
-fn motion_rows(
-    d: &Done,
-    w: &StillWater,
-    e: &EnergyLevel,
-) -> Vec<(&'static str, String, &'static str, f64)> {
+/// The still-water table's rows on motion, disorder, energy, level and the
+/// run itself.
+fn motion_rows(d: &Done, w: &StillWater, settle: f64, win: f64) -> Vec<MeasureRow> {
     let o = d.ok().expect("a run implies measures");
-    let StillWater {
-        sqrt_gh,
-        vmax,
-        vmax_settled,
-        vrms,
-        vrms_settled,
-        bounded,
-        ..
-    } = *w;
+    let (sqrt_gh, vmax_settled, vrms_settled) = (w.sqrt_gh, w.vmax_settled, w.vrms_settled);
     let (worst, first, last) = (&w.worst, &w.first, &w.last);
-    let EnergyLevel {
-        ke_max,
-        pe0,
-        pe_drift,
-        level_drift,
-    } = *e;
+    let pe = d.series("potential_energy_j_per_m");
+    let ke = d.series("kinetic_energy_j_per_m");
+    let pe0 = pe.first().map_or(f64::NAN, |p| p.1);
+    let pe_drift = pe.last().map_or(f64::NAN, |p| (p.1 - pe0) / pe0 * 100.0);
+    let ke_max = ke.iter().map(|p| p.1).fold(0.0, f64::max);
+    let level = d.series("gauge_x0.100_height_m");
+    let level_drift = mean_in(&level, w.end - win, w.end) - mean_in(&level, settle, settle + win);
     vec![
         (
             "largest spurious speed (whole run / after settling)",
             format!(
                 "{} / {} m/s = {} sqrt(gH) after settling; \
                  fastest at t = {} s at ({}, {}) m",
-                e3(vmax),
+                e3(w.vmax),
                 e3(vmax_settled),
                 e3(vmax_settled / sqrt_gh),
                 f(worst.t_s, 2),
@@ -323,7 +264,7 @@ fn motion_rows(
             "largest RMS spurious speed (whole run / after settling)",
             format!(
                 "{} / {} m/s = {} sqrt(gH) after settling (bound: {HYDRO_SPEED_TOL})",
-                e3(vrms),
+                e3(w.vrms),
                 e3(vrms_settled),
                 e3(vrms_settled / sqrt_gh)
             ),
@@ -388,9 +329,9 @@ fn motion_rows(
         ),
         (
             "**bounded** (all bounds above met, no fault)",
-            yes(bounded).into(),
+            yes(w.bounded).into(),
             "hydro_bounded",
-            f64::from(bounded as u8),
+            f64::from(w.bounded as u8),
         ),
     ]
 }

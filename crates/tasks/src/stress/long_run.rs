@@ -56,8 +56,7 @@ pub(super) fn section_long(
         f(d.wall_s, 0),
         SETTLED_KE_TOL * 100.0
     );
-    let _ = writeln!(md, "| measure | value |\n|---|---|");
-    let rows: Vec<(&str, String, &str, f64)> = vec![
+    let rows: Vec<MeasureRow> = vec![
         ("outcome", outcome(d), "", f64::NAN),
         (
             "kinetic energy at the end / E0",
@@ -131,12 +130,7 @@ pub(super) fn section_long(
             f64::from(settled as u8),
         ),
     ];
-    for (name, text, key, v) in rows {
-        let _ = writeln!(md, "| {name} | {text} |");
-        if !key.is_empty() {
-            csv.put("long_run", "koshizuka_oka_1996", key, v);
-        }
-    }
+    measure_table(md, csv, "long_run", "koshizuka_oka_1996", rows);
     long_run_figure(&e, e0, &tops, depth, end, s.tank.length_m, figs)?;
     let _ = writeln!(md, "\n![long run](figures/long_run.png)\n");
     Ok(Some(settled))

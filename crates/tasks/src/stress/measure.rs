@@ -6,6 +6,15 @@ use super::*;
 // ---------------------------------------------------------------------------
 // Measures.
 
+/// Mean of the values; NaN for none.
+pub(crate) fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
 /// Mean of the y of the points with x in [a, b].
 pub(crate) fn mean_in(pts: &[(f64, f64)], a: f64, b: f64) -> f64 {
     let v: Vec<f64> = pts
@@ -13,11 +22,7 @@ pub(crate) fn mean_in(pts: &[(f64, f64)], a: f64, b: f64) -> f64 {
         .filter(|(t, _)| *t >= a && *t <= b)
         .map(|p| p.1)
         .collect();
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v.iter().sum::<f64>() / v.len() as f64
-    }
+    mean(&v)
 }
 
 pub(crate) fn std_of(v: &[f64]) -> f64 {

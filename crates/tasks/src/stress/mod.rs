@@ -41,6 +41,7 @@ use sweeps::*;
 
 use crate::observe::{SnapStats, Watcher};
 use crate::plots::{line_panels, Line, Panel};
+use isph_harness::table::Table;
 use isph_solver::kernel::CubicSpline;
 use isph_solver::scene::PressureSensor;
 use isph_solver::{KernelKind, ParticleKind, RunOutput, RunSettings, Scene, Snapshot};
@@ -96,14 +97,6 @@ pub struct StressReport {
     pub preset: String,
     pub out_dir: PathBuf,
     pub readme: PathBuf,
-    /// Largest CFL number of the sweep such that it and every smaller one
-    /// are stable (definition in the report); None if even the smallest is not.
-    pub largest_stable_cfl: Option<f64>,
-    /// Still water: change of the bottom pressure error (percentage points of
-    /// rho0 g H) from the first settled second to the last second.
-    pub hydrostatic_drift_pct: f64,
-    /// Still water: largest |bottom pressure error| after settling (% of rho0 g H).
-    pub hydrostatic_max_error_pct: f64,
     /// Dam break in the closed (0.6 m walls) tank: largest growth of total
     /// mechanical energy over its initial value (%; negative: it never grew).
     pub energy_max_growth_pct: f64,
@@ -111,7 +104,8 @@ pub struct StressReport {
     pub energy_max_growth_open_pct: f64,
     /// Harder scenes: (scene, outcome in words).
     pub harder: Vec<(String, String)>,
-    /// The side-by-side measures of the "Both presets" table.
+    /// The side-by-side measures of the "Both presets" table (the largest
+    /// stable CFL and the still water's drift and largest error among them).
     pub side: Side,
     pub wall_s: f64,
 }
@@ -124,7 +118,11 @@ pub struct Side {
     pub vrms_settled_over_sqrt_gh: f64,
     pub closest_pair_end_dr: f64,
     pub max_sample_error_pct: f64,
+    /// Still water: change of the bottom pressure error (percentage points of
+    /// rho0 g H) from the first settled window to the last.
     pub drift_pct: f64,
+    /// Largest CFL number of the sweep such that it and every CFL from the
+    /// reference up are stable (definition in the report); None if none is.
     pub largest_stable_cfl: Option<f64>,
     /// Smallest CFL of the sweep that is stable (by the same definition).
     pub smallest_stable_cfl: Option<f64>,
@@ -141,14 +139,15 @@ impl StressReport {
         let _ = writeln!(
             s,
             "largest stable CFL: {}",
-            self.largest_stable_cfl
+            self.side
+                .largest_stable_cfl
                 .map_or("none".to_string(), |c| c.to_string())
         );
         let _ = writeln!(
             s,
             "still water: bottom pressure drift {:.3} percentage points of rho0 g H \
              (largest single-sample error {:.2} %)",
-            self.hydrostatic_drift_pct, self.hydrostatic_max_error_pct
+            self.side.drift_pct, self.side.max_sample_error_pct
         );
         let _ = writeln!(
             s,

@@ -206,10 +206,7 @@ impl Plan {
     fn from_raw(file: &CaseFile, raw: &RawPlan, quick: bool) -> Result<Plan, InputError> {
         let still = case(file, "still_water", &raw.still_water, quick, true)?;
         let hydro_settle = match &raw.still_water.settle_s {
-            Some(s) => file.positive(
-                &format!("still_water.settle_s{}", s.suffix(quick)),
-                *s.get(quick),
-            )?,
+            Some(s) => positive(file, "still_water.settle_s", s, quick)?,
             None => {
                 return Err(file.err(
                     "still_water.settle_s",
@@ -231,25 +228,18 @@ impl Plan {
             sensor: Vec::new(),
         };
         let cfl = case(file, "cfl", &cfl_raw, quick, false)?;
-        let f = format!("cfl.values{}", c.values.suffix(quick));
-        let cfls = file.list(&f, c.values.get(quick), |k, v| {
-            file.in_range(k, v, 0.0, 1.0, false)
-        })?;
+        let cfls = fractions(file, "cfl.values", &c.values, quick)?;
         let cfl_dt_floor = file.positive("cfl.dt_floor_s", c.dt_floor_s)?;
         let s = &raw.sweep;
         let sweep_dam = case(file, "sweep.dam_break", &s.dam_break, quick, false)?;
         let sweep_still = case(file, "sweep.still_water", &s.still_water, quick, false)?;
-        let f = format!("sweep.ppe_tolerances{}", s.ppe_tolerances.suffix(quick));
-        let tols = file.list(&f, s.ppe_tolerances.get(quick), |k, v| {
-            file.in_range(k, v, 0.0, 1.0, false)
-        })?;
-        let f = format!(
-            "sweep.free_surface_betas{}",
-            s.free_surface_betas.suffix(quick)
-        );
-        let betas = file.list(&f, s.free_surface_betas.get(quick), |k, v| {
-            file.in_range(k, v, 0.0, 1.0, false)
-        })?;
+        let tols = fractions(file, "sweep.ppe_tolerances", &s.ppe_tolerances, quick)?;
+        let betas = fractions(
+            file,
+            "sweep.free_surface_betas",
+            &s.free_surface_betas,
+            quick,
+        )?;
         let default_beta = file.in_range("sweep.default_beta", s.default_beta, 0.0, 1.0, false)?;
         let h = &raw.harder;
         let snap = file.positive("harder.snapshot_interval_s", h.snapshot_interval_s)?;
@@ -272,10 +262,7 @@ impl Plan {
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_default();
             let end_s = match &hs.end_time_s {
-                Some(e) => Some(file.positive(
-                    &hf(&format!("end_time_s{}", e.suffix(quick))),
-                    *e.get(quick),
-                )?),
+                Some(e) => Some(positive(file, &hf("end_time_s"), e, quick)?),
                 None => None,
             };
             harder.push(CaseSpec {
@@ -306,10 +293,43 @@ impl Plan {
         })
     }
 
+    /// The still-water windows (s): 1 s for a run longer than 5 s, else 0.2 s.
+    pub(super) fn still_window(&self) -> f64 {
+        if self.still.end_s.unwrap_or(0.0) > 5.0 {
+            1.0
+        } else {
+            0.2
+        }
+    }
+
     /// The fine column (the harder scene run alone), if the file has it.
     pub(super) fn fine(&self) -> Option<&CaseSpec> {
         self.harder.iter().find(|c| c.label == "fine_column")
     }
+}
+
+/// The value of a time of the plan, checked > 0 (`field` with the plan's
+/// suffix where the file gives each plan its own).
+fn positive(
+    file: &CaseFile,
+    field: &str,
+    v: &PerPlan<f64>,
+    quick: bool,
+) -> Result<f64, InputError> {
+    file.positive(&format!("{field}{}", v.suffix(quick)), *v.get(quick))
+}
+
+/// The plan's list of values in (0, 1], each checked.
+fn fractions(
+    file: &CaseFile,
+    field: &str,
+    v: &PerPlan<Vec<f64>>,
+    quick: bool,
+) -> Result<Vec<f64>, InputError> {
+    let field = format!("{field}{}", v.suffix(quick));
+    file.list(&field, v.get(quick), |k, x| {
+        file.in_range(k, x, 0.0, 1.0, false)
+    })
 }
 
 /// One section's case, checked (field paths start with `section`).
@@ -342,15 +362,9 @@ fn case(
     }
     let scene = file.scene(&f("scene"), &r.scene)?;
     let spacing_m = file.spacing(&f("spacing_m"), r.spacing_m)?;
-    let end = file.positive(
-        &f(&format!("end_time_s{}", r.end_time_s.suffix(quick))),
-        *r.end_time_s.get(quick),
-    )?;
+    let end = positive(file, &f("end_time_s"), &r.end_time_s, quick)?;
     let snapshot_interval_s = match &r.snapshot_interval_s {
-        Some(s) => Some(file.positive(
-            &f(&format!("snapshot_interval_s{}", s.suffix(quick))),
-            *s.get(quick),
-        )?),
+        Some(s) => Some(positive(file, &f("snapshot_interval_s"), s, quick)?),
         None => None,
     };
     let overrides = file.overrides(&f("overrides"), &r.overrides)?;
@@ -415,18 +429,9 @@ pub(super) fn jobs(root: &Path, p: &Plan, preset: &'static str) -> Vec<Job> {
     let mut h = job(Section::Hydro, &p.still, load(&p.still, &[]), p.still.end());
     h.disorder = true;
     v.push(h);
-    v.push(job(
-        Section::Long,
-        &p.long,
-        load(&p.long, &[]),
-        p.long.end(),
-    ));
-    v.push(job(
-        Section::Energy,
-        &p.energy,
-        load(&p.energy, &[]),
-        p.energy.end(),
-    ));
+    for (sec, c) in [(Section::Long, &p.long), (Section::Energy, &p.energy)] {
+        v.push(job(sec, c, load(c, &[]), c.end()));
+    }
     for &c in &p.cfls {
         let extra = [
             format!("numerics.cfl={c}"),

@@ -52,6 +52,17 @@ impl Csv {
         self.0
             .push((section.into(), case.into(), metric.into(), value));
     }
+    /// Several metrics of one case.
+    pub(super) fn put_all<const N: usize>(
+        &mut self,
+        section: &str,
+        case: &str,
+        metrics: [(&str, f64); N],
+    ) {
+        for (metric, value) in metrics {
+            self.put(section, case, metric, value);
+        }
+    }
     pub(super) fn text(&self) -> String {
         let mut s = String::from("section,case,metric,value\n");
         for (a, b, c, v) in &self.0 {
@@ -59,6 +70,29 @@ impl Csv {
         }
         s
     }
+}
+
+/// A row of a "measure | value" table: name, text, CSV key ("" for none),
+/// value.
+pub(super) type MeasureRow = (&'static str, String, &'static str, f64);
+
+/// A "measure | value" table into `md`, each row's value with a key into
+/// `csv` (section, case).
+pub(super) fn measure_table(
+    md: &mut String,
+    csv: &mut Csv,
+    section: &str,
+    case: &str,
+    rows: Vec<MeasureRow>,
+) {
+    let mut t = Table::new(["measure", "value"]);
+    for (name, text, key, v) in rows {
+        t.row([name.to_string(), text]);
+        if !key.is_empty() {
+            csv.put(section, case, key, v);
+        }
+    }
+    t.write_to(md);
 }
 
 /// Where the "Both presets" table goes in the paper's README.
@@ -95,77 +129,49 @@ pub(super) fn both_table(p: &StressReport, s: &StressReport, quick: bool) -> Str
          same sections){}. The headline measures, each defined in its section:\n",
         if quick { " (quick mode)" } else { "" }
     );
-    let _ = writeln!(md, "| measure | paper | stabilised |\n|---|---|---|");
-    let b = |v: Option<bool>| v.map_or("n/a".to_string(), |x| yes(x).to_string());
-    let c = |v: Option<f64>| v.map_or("none".to_string(), |x| x.to_string());
-    let mem = |v: Option<f64>| v.map_or("not measured".to_string(), |x| format!("{} MB", f(x, 0)));
-    let rows: Vec<(&str, String, String)> = vec![
-        (
-            "still water: bounded?",
-            b(p.side.still_bounded),
-            b(s.side.still_bounded),
-        ),
-        (
-            "still water: fastest particle after settling / sqrt(gH)",
-            e3(p.side.vmax_settled_over_sqrt_gh),
-            e3(s.side.vmax_settled_over_sqrt_gh),
-        ),
-        (
-            "still water: largest RMS speed after settling / sqrt(gH)",
-            e3(p.side.vrms_settled_over_sqrt_gh),
-            e3(s.side.vrms_settled_over_sqrt_gh),
-        ),
-        (
-            "still water: closest pair / dr at the end",
-            f(p.side.closest_pair_end_dr, 3),
-            f(s.side.closest_pair_end_dr, 3),
-        ),
-        (
-            "still water: largest single bottom-pressure sample error (%)",
-            f(p.side.max_sample_error_pct, 2),
-            f(s.side.max_sample_error_pct, 2),
-        ),
-        (
-            "still water: drift of the bottom-pressure error (points)",
-            f(p.side.drift_pct, 2),
-            f(s.side.drift_pct, 2),
-        ),
-        (
-            "CFL sweep: largest stable CFL",
-            c(p.side.largest_stable_cfl),
-            c(s.side.largest_stable_cfl),
-        ),
-        (
-            "CFL sweep: smallest stable CFL",
-            c(p.side.smallest_stable_cfl),
-            c(s.side.smallest_stable_cfl),
-        ),
-        (
-            "long run: close to hydrostatic?",
-            b(p.side.long_settled),
-            b(s.side.long_settled),
-        ),
-        (
-            "fine column (dr = 0.00075 m): outcome",
-            p.side.fine_outcome.replace('|', "/"),
-            s.side.fine_outcome.replace('|', "/"),
-        ),
-        (
-            "fine column: wall time (s)",
-            f(p.side.fine_wall_s, 1),
-            f(s.side.fine_wall_s, 1),
-        ),
-        (
-            "fine column: memory added (peak resident set)",
-            mem(p.side.fine_memory_mb),
-            mem(s.side.fine_memory_mb),
-        ),
+    let names = [
+        "still water: bounded?",
+        "still water: fastest particle after settling / sqrt(gH)",
+        "still water: largest RMS speed after settling / sqrt(gH)",
+        "still water: closest pair / dr at the end",
+        "still water: largest single bottom-pressure sample error (%)",
+        "still water: drift of the bottom-pressure error (points)",
+        "CFL sweep: largest stable CFL",
+        "CFL sweep: smallest stable CFL",
+        "long run: close to hydrostatic?",
+        "fine column (dr = 0.00075 m): outcome",
+        "fine column: wall time (s)",
+        "fine column: memory added (peak resident set)",
     ];
-    for (name, a, bb) in rows {
-        let _ = writeln!(md, "| {name} | {a} | {bb} |");
+    let (a, b) = (side_cells(&p.side), side_cells(&s.side));
+    let mut t = Table::new(["measure", "paper", "stabilised"]);
+    for ((name, a), b) in names.into_iter().zip(a).zip(b) {
+        t.row([name.to_string(), a, b]);
     }
+    t.write_to(&mut md);
     md.push('\n');
     md
+}
+
+/// One preset's column of the "Both presets" table, in its rows' order.
+fn side_cells(s: &Side) -> [String; 12] {
+    let b = |v: Option<bool>| v.map_or("n/a".to_string(), |x| yes(x).to_string());
+    let c = |v: Option<f64>| v.map_or("none".to_string(), |x| x.to_string());
+    [
+        b(s.still_bounded),
+        e3(s.vmax_settled_over_sqrt_gh),
+        e3(s.vrms_settled_over_sqrt_gh),
+        f(s.closest_pair_end_dr, 3),
+        f(s.max_sample_error_pct, 2),
+        f(s.drift_pct, 2),
+        c(s.largest_stable_cfl),
+        c(s.smallest_stable_cfl),
+        b(s.long_settled),
+        s.fine_outcome.replace('|', "/"),
+        f(s.fine_wall_s, 1),
+        s.fine_memory_mb
+            .map_or("not measured".to_string(), |x| format!("{} MB", f(x, 0))),
+    ]
 }
 
 // ---------------------------------------------------------------------------
@@ -231,7 +237,7 @@ pub(super) fn write_report(
 
     // ---------------- still water
     let hydro = by(done, Section::Hydro)[0];
-    let (drift, max_err) = section_hydro(&mut md, &mut csv, hydro, plan, &figs)?;
+    section_hydro(&mut md, &mut csv, hydro, plan, &figs)?;
 
     // ---------------- CFL sweep
     let (largest, smallest) = section_cfl(&mut md, &mut csv, &by(done, Section::Cfl), plan, &figs)?;
@@ -294,11 +300,7 @@ pub(super) fn write_report(
         }
     }
     isph_io::write_atomic(&dir.join("stress.csv"), csv.text().as_bytes())?;
-    let win = if plan.still.end_s.unwrap_or(0.0) > 5.0 {
-        1.0
-    } else {
-        0.2
-    };
+    let win = plan.still_window();
     let w = still_water(hydro, plan.hydro_settle, win);
     let fine = by(done, Section::Harder)
         .into_iter()
@@ -322,9 +324,6 @@ pub(super) fn write_report(
         side,
         out_dir: final_dir.to_path_buf(),
         readme: final_dir.join("README.md"),
-        largest_stable_cfl: largest,
-        hydrostatic_drift_pct: drift,
-        hydrostatic_max_error_pct: max_err,
         energy_max_growth_pct: growth_closed,
         energy_max_growth_open_pct: growth_open,
         harder,

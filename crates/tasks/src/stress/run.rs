@@ -67,21 +67,23 @@ pub(crate) fn settings(dr: f64, end: f64) -> RunSettings {
 
 pub(crate) fn run_job(job: Job) -> Done {
     let start = Instant::now();
-    let mut scene = match &job.scene {
+    let mut done = Done {
+        out: Err(String::new()),
+        stats: Vec::new(),
+        last: None,
+        snapshots: Vec::new(),
+        wall_s: 0.0,
+        rss_added_mb: None,
+        job,
+    };
+    let mut scene = match &done.job.scene {
         Ok(s) => s.clone(),
         Err(e) => {
-            let e = e.clone();
-            return Done {
-                job,
-                out: Err(e),
-                stats: Vec::new(),
-                last: None,
-                snapshots: Vec::new(),
-                wall_s: 0.0,
-                rss_added_mb: None,
-            };
+            done.out = Err(e.clone());
+            return done;
         }
     };
+    let job = &done.job;
     let dr = job.settings.spacing_m;
     let end = job.settings.end_time_s.unwrap_or(scene.end_time_s);
     // The run's end time is the scene's, so that snapshot times validate.
@@ -102,19 +104,54 @@ pub(crate) fn run_job(job: Job) -> Done {
             .collect::<Vec<_>>()
             .join("; ")
     });
-    let mut stats = w.stats.clone();
-    for s in &mut stats {
+    done.stats = std::mem::take(&mut w.stats);
+    for s in &mut done.stats {
         s.removed_energy *= mass;
     }
-    Done {
-        rss_added_mb: w.rss_added_mb(),
-        last: w.last.take(),
-        snapshots: std::mem::take(&mut w.snapshots),
-        job,
-        out,
-        stats,
-        wall_s: start.elapsed().as_secs_f64(),
-    }
+    done.rss_added_mb = w.rss_added_mb();
+    done.last = w.last.take();
+    done.snapshots = std::mem::take(&mut w.snapshots);
+    done.out = out;
+    done.wall_s = start.elapsed().as_secs_f64();
+    done
+}
+
+/// The CPUs of the machine.
+pub(crate) fn cpus() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// Run `jobs` over `workers` threads of `threads_each` rayon threads, the
+/// costliest first (by `cost`; ties in the jobs' order), each logged by
+/// `log` as it ends: (index in `jobs`, result) in the order they were run.
+pub(crate) fn fan_out_jobs(
+    jobs: &[Job],
+    (workers, threads_each): (usize, usize),
+    cost: impl Fn(&Job) -> f64,
+    log: impl Fn(&Done) + Sync,
+) -> Vec<(usize, Done)> {
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by(|a, b| cost(&jobs[*b]).total_cmp(&cost(&jobs[*a])));
+    let ordered: Vec<&Job> = order.iter().map(|&i| &jobs[i]).collect();
+    let done = isph_solver::team::fan_out(&ordered, workers, threads_each, |j| {
+        let d = run_job((*j).clone());
+        log(&d);
+        d
+    });
+    order.into_iter().zip(done).collect()
+}
+
+/// A stress job's log line.
+fn log_line(d: &Done) {
+    eprintln!(
+        "  {:<11} {:<40} {:>7.1} s{}",
+        d.job.preset.unwrap_or(""),
+        d.job.label,
+        d.wall_s,
+        d.log_note()
+    );
 }
 
 /// Run every stress case, for each preset asked, and write the reports:
@@ -128,11 +165,8 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>
     let (fine, rest): (Vec<Job>, Vec<Job>) = all
         .into_iter()
         .partition(|j| j.section == Section::Harder && j.label == "fine_column");
-    let cpus = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
+    let cpus = cpus();
     // Longest first, for a better balance.
-    let mut order = rest;
     let cost = |j: &Job| {
         let end = j.settings.end_time_s.unwrap_or(1.0);
         let cfl = match &j.param {
@@ -141,41 +175,18 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>
         };
         end * cfl / j.settings.spacing_m.powi(2)
     };
-    order.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
     eprintln!(
         "stress: {} cases ({}) on {cpus} threads, then the fine column alone",
-        order.len(),
+        rest.len(),
         presets.join(" and ")
     );
-    // One case per CPU, each on one thread (see `fan_out`).
-    let mut done: Vec<Done> = isph_solver::team::fan_out(&order, cpus, 1, |j| {
-        let d = run_job(j.clone());
-        eprintln!(
-            "  {:<11} {:<40} {:>7.1} s{}",
-            d.job.preset.unwrap_or(""),
-            d.job.label,
-            d.wall_s,
-            d.log_note()
-        );
-        d
-    });
-    for j in fine {
-        // Alone, with every CPU.
-        let d = isph_solver::team::fan_out(&[j], 1, cpus, |j| run_job(j.clone()))
-            .pop()
-            .expect("one result");
-        eprintln!(
-            "  {:<11} {:<40} {:>7.1} s{}",
-            d.job.preset.unwrap_or(""),
-            d.job.label,
-            d.wall_s,
-            d.ok()
-                .and_then(|o| o.fault.as_ref())
-                .map(|f| format!("  fault: {f}"))
-                .unwrap_or_default()
-        );
-        done.push(d);
-    }
+    // One case per CPU, each on one thread (see `fan_out`); then the fine
+    // column alone, with every CPU.
+    let done: Vec<Done> = fan_out_jobs(&rest, (cpus, 1), cost, log_line)
+        .into_iter()
+        .chain(fan_out_jobs(&fine, (1, cpus), cost, log_line))
+        .map(|(_, d)| d)
+        .collect();
     let out_dir = root
         .join("reports")
         .join(if opts.quick { "stress-quick" } else { "stress" });
@@ -187,17 +198,20 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>
         .partition(|d| d.job.preset == Some("paper"));
     let err =
         |dir: &Path, e: &dyn std::fmt::Display| format!("cannot write {}: {e}", dir.display());
+    // The stabilised preset's report, README and all, into `dir`.
+    let write_stab = |dir: &Path| -> Result<StressReport, Box<dyn std::error::Error>> {
+        let (r, md) = write_report(dir, &stab_dir, &stab, &plan, opts, "stabilised", total)?;
+        let md = md.replacen(BOTH_MARK, STAB_NOTE, 1);
+        isph_io::write_atomic(&dir.join("README.md"), md.as_bytes())?;
+        Ok(r)
+    };
     let mut reports = Vec::new();
     match opts.scheme {
         SchemeChoice::Stabilised => {
             // Only the subfolder is replaced; the paper's report stays.
             std::fs::create_dir_all(&out_dir).map_err(|e| err(&out_dir, &e))?;
             isph_io::publish_dir(&stab_dir, |tmp| -> Result<(), Box<dyn std::error::Error>> {
-                let (r, md) =
-                    write_report(tmp, &stab_dir, &stab, &plan, opts, "stabilised", total)?;
-                let md = md.replacen(BOTH_MARK, STAB_NOTE, 1);
-                isph_io::write_atomic(&tmp.join("README.md"), md.as_bytes())?;
-                reports.push(r);
+                reports.push(write_stab(tmp)?);
                 Ok(())
             })
             .map_err(|e| err(&stab_dir, &e))?;
@@ -208,10 +222,7 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>
                 let sub = tmp.join("stabilised");
                 if opts.scheme == SchemeChoice::Both {
                     std::fs::create_dir_all(&sub)?;
-                    let (s, smd) =
-                        write_report(&sub, &stab_dir, &stab, &plan, opts, "stabilised", total)?;
-                    let smd = smd.replacen(BOTH_MARK, STAB_NOTE, 1);
-                    isph_io::write_atomic(&sub.join("README.md"), smd.as_bytes())?;
+                    let s = write_stab(&sub)?;
                     md = md.replacen(BOTH_MARK, &both_table(&p, &s, opts.quick), 1);
                     reports.push(p);
                     reports.push(s);

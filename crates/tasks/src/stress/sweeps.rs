@@ -16,7 +16,6 @@ pub(super) fn section_sweeps(
         None => false,
     };
     let dam_ref = dam.iter().find(|d| is_default(d));
-    let still_ref = still.iter().find(|d| is_default(d));
     let _ = writeln!(
         md,
         "One parameter at a time from the defaults (PPE tolerance 1e-6, beta = 0.98; the \
@@ -59,11 +58,7 @@ pub(super) fn section_sweeps(
             let p: Vec<(f64, f64)> = d.series("pressure_right_wall_y0.010_pa");
             let after: Vec<f64> = p.iter().filter(|q| q.0 >= 0.35).map(|q| q.1).collect();
             let noise = noise_rms(&after, 4);
-            let mean_p = if after.is_empty() {
-                f64::NAN
-            } else {
-                after.iter().sum::<f64>() / after.len() as f64
-            };
+            let mean_p = mean(&after);
             let dev = dam_ref.map_or(f64::NAN, |r| {
                 front_deviation(
                     &d.series("front_x_m"),
@@ -92,12 +87,7 @@ pub(super) fn section_sweeps(
                         .filter(|q| q.0 >= plan.hydro_settle)
                         .map(|q| (q.1 - pr) / pr * 100.0)
                         .collect();
-                    let m = if v.is_empty() {
-                        f64::NAN
-                    } else {
-                        v.iter().sum::<f64>() / v.len() as f64
-                    };
-                    Some((std_of(&v), m, o.summary.ppe_iterations.mean))
+                    Some((std_of(&v), mean(&v), o.summary.ppe_iterations.mean))
                 })
                 .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
             let it = d.ok().map_or(f64::NAN, |o| o.summary.ppe_iterations.mean);
@@ -140,6 +130,5 @@ pub(super) fn section_sweeps(
         )?;
         let _ = writeln!(md, "![{title}](figures/{file})\n");
     }
-    let _ = still_ref;
     Ok(())
 }
