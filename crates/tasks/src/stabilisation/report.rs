@@ -5,6 +5,7 @@ use super::*;
 
 use crate::plots::{line_panels, snapshot_grid, Line, Panel, SnapshotPanel};
 use crate::stress::{f, machine, still_water, utc_now, Done};
+use isph_harness::table::Table as MdTable;
 use isph_solver::ParticleKind;
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -385,22 +386,20 @@ pub(super) fn targets(
         md.push_str("No `stabilised` variant in the study file: no targets.\n");
         return (md, Vec::new());
     };
-    let _ = writeln!(
-        md,
-        "| target | bound | `{base}` | verdict | `{stab}` | verdict |\n|---|---|---|---|---|---|"
-    );
+    let (bq, sq) = (format!("`{base}`"), format!("`{stab}`"));
+    let mut table = MdTable::new(["target", "bound", &bq, "verdict", &sq, "verdict"]);
     let mut lines = Vec::new();
     let mut row = |what: String, bound: Bound, p: f64, s: f64, pv: String, sv: String| {
         let b = match bound {
             Bound::AtMost(x) => format!("<= {x}"),
             Bound::AtLeast(x) => format!(">= {x}"),
         };
-        let _ = writeln!(md, "| {what} | {b} | {} | {pv} | {} | {sv} |", g3(p), g3(s));
         lines.push(format!(
             "{what}: {base} {} ({pv}), {stab} {} ({sv})",
             g3(p),
             g3(s)
         ));
+        table.row([what, b, g3(p), pv, g3(s), sv]);
     };
     let find = |kind: CaseKind| -> Option<&(usize, f64, Table)> {
         // The finest spacing of the first case of that kind.
@@ -410,6 +409,7 @@ pub(super) fn targets(
             .filter(|t| t.0 == ci)
             .min_by(|a, b| a.1.total_cmp(&b.1))
     };
+    let verdicts = |p: f64, s: f64, b: Bound| (verdict(p, b), verdict(s, b));
     if let Some((ci, dr, t)) = find(CaseKind::StillWater) {
         let at = format!("still water, dr = {dr}, {} s", spec.cases[*ci].end(quick));
         for &(key, what, bound, abs) in STILL_WATER_TARGETS {
@@ -422,42 +422,28 @@ pub(super) fn targets(
                 }
             };
             let (p, s) = (g(base), g(stab));
-            row(
-                format!("{at}: {what}"),
-                bound,
-                p,
-                s,
-                verdict(p, bound),
-                verdict(s, bound),
-            );
+            let (pv, sv) = verdicts(p, s, bound);
+            row(format!("{at}: {what}"), bound, p, s, pv, sv);
         }
     }
     if let Some((ci, dr, t)) = find(CaseKind::DamBreak) {
         let c = &spec.cases[*ci];
         let at = format!("experiment 1, dr = {dr}");
+        let both = |key: &str| (t.value(base, key), t.value(stab, key));
         for &tt in &c.connected_at_s {
             let key = format!("outside_pct_t{tt}");
-            let (p, s) = (t.value(base, &key), t.value(stab, &key));
+            let (p, s) = both(&key);
             let b = Bound::AtMost(1.0);
             let name = t
                 .cols
                 .iter()
                 .find(|c| c.key == key)
                 .map_or(key.clone(), |c| c.head.clone());
-            row(
-                format!("{at}: {name}"),
-                b,
-                p,
-                s,
-                verdict(p, b),
-                verdict(s, b),
-            );
+            let (pv, sv) = verdicts(p, s, b);
+            row(format!("{at}: {name}"), b, p, s, pv, sv);
         }
         // Noise: at least 3x lower than the paper's.
-        let (p, s) = (
-            t.value(base, "pressure_noise_rho_g_h"),
-            t.value(stab, "pressure_noise_rho_g_h"),
-        );
+        let (p, s) = both("pressure_noise_rho_g_h");
         let b = Bound::AtLeast(3.0);
         row(
             format!("{at}: right-wall pressure noise (rho0 g H); the bound is on `{base}` noise / this noise"),
@@ -468,10 +454,7 @@ pub(super) fn targets(
             format!("ratio {}: {}", f(p / s, 2), verdict(p / s, b)),
         );
         // Cost per particle-step at most 1.3x the paper's.
-        let (p, s) = (
-            t.value(base, "us_per_particle_step"),
-            t.value(stab, "us_per_particle_step"),
-        );
+        let (p, s) = both("us_per_particle_step");
         let b = Bound::AtMost(1.3);
         row(
             format!("{at}: µs per particle-step (one thread, beside another run); the bound is on this / `{base}`"),
@@ -481,17 +464,20 @@ pub(super) fn targets(
             "the reference".into(),
             format!("ratio {}: {}", f(s / p, 2), verdict(s / p, b)),
         );
-        let (p, s) = (t.value(base, "wall_s"), t.value(stab, "wall_s"));
+        let (p, s) = both("wall_s");
         let b = Bound::AtMost(30.0);
+        let not_comparable =
+            "not comparable: one thread beside another run (the bench measures it)";
         row(
             format!("{at}: wall time to 1 s (s; here one thread beside another run, the bench measures it on the whole machine)"),
             b,
             p,
             s,
-            "not comparable: one thread beside another run (the bench measures it)".into(),
-            "not comparable: one thread beside another run (the bench measures it)".into(),
+            not_comparable.into(),
+            not_comparable.into(),
         );
     }
+    table.write_to(&mut md);
     (md, lines)
 }
 

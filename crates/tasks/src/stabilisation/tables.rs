@@ -67,6 +67,7 @@ pub(super) fn fmt_effect(c: &Col, v: f64, base: f64) -> String {
 }
 
 /// One table of a case at one spacing.
+#[derive(Default)]
 pub(super) struct Table {
     pub(super) cols: Vec<Col>,
     /// (variant, outcome, values)
@@ -241,10 +242,7 @@ pub(super) fn dam_table(
         t * (2.0 * s.fluid.gravity_m_s2 / s.column.width_m).sqrt()
     };
     let Some(first) = runs.first() else {
-        return Table {
-            cols: Vec::new(),
-            rows: Vec::new(),
-        };
+        return Table::default();
     };
     let snap_times = first
         .1

@@ -244,7 +244,7 @@ fn motion_rows(d: &Done, w: &StillWater, settle: f64, win: f64) -> Vec<MeasureRo
     let ke_max = ke.iter().map(|p| p.1).fold(0.0, f64::max);
     let level = d.series("gauge_x0.100_height_m");
     let level_drift = mean_in(&level, w.end - win, w.end) - mean_in(&level, settle, settle + win);
-    vec![
+    let mut rows = vec![
         (
             "largest spurious speed (whole run / after settling)",
             format!(
@@ -311,29 +311,16 @@ fn motion_rows(d: &Done, w: &StillWater, settle: f64, win: f64) -> Vec<MeasureRo
             "hydro_level_drift_m",
             level_drift,
         ),
-        (
-            "wall reflections / deepest penetration",
-            format!(
-                "{} / {} m",
-                o.summary.wall_reflections,
-                e3(o.summary.max_wall_penetration_m)
-            ),
-            "hydro_wall_reflections",
-            o.summary.wall_reflections as f64,
-        ),
-        (
-            "PPE steps unconverged",
-            format!("{} of {}", o.summary.ppe_unconverged_steps, o.summary.steps),
-            "hydro_ppe_unconverged",
-            o.summary.ppe_unconverged_steps as f64,
-        ),
-        (
-            "**bounded** (all bounds above met, no fault)",
-            yes(w.bounded).into(),
-            "hydro_bounded",
-            f64::from(w.bounded as u8),
-        ),
-    ]
+    ];
+    let keys = ["hydro_wall_reflections", "hydro_ppe_unconverged"];
+    rows.extend(wall_ppe_rows(o, "PPE steps unconverged", keys));
+    rows.push((
+        "**bounded** (all bounds above met, no fault)",
+        yes(w.bounded).into(),
+        "hydro_bounded",
+        f64::from(w.bounded as u8),
+    ));
+    rows
 }
 
 /// Bottom pressure error, spurious velocity and particle disorder in time.

@@ -56,7 +56,7 @@ pub(super) fn section_long(
         f(d.wall_s, 0),
         SETTLED_KE_TOL * 100.0
     );
-    let rows: Vec<MeasureRow> = vec![
+    let mut rows: Vec<MeasureRow> = vec![
         ("outcome", outcome(d), "", f64::NAN),
         (
             "kinetic energy at the end / E0",
@@ -107,29 +107,15 @@ pub(super) fn section_long(
             "long_particles_left",
             o.summary.particles_left_tank as f64,
         ),
-        (
-            "wall reflections / deepest penetration",
-            format!(
-                "{} / {} m",
-                o.summary.wall_reflections,
-                e3(o.summary.max_wall_penetration_m)
-            ),
-            "long_wall_reflections",
-            o.summary.wall_reflections as f64,
-        ),
-        (
-            "PPE unconverged steps",
-            format!("{} of {}", o.summary.ppe_unconverged_steps, o.summary.steps),
-            "long_ppe_unconverged",
-            o.summary.ppe_unconverged_steps as f64,
-        ),
-        (
-            "**close to hydrostatic**",
-            yes(settled).into(),
-            "long_settled",
-            f64::from(settled as u8),
-        ),
     ];
+    let keys = ["long_wall_reflections", "long_ppe_unconverged"];
+    rows.extend(wall_ppe_rows(o, "PPE unconverged steps", keys));
+    rows.push((
+        "**close to hydrostatic**",
+        yes(settled).into(),
+        "long_settled",
+        f64::from(settled as u8),
+    ));
     measure_table(md, csv, "long_run", "koshizuka_oka_1996", rows);
     long_run_figure(&e, e0, &tops, depth, end, s.tank.length_m, figs)?;
     let _ = writeln!(md, "\n![long run](figures/long_run.png)\n");

@@ -95,6 +95,34 @@ pub(super) fn measure_table(
     t.write_to(md);
 }
 
+/// The rows on wall reflections and unconverged PPE steps of a run (`ppe`
+/// the latter's name, `keys` their CSV keys).
+pub(super) fn wall_ppe_rows(
+    o: &RunOutput,
+    ppe: &'static str,
+    keys: [&'static str; 2],
+) -> [MeasureRow; 2] {
+    let s = &o.summary;
+    [
+        (
+            "wall reflections / deepest penetration",
+            format!(
+                "{} / {} m",
+                s.wall_reflections,
+                e3(s.max_wall_penetration_m)
+            ),
+            keys[0],
+            s.wall_reflections as f64,
+        ),
+        (
+            ppe,
+            format!("{} of {}", s.ppe_unconverged_steps, s.steps),
+            keys[1],
+            s.ppe_unconverged_steps as f64,
+        ),
+    ]
+}
+
 /// Where the "Both presets" table goes in the paper's README.
 pub(super) const BOTH_MARK: &str = "<!-- both presets -->\n";
 /// What the stabilised README says in its place.
