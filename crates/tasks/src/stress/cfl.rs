@@ -95,10 +95,11 @@ pub(super) fn section_cfl(
             "; every smaller CFL fails 1-3 itself (see the table)"
         },
     );
-    let _ = writeln!(
-        md,
-        "| CFL | outcome | steps | mean dt (ms) | wall (s) | removed particles | max energy growth (%) | max front deviation (dr) | PPE unconverged | finite | escape | energy | front | PPE | **stable** |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    let mut table = Table::new(
+        "CFL | outcome | steps | mean dt (ms) | wall (s) | removed particles | max energy growth (%) \
+         | max front deviation (dr) | PPE unconverged | finite | escape | energy | front | PPE \
+         | **stable**"
+            .split(" | "),
     );
     let mut rows = Vec::new();
     for d in runs {
@@ -118,21 +119,23 @@ pub(super) fn section_cfl(
         let escape_ok = !escapes(left, ref_left, fluid);
         let front_ok = front_dev <= FRONT_BAND_DR * dr;
         let ok = finite && escape_ok && energy_ok && front_ok && ppe_ok;
-        let _ = writeln!(
-            md,
-            "| {cfl} | {} | {steps} | {} | {} | {left} | {} | {} | {unconv} | {} | {} | {} | {} | {} | {} |",
+        table.row([
+            cfl.to_string(),
             outcome(d).replace('|', "/"),
+            steps.to_string(),
             f(mean_dt * 1e3, 3),
             f(d.wall_s, 0),
+            left.to_string(),
             f(growth * 100.0, 2),
             f(front_dev / dr, 2),
-            yes(finite),
-            yes(escape_ok),
-            yes(energy_ok),
-            yes(front_ok),
-            yes(ppe_ok),
-            if ok { "**yes**" } else { "**no**" },
-        );
+            unconv.to_string(),
+            yes(finite).into(),
+            yes(escape_ok).into(),
+            yes(energy_ok).into(),
+            yes(front_ok).into(),
+            yes(ppe_ok).into(),
+            (if ok { "**yes**" } else { "**no**" }).into(),
+        ]);
         let case = format!("cfl_{cfl}");
         csv.put("cfl", &case, "stable", f64::from(ok as u8));
         csv.put("cfl", &case, "steps", steps as f64);
@@ -154,6 +157,7 @@ pub(super) fn section_cfl(
             left,
         });
     }
+    table.write_to(md);
     let largest = largest_stable(md, csv, &rows, ref_cfl, dr);
     cfl_figure(md, runs, figs)?;
     let smallest = rows.iter().find(|r| r.ok).map(|r| r.cfl);

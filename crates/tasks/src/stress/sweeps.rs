@@ -48,9 +48,15 @@ pub(super) fn section_sweeps(
             v.sort_by(|a, b| a.0.total_cmp(&b.0));
             v
         };
-        let _ = writeln!(
-            md,
-            "### {title}\n\n| {title} | dam break: outcome | mean PPE iterations | wall (s) | right-wall pressure noise (Pa) | mean right-wall p after impact (Pa) | max front deviation (dr) | still water: bottom p noise (% of rho0 g H) | mean bottom p error (%) | PPE iterations |\n|---|---|---|---|---|---|---|---|---|---|"
+        let _ = writeln!(md, "### {title}\n");
+        let mut table = Table::new(
+            format!(
+                "{title} | dam break: outcome | mean PPE iterations | wall (s) \
+                 | right-wall pressure noise (Pa) | mean right-wall p after impact (Pa) \
+                 | max front deviation (dr) | still water: bottom p noise (% of rho0 g H) \
+                 | mean bottom p error (%) | PPE iterations"
+            )
+            .split(" | "),
         );
         let mut traces = Vec::new();
         for (n, (val, i)) in pick(dam).into_iter().enumerate() {
@@ -91,9 +97,8 @@ pub(super) fn section_sweeps(
                 })
                 .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
             let it = d.ok().map_or(f64::NAN, |o| o.summary.ppe_iterations.mean);
-            let _ = writeln!(
-                md,
-                "| {val} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            table.row([
+                val.to_string(),
                 outcome(d).replace('|', "/"),
                 f(it, 1),
                 f(d.wall_s, 0),
@@ -103,7 +108,7 @@ pub(super) fn section_sweeps(
                 f(sn, 3),
                 f(se, 2),
                 f(sit, 1),
-            );
+            ]);
             let case = format!("{key}={val}");
             csv.put("sweep", &case, "dam_pressure_noise_pa", noise);
             csv.put("sweep", &case, "dam_front_deviation_m", dev);
@@ -112,6 +117,7 @@ pub(super) fn section_sweeps(
             csv.put("sweep", &case, "still_pressure_error_pct", se);
             traces.push(Line::new(format!("{val}"), p, n));
         }
+        table.write_to(md);
         let _ = writeln!(md);
         let file = format!(
             "sweep_{}.png",

@@ -819,3 +819,21 @@ fn stress_toml_errors_name_the_file_the_field_and_what_is_allowed() {
     );
     assert!(e.contains("full = .., quick = .."), "{e}");
 }
+
+#[test]
+fn a_measure_table_writes_every_row_and_only_keyed_values_to_the_csv() {
+    let (mut md, mut csv) = (String::new(), Csv::default());
+    let rows: Vec<MeasureRow> = vec![
+        ("outcome", "ran".into(), "", f64::NAN),
+        ("drift", "0.50 points".into(), "drift_pct", 0.5),
+    ];
+    measure_table(&mut md, &mut csv, "still_water", "tank", rows);
+    assert_eq!(
+        md,
+        "| measure | value |\n|---|---|\n| outcome | ran |\n| drift | 0.50 points |\n"
+    );
+    assert_eq!(
+        csv.text(),
+        "section,case,metric,value\nstill_water,tank,drift_pct,0.5\n"
+    );
+}
