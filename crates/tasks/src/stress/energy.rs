@@ -83,23 +83,18 @@ pub(super) fn section_energy(
     let panel = |d: &Done, title: &str| {
         let e = energy(d);
         let e0 = e.first().map_or(1.0, |p| p.1 + p.2 + p.3);
+        // An energy over time, over E0.
+        let rel =
+            |g: fn(&(f64, f64, f64, f64)) -> f64| e.iter().map(|p| (p.0, g(p) / e0)).collect();
         Panel {
             title: title.into(),
             x_desc: "t (s)".into(),
             y_desc: "energy / E0".into(),
             lines: vec![
-                Line::new("kinetic", e.iter().map(|p| (p.0, p.1 / e0)).collect(), 0),
-                Line::new("potential", e.iter().map(|p| (p.0, p.2 / e0)).collect(), 1),
-                Line::new(
-                    "removed water",
-                    e.iter().map(|p| (p.0, p.3 / e0)).collect(),
-                    3,
-                ),
-                Line::new(
-                    "total",
-                    e.iter().map(|p| (p.0, (p.1 + p.2 + p.3) / e0)).collect(),
-                    2,
-                ),
+                Line::new("kinetic", rel(|p| p.1), 0),
+                Line::new("potential", rel(|p| p.2), 1),
+                Line::new("removed water", rel(|p| p.3), 3),
+                Line::new("total", rel(|p| p.1 + p.2 + p.3), 2),
             ],
             y_range: Some((0.0, 1.1)),
             ..Panel::fitted()

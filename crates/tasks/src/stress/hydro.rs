@@ -329,7 +329,8 @@ fn still_water_figure(
     err: &[(f64, f64)],
     figs: &Path,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let st = &d.stats;
+    // A snapshot statistic over time.
+    let over_t = |g: fn(&SnapStats) -> f64| d.stats.iter().map(|s| (s.t_s, g(s))).collect();
     let p1 = Panel {
         title: "bottom pressure error".into(),
         x_desc: "t (s)".into(),
@@ -342,16 +343,8 @@ fn still_water_figure(
         x_desc: "t (s)".into(),
         y_desc: "speed (m/s)".into(),
         lines: vec![
-            Line::new(
-                "max |u|",
-                st.iter().map(|s| (s.t_s, s.max_speed)).collect(),
-                1,
-            ),
-            Line::new(
-                "RMS |u|",
-                st.iter().map(|s| (s.t_s, s.rms_speed)).collect(),
-                2,
-            ),
+            Line::new("max |u|", over_t(|s| s.max_speed), 1),
+            Line::new("RMS |u|", over_t(|s| s.rms_speed), 2),
         ],
         ..Panel::fitted()
     };
@@ -360,9 +353,9 @@ fn still_water_figure(
         x_desc: "t (s)".into(),
         y_desc: "nearest neighbour / dr".into(),
         lines: vec![
-            Line::new("mean", st.iter().map(|s| (s.t_s, s.nn_mean)).collect(), 0),
-            Line::new("std", st.iter().map(|s| (s.t_s, s.nn_std)).collect(), 3),
-            Line::new("min", st.iter().map(|s| (s.t_s, s.nn_min)).collect(), 4),
+            Line::new("mean", over_t(|s| s.nn_mean), 0),
+            Line::new("std", over_t(|s| s.nn_std), 3),
+            Line::new("min", over_t(|s| s.nn_min), 4),
         ],
         y_range: Some((0.0, 1.3)),
         ..Panel::fitted()
