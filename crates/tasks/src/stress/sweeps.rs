@@ -16,7 +16,6 @@ pub(super) fn section_sweeps(
         None => false,
     };
     let dam_ref = dam.iter().find(|d| is_default(d));
-    let still_ref = still.iter().find(|d| is_default(d));
     let _ = writeln!(
         md,
         "One parameter at a time from the defaults (PPE tolerance 1e-6, beta = 0.98; the \
@@ -49,9 +48,15 @@ pub(super) fn section_sweeps(
             v.sort_by(|a, b| a.0.total_cmp(&b.0));
             v
         };
-        let _ = writeln!(
-            md,
-            "### {title}\n\n| {title} | dam break: outcome | mean PPE iterations | wall (s) | right-wall pressure noise (Pa) | mean right-wall p after impact (Pa) | max front deviation (dr) | still water: bottom p noise (% of rho0 g H) | mean bottom p error (%) | PPE iterations |\n|---|---|---|---|---|---|---|---|---|---|"
+        let _ = writeln!(md, "### {title}\n");
+        let mut table = Table::new(
+            format!(
+                "{title} | dam break: outcome | mean PPE iterations | wall (s) \
+                 | right-wall pressure noise (Pa) | mean right-wall p after impact (Pa) \
+                 | max front deviation (dr) | still water: bottom p noise (% of rho0 g H) \
+                 | mean bottom p error (%) | PPE iterations"
+            )
+            .split(" | "),
         );
         let mut traces = Vec::new();
         for (n, (val, i)) in pick(dam).into_iter().enumerate() {
@@ -59,11 +64,7 @@ pub(super) fn section_sweeps(
             let p: Vec<(f64, f64)> = d.series("pressure_right_wall_y0.010_pa");
             let after: Vec<f64> = p.iter().filter(|q| q.0 >= 0.35).map(|q| q.1).collect();
             let noise = noise_rms(&after, 4);
-            let mean_p = if after.is_empty() {
-                f64::NAN
-            } else {
-                after.iter().sum::<f64>() / after.len() as f64
-            };
+            let mean_p = mean(&after);
             let dev = dam_ref.map_or(f64::NAN, |r| {
                 front_deviation(
                     &d.series("front_x_m"),
@@ -92,18 +93,12 @@ pub(super) fn section_sweeps(
                         .filter(|q| q.0 >= plan.hydro_settle)
                         .map(|q| (q.1 - pr) / pr * 100.0)
                         .collect();
-                    let m = if v.is_empty() {
-                        f64::NAN
-                    } else {
-                        v.iter().sum::<f64>() / v.len() as f64
-                    };
-                    Some((std_of(&v), m, o.summary.ppe_iterations.mean))
+                    Some((std_of(&v), mean(&v), o.summary.ppe_iterations.mean))
                 })
                 .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
             let it = d.ok().map_or(f64::NAN, |o| o.summary.ppe_iterations.mean);
-            let _ = writeln!(
-                md,
-                "| {val} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            table.row([
+                val.to_string(),
                 outcome(d).replace('|', "/"),
                 f(it, 1),
                 f(d.wall_s, 0),
@@ -113,7 +108,7 @@ pub(super) fn section_sweeps(
                 f(sn, 3),
                 f(se, 2),
                 f(sit, 1),
-            );
+            ]);
             let case = format!("{key}={val}");
             csv.put("sweep", &case, "dam_pressure_noise_pa", noise);
             csv.put("sweep", &case, "dam_front_deviation_m", dev);
@@ -122,6 +117,7 @@ pub(super) fn section_sweeps(
             csv.put("sweep", &case, "still_pressure_error_pct", se);
             traces.push(Line::new(format!("{val}"), p, n));
         }
+        table.write_to(md);
         let _ = writeln!(md);
         let file = format!(
             "sweep_{}.png",
@@ -140,6 +136,5 @@ pub(super) fn section_sweeps(
         )?;
         let _ = writeln!(md, "![{title}](figures/{file})\n");
     }
-    let _ = still_ref;
     Ok(())
 }
