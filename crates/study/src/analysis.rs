@@ -42,6 +42,17 @@ pub struct ResultRow {
     pub pressure: Option<(PressureMeasures, PressureMeasures)>,
 }
 
+impl ResultRow {
+    /// The error `metric`: `mre_pct` for "mre_pct", else `nrmse_pct`.
+    pub fn metric(&self, metric: &str) -> f64 {
+        if metric == "mre_pct" {
+            self.mre_pct
+        } else {
+            self.nrmse_pct
+        }
+    }
+}
+
 /// The model series of one probe in a reference's units.
 pub fn model_in_reference_units(
     data: &CaseData,
@@ -277,16 +288,7 @@ pub fn error_convergences(rows: &[ResultRow]) -> Vec<ErrorConvergence> {
         for metric in ["mre_pct", "nrmse_pct"] {
             let pts: Vec<(f64, f64)> = rs
                 .iter()
-                .map(|x| {
-                    (
-                        x.spacing_m,
-                        if metric == "mre_pct" {
-                            x.mre_pct
-                        } else {
-                            x.nrmse_pct
-                        },
-                    )
-                })
+                .map(|x| (x.spacing_m, x.metric(metric)))
                 .filter(|(_, y)| y.is_finite())
                 .collect();
             if pts.len() >= 2 {

@@ -171,7 +171,12 @@ pub fn holder(cases_root: &Path, id: &str) -> Option<ClaimInfo> {
     if stale_reason(info.as_ref(), age_s(&meta)).is_some() {
         return None;
     }
-    Some(info.unwrap_or_else(|| ClaimInfo {
+    Some(info.unwrap_or_else(|| being_written(id)))
+}
+
+/// What is known of a claim whose file is still being written.
+fn being_written(id: &str) -> ClaimInfo {
+    ClaimInfo {
         case: id.to_string(),
         task: "a run still writing its claim".into(),
         host: "?".into(),
@@ -179,7 +184,7 @@ pub fn holder(cases_root: &Path, id: &str) -> Option<ClaimInfo> {
         boot_id: String::new(),
         pid_start: 0,
         claimed_unix_s: now_s(),
-    }))
+    }
 }
 
 /// Remove the stale claims under `cases_root` (a run killed between
@@ -222,24 +227,6 @@ pub fn remove_stale(cases_root: &Path) {
 pub fn read(cases_root: &Path, id: &str) -> Option<ClaimInfo> {
     let text = std::fs::read_to_string(claim_path(cases_root, id)).ok()?;
     serde_json::from_str(&text).ok()
-}
-
-/// The claim files present (held or stale), by case id.
-pub fn claims_present(cases_root: &Path) -> Vec<(String, Option<ClaimInfo>)> {
-    let mut v = Vec::new();
-    if let Ok(rd) = std::fs::read_dir(cases_root) {
-        for e in rd.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if let Some(id) = name.strip_suffix(".claim") {
-                let info = std::fs::read_to_string(e.path())
-                    .ok()
-                    .and_then(|t| serde_json::from_str(&t).ok());
-                v.push((id.to_string(), info));
-            }
-        }
-    }
-    v.sort_by(|a, b| a.0.cmp(&b.0));
-    v
 }
 
 /// Every claim this process holds (claim file -> its text), for the SIGTERM
@@ -399,15 +386,7 @@ pub fn acquire(cases_root: &Path, id: &str, beats: &Heartbeat) -> io::Result<Acq
                 };
                 let info: Option<ClaimInfo> = serde_json::from_str(&text).ok();
                 if stale_reason(info.as_ref(), age_s(&meta)).is_none() {
-                    return Ok(Acquired::HeldBy(info.unwrap_or_else(|| ClaimInfo {
-                        case: id.to_string(),
-                        task: "a run still writing its claim".into(),
-                        host: "?".into(),
-                        pid: 0,
-                        boot_id: String::new(),
-                        pid_start: 0,
-                        claimed_unix_s: now_s(),
-                    })));
+                    return Ok(Acquired::HeldBy(info.unwrap_or_else(|| being_written(id))));
                 }
                 // Stale: move it aside under a name only this process uses.
                 let aside = cases_root.join(format!(

@@ -268,15 +268,16 @@ pub fn run_study_with(
             out_dir.display()
         ))));
     }
+    let outcome = |report, rows, results| StudyOutcome {
+        out_dir: out_dir.clone(),
+        report,
+        rows,
+        cases: results,
+        planned: cases.len(),
+        wall_s: start.elapsed().as_secs_f64(),
+    };
     if !opts.write_report {
-        return Ok(StudyOutcome {
-            out_dir,
-            report: None,
-            rows: Vec::new(),
-            cases: results,
-            planned: cases.len(),
-            wall_s: start.elapsed().as_secs_f64(),
-        });
+        return Ok(outcome(None, Vec::new(), results));
     }
     let failures: BTreeMap<String, String> = results
         .iter()
@@ -312,14 +313,7 @@ pub fn run_study_with(
             },
             &out_dir,
         )?;
-        return Ok(StudyOutcome {
-            out_dir,
-            report: Some(report),
-            rows: Vec::new(),
-            cases: results,
-            planned: cases.len(),
-            wall_s: start.elapsed().as_secs_f64(),
-        });
+        return Ok(outcome(Some(report), Vec::new(), results));
     }
     let rows = analysis::result_rows(&study, &cases, &data, &failures);
     let mut df = results::results_frame(&rows)?;
@@ -338,14 +332,7 @@ pub fn run_study_with(
         jobs: opts.jobs,
     };
     let report = report::write_report(&ctx, &out_dir)?;
-    Ok(StudyOutcome {
-        out_dir,
-        report: Some(report),
-        rows,
-        cases: results,
-        planned: cases.len(),
-        wall_s: start.elapsed().as_secs_f64(),
-    })
+    Ok(outcome(Some(report), rows, results))
 }
 
 /// `cargo xtask nightly`: the full study, then the thresholds. Ok(true) when

@@ -152,61 +152,45 @@ fn env_err(path: &Path, what: &str, e: impl std::fmt::Display) -> crate::Environ
 /// The common head of both scripts: which binary, which source, and the
 /// checks that refuse another.
 fn checks(study: &str, plan: &SlurmPlan, root: &Path, resubmit: &str) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "set -euo pipefail\n");
-    let _ = writeln!(
-        s,
-        "# ---- site set-up: load what your site needs here (the binary needs only the C"
-    );
-    let _ = writeln!(
-        s,
-        "# library of the machine it was built on; no cargo, no Rust), e.g."
-    );
-    let _ = writeln!(s, "# module load gcc");
-    let _ = writeln!(s);
-    let _ = writeln!(
-        s,
-        "# ---- generated: what runs (regenerate with the command below rather than edit)"
-    );
-    let _ = writeln!(
-        s,
-        "ROOT={}   # the checkout: studies/, reference_data/, reports/",
-        sh(root)
-    );
-    let _ = writeln!(s, "BIN={}", sh(&plan.binary));
-    let _ = writeln!(s, "BIN_SHA256={}", plan.binary_sha256);
-    let _ = writeln!(
-        s,
-        "SOURCE_HASH={}   # isph_solver::source hash the binary was built from",
-        plan.source_hash
-    );
-    let _ = writeln!(s, "STUDY={study}");
-    let _ = writeln!(s, "RESUBMIT={}", sh(Path::new(resubmit)));
-    let _ = writeln!(s);
-    let _ = writeln!(
-        s,
-        "# Refuse to run another binary, or one built from another solver source (exit 3,"
-    );
-    let _ = writeln!(s, "# an environment failure: nothing was run).");
-    let _ = writeln!(s, "if [ ! -x \"$BIN\" ]; then");
-    let _ = writeln!(s, "    echo \"error: $BIN: the study binary is missing; resubmit with: $RESUBMIT\" >&2; exit 3");
-    let _ = writeln!(s, "fi");
-    let _ = writeln!(s, "got=$(sha256sum \"$BIN\" | cut -d' ' -f1)");
-    let _ = writeln!(s, "if [ \"$got\" != \"$BIN_SHA256\" ]; then");
-    let _ = writeln!(s, "    echo \"error: $BIN: sha256 $got, but this script was written for $BIN_SHA256; resubmit with: $RESUBMIT\" >&2; exit 3");
-    let _ = writeln!(s, "fi");
-    let _ = writeln!(s, "got=$(\"$BIN\" source-hash)");
-    let _ = writeln!(s, "if [ \"$got\" != \"$SOURCE_HASH\" ]; then");
-    let _ = writeln!(s, "    echo \"error: $BIN was built from solver source $got, not $SOURCE_HASH; resubmit with: $RESUBMIT\" >&2; exit 3");
-    let _ = writeln!(s, "fi");
-    let _ = writeln!(
-        s,
-        "# xtask finds the checkout through CARGO_MANIFEST_DIR (<checkout>/xtask), which"
-    );
-    let _ = writeln!(s, "# cargo sets; no cargo runs here, so set it.");
-    let _ = writeln!(s, "export CARGO_MANIFEST_DIR=\"$ROOT/xtask\"");
-    let _ = writeln!(s, "cd \"$ROOT\"");
-    s
+    format!(
+        r#"set -euo pipefail
+
+# ---- site set-up: load what your site needs here (the binary needs only the C
+# library of the machine it was built on; no cargo, no Rust), e.g.
+# module load gcc
+
+# ---- generated: what runs (regenerate with the command below rather than edit)
+ROOT={root}   # the checkout: studies/, reference_data/, reports/
+BIN={bin}
+BIN_SHA256={sha}
+SOURCE_HASH={source}   # isph_solver::source hash the binary was built from
+STUDY={study}
+RESUBMIT={resubmit}
+
+# Refuse to run another binary, or one built from another solver source (exit 3,
+# an environment failure: nothing was run).
+if [ ! -x "$BIN" ]; then
+    echo "error: $BIN: the study binary is missing; resubmit with: $RESUBMIT" >&2; exit 3
+fi
+got=$(sha256sum "$BIN" | cut -d' ' -f1)
+if [ "$got" != "$BIN_SHA256" ]; then
+    echo "error: $BIN: sha256 $got, but this script was written for $BIN_SHA256; resubmit with: $RESUBMIT" >&2; exit 3
+fi
+got=$("$BIN" source-hash)
+if [ "$got" != "$SOURCE_HASH" ]; then
+    echo "error: $BIN was built from solver source $got, not $SOURCE_HASH; resubmit with: $RESUBMIT" >&2; exit 3
+fi
+# xtask finds the checkout through CARGO_MANIFEST_DIR (<checkout>/xtask), which
+# cargo sets; no cargo runs here, so set it.
+export CARGO_MANIFEST_DIR="$ROOT/xtask"
+cd "$ROOT"
+"#,
+        root = sh(root),
+        bin = sh(&plan.binary),
+        sha = plan.binary_sha256,
+        source = plan.source_hash,
+        resubmit = sh(Path::new(resubmit)),
+    )
 }
 
 /// Write `reports/<study>/slurm/` (binary copy, array.sh, report.sh, logs/).
@@ -274,15 +258,9 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
         .as_ref()
         .map(|p| format!("#SBATCH --partition={p}\n"))
         .unwrap_or_default();
-    let site =
-        "# Site-specific lines: uncomment and adapt (a second '#' disables an #SBATCH line).\n\
-                ##SBATCH --account=<your project account>\n\
-                ##SBATCH --qos=<qos>\n\
-                ##SBATCH --mem-per-cpu=2G\n";
-
     let scripts = Scripts {
         study_name: &study.name,
-        is_quick: so.quick,
+        quick_title: if so.quick { " (quick)" } else { "" },
         quick,
         n_cases: cases.len(),
         array_size,
@@ -293,7 +271,6 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
         out_dir: &out_dir,
         tag: &tag,
         partition: &partition,
-        site,
         root: &so.root,
         opts,
     };
@@ -311,11 +288,20 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
     Ok(plan)
 }
 
+/// Site-specific lines of both scripts, commented out.
+const SITE: &str =
+    "# Site-specific lines: uncomment and adapt (a second '#' disables an #SBATCH line).
+##SBATCH --account=<your project account>
+##SBATCH --qos=<qos>
+##SBATCH --mem-per-cpu=2G
+";
+
 /// What the two job scripts say.
 #[derive(Clone, Copy)]
 struct Scripts<'a> {
     study_name: &'a str,
-    is_quick: bool,
+    /// " (quick)" or "".
+    quick_title: &'a str,
     /// " --quick" or "".
     quick: &'a str,
     n_cases: usize,
@@ -328,160 +314,83 @@ struct Scripts<'a> {
     out_dir: &'a Path,
     tag: &'a str,
     partition: &'a str,
-    site: &'a str,
     root: &'a Path,
     opts: &'a SlurmOptions,
 }
 
 /// array.sh: one shard of cases per array task.
 fn array_sh(x: Scripts) -> String {
-    let Scripts {
-        study_name,
-        is_quick,
-        quick,
-        n_cases,
-        array_size,
-        resubmit,
-        plan,
-        cases_root,
-        logs,
-        tag,
-        partition,
-        site,
-        root,
-        opts,
-        ..
-    } = x;
-    let mut a = String::new();
-    let _ = writeln!(a, "#!/bin/bash");
-    let _ = writeln!(
-        a,
-        "# Study `{}`{}: {} cases in {} array tasks, one shard each (task K runs every",
-        study_name,
-        if is_quick { " (quick)" } else { "" },
-        n_cases,
-        array_size
-    );
-    let _ = writeln!(
-        a,
-        "# {array_size}-th case from the K-th, in plan order). Written by `{resubmit}`,"
-    );
-    let _ = writeln!(
-        a,
-        "# which submits it with `sbatch --parsable {}`.",
-        plan.array_script.display()
-    );
-    let _ = writeln!(a, "#");
-    let _ = writeln!(
-        a,
-        "# Each task runs the study binary named below (no cargo on the compute nodes)."
-    );
-    let _ = writeln!(
-        a,
-        "# Case folders in {}/ are the unit of work:",
-        cases_root.display()
-    );
-    let _ = writeln!(
-        a,
-        "# a case is claimed (<id>.claim) before it runs, written as <id>.partial and"
-    );
-    let _ = writeln!(
-        a,
-        "# renamed when complete; finished cases are skipped, so resubmitting this array"
-    );
-    let _ = writeln!(
-        a,
-        "# after a failure (time limit, node crash, full disk) computes only what is missing."
-    );
-    let _ = writeln!(
-        a,
-        "# A task killed at its time limit loses the case it was running, nothing else."
-    );
-    let _ = writeln!(
-        a,
-        "# Exit codes: 0 done, 2 bad input, 3 environment failure (disk full, quota,"
-    );
-    let _ = writeln!(a, "# wrong binary).");
-    let _ = writeln!(a, "#SBATCH --job-name=isph-{tag}");
-    let _ = writeln!(a, "#SBATCH --array=1-{array_size}");
-    let _ = writeln!(a, "#SBATCH --ntasks=1");
-    let _ = writeln!(a, "#SBATCH --cpus-per-task={}", opts.cpus_per_task);
-    let _ = writeln!(a, "#SBATCH --time={}", opts.time);
-    let _ = write!(a, "{partition}");
-    let _ = writeln!(a, "#SBATCH --output={}/task-%A_%a.out", logs.display());
-    let _ = write!(a, "{site}");
-    let _ = writeln!(a);
-    a.push_str(&checks(study_name, plan, root, resubmit));
-    let _ = writeln!(a);
-    let _ = writeln!(a, "echo \"isph study $STUDY: array task ${{SLURM_ARRAY_TASK_ID}} of ${{SLURM_ARRAY_TASK_COUNT}}, job ${{SLURM_JOB_ID}}, on $(hostname), $(date -u '+%F %T') UTC\"");
-    let _ = writeln!(
-        a,
-        "# --shard slurm: this task's shard is SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT."
-    );
-    let _ = writeln!(
-        a,
-        "# --no-report: the report job writes the report once every task has ended."
-    );
-    let _ = writeln!(a, "exec \"$BIN\" study \"$STUDY\"{quick} --shard slurm --jobs 1 --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --no-report");
-    a
+    format!(
+        r#"#!/bin/bash
+# Study `{study}`{quick_title}: {n_cases} cases in {array_size} array tasks, one shard each (task K runs every
+# {array_size}-th case from the K-th, in plan order). Written by `{resubmit}`,
+# which submits it with `sbatch --parsable {script}`.
+#
+# Each task runs the study binary named below (no cargo on the compute nodes).
+# Case folders in {cases_root}/ are the unit of work:
+# a case is claimed (<id>.claim) before it runs, written as <id>.partial and
+# renamed when complete; finished cases are skipped, so resubmitting this array
+# after a failure (time limit, node crash, full disk) computes only what is missing.
+# A task killed at its time limit loses the case it was running, nothing else.
+# Exit codes: 0 done, 2 bad input, 3 environment failure (disk full, quota,
+# wrong binary).
+#SBATCH --job-name=isph-{tag}
+#SBATCH --array=1-{array_size}
+#SBATCH --ntasks=1
+#SBATCH --cpus-per-task={cpus}
+#SBATCH --time={time}
+{partition}#SBATCH --output={logs}/task-%A_%a.out
+{SITE}
+{checks}
+echo "isph study $STUDY: array task ${{SLURM_ARRAY_TASK_ID}} of ${{SLURM_ARRAY_TASK_COUNT}}, job ${{SLURM_JOB_ID}}, on $(hostname), $(date -u '+%F %T') UTC"
+# --shard slurm: this task's shard is SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT.
+# --no-report: the report job writes the report once every task has ended.
+exec "$BIN" study "$STUDY"{quick} --shard slurm --jobs 1 --threads "${{SLURM_CPUS_PER_TASK:-1}}" --no-report
+"#,
+        study = x.study_name,
+        quick_title = x.quick_title,
+        n_cases = x.n_cases,
+        array_size = x.array_size,
+        resubmit = x.resubmit,
+        script = x.plan.array_script.display(),
+        cases_root = x.cases_root.display(),
+        tag = x.tag,
+        cpus = x.opts.cpus_per_task,
+        time = x.opts.time,
+        partition = x.partition,
+        logs = x.logs.display(),
+        checks = checks(x.study_name, x.plan, x.root, x.resubmit),
+        quick = x.quick,
+    )
 }
 
 /// report.sh: the report once every array task has ended.
 fn report_sh(x: Scripts) -> String {
-    let Scripts {
-        study_name,
-        is_quick,
-        quick,
-        resubmit,
-        plan,
-        logs,
-        out_dir,
-        tag,
-        partition,
-        site,
-        root,
-        ..
-    } = x;
-    let mut r = String::new();
-    let _ = writeln!(r, "#!/bin/bash");
-    let _ = writeln!(
-        r,
-        "# The report of study `{}`{}, once every task of its array has ended",
-        study_name,
-        if is_quick { " (quick)" } else { "" }
-    );
-    let _ = writeln!(
-        r,
-        "# (submitted with --dependency=afterany:<array job>, so it runs after failed or"
-    );
-    let _ = writeln!(
-        r,
-        "# timed-out tasks too): results.csv/.parquet, figures and README.md in"
-    );
-    let _ = writeln!(
-        r,
-        "# {}/, from the case folders present. Cases no task finished are",
-        out_dir.display()
-    );
-    let _ = writeln!(
-        r,
-        "# listed under \"Cases not finished\"; no case is run here."
-    );
-    let _ = writeln!(r, "#SBATCH --job-name=isph-{tag}-report");
-    let _ = writeln!(r, "#SBATCH --ntasks=1");
-    let _ = writeln!(r, "#SBATCH --cpus-per-task=1");
-    let _ = writeln!(r, "#SBATCH --time=00:30:00");
-    let _ = write!(r, "{partition}");
-    let _ = writeln!(r, "#SBATCH --output={}/report-%j.out", logs.display());
-    let _ = write!(r, "{site}");
-    let _ = writeln!(r);
-    r.push_str(&checks(study_name, plan, root, resubmit));
-    let _ = writeln!(r);
-    let _ = writeln!(
-        r,
-        "exec \"$BIN\" study \"$STUDY\"{quick} --report-only --jobs 1"
-    );
-    r
+    format!(
+        r#"#!/bin/bash
+# The report of study `{study}`{quick_title}, once every task of its array has ended
+# (submitted with --dependency=afterany:<array job>, so it runs after failed or
+# timed-out tasks too): results.csv/.parquet, figures and README.md in
+# {out_dir}/, from the case folders present. Cases no task finished are
+# listed under "Cases not finished"; no case is run here.
+#SBATCH --job-name=isph-{tag}-report
+#SBATCH --ntasks=1
+#SBATCH --cpus-per-task=1
+#SBATCH --time=00:30:00
+{partition}#SBATCH --output={logs}/report-%j.out
+{SITE}
+{checks}
+exec "$BIN" study "$STUDY"{quick} --report-only --jobs 1
+"#,
+        study = x.study_name,
+        quick_title = x.quick_title,
+        out_dir = x.out_dir.display(),
+        tag = x.tag,
+        partition = x.partition,
+        logs = x.logs.display(),
+        checks = checks(x.study_name, x.plan, x.root, x.resubmit),
+        quick = x.quick,
+    )
 }
 
 fn sbatch(args: &[&str], root: &Path) -> Result<String, crate::EnvironmentError> {
@@ -549,56 +458,41 @@ pub fn submit(plan: &SlurmPlan, root: &Path) -> Result<Submitted, Box<dyn std::e
 /// How to follow a submission (or what a dry run would submit).
 pub fn follow_text(plan: &SlurmPlan, sub: Option<&Submitted>, root: &Path) -> String {
     let rel = |p: &Path| p.strip_prefix(root).unwrap_or(p).display().to_string();
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{} cases planned, {} complete already (skipped by the tasks); {} array tasks",
-        plan.planned, plan.complete, plan.array_size
-    );
-    let _ = writeln!(
-        s,
-        "scripts: {}  {}",
-        rel(&plan.array_script),
-        rel(&plan.report_script)
-    );
-    let _ = writeln!(
-        s,
-        "binary:  {} (sha256 {}, solver source {})",
+    let (array, report) = (rel(&plan.array_script), rel(&plan.report_script));
+    let mut s = format!(
+        "{} cases planned, {} complete already (skipped by the tasks); {} array tasks
+scripts: {array}  {report}
+binary:  {} (sha256 {}, solver source {})
+",
+        plan.planned,
+        plan.complete,
+        plan.array_size,
         rel(&plan.binary),
         &plan.binary_sha256[..16],
         plan.source_hash
     );
     match sub {
         Some(j) => {
-            let _ = writeln!(
+            let (a, r, logs) = (&j.array_job, &j.report_job, rel(&plan.logs));
+            let readme = rel(&plan.dir.parent().unwrap_or(&plan.dir).join("README.md"));
+            let _ = write!(
                 s,
-                "submitted: array job {} ({} tasks), report job {} (runs after the array: afterany)",
-                j.array_job, plan.array_size, j.report_job
+                "submitted: array job {a} ({} tasks), report job {r} (runs after the array: afterany)
+follow:  squeue -j {a},{r}
+logs:    {logs}/task-{a}_<K>.out, {logs}/report-{r}.out
+report:  {readme} once job {r} has ended
+cancel:  scancel {a} {r}
+",
+                plan.array_size
             );
-            let _ = writeln!(s, "follow:  squeue -j {},{}", j.array_job, j.report_job);
-            let _ = writeln!(
-                s,
-                "logs:    {}/task-{}_<K>.out, {}/report-{}.out",
-                rel(&plan.logs),
-                j.array_job,
-                rel(&plan.logs),
-                j.report_job
-            );
-            let _ = writeln!(
-                s,
-                "report:  {} once job {} has ended",
-                rel(&plan.dir.parent().unwrap_or(&plan.dir).join("README.md")),
-                j.report_job
-            );
-            let _ = writeln!(s, "cancel:  scancel {} {}", j.array_job, j.report_job);
         }
         None => {
-            let _ = writeln!(s, "dry run: nothing submitted; to submit by hand:");
-            let _ = writeln!(s, "  id=$(sbatch --parsable {})", rel(&plan.array_script));
-            let _ = writeln!(
+            let _ = write!(
                 s,
-                "  sbatch --dependency=afterany:$id {}",
-                rel(&plan.report_script)
+                "dry run: nothing submitted; to submit by hand:
+  id=$(sbatch --parsable {array})
+  sbatch --dependency=afterany:$id {report}
+"
             );
         }
     }
@@ -657,6 +551,49 @@ mod tests {
         assert!(check_name("partition", "cpu_long").is_ok());
         assert!(check_name("partition", "a b").is_err());
         assert!(check_name("partition", "x\n#SBATCH --y").is_err());
+    }
+
+    #[test]
+    fn how_to_follow_a_submission() {
+        let root = Path::new("/r");
+        let dir = root.join("reports/s/slurm");
+        let plan = SlurmPlan {
+            array_script: dir.join("array.sh"),
+            report_script: dir.join("report.sh"),
+            binary: dir.join("bin/xtask-0123"),
+            binary_sha256: "0123456789abcdef0123".into(),
+            source_hash: "feed".into(),
+            array_size: 4,
+            planned: 6,
+            complete: 2,
+            logs: dir.join("logs"),
+            dir,
+        };
+        let head = "6 cases planned, 2 complete already (skipped by the tasks); 4 array tasks\n\
+                    scripts: reports/s/slurm/array.sh  reports/s/slurm/report.sh\n\
+                    binary:  reports/s/slurm/bin/xtask-0123 (sha256 0123456789abcdef, solver source feed)\n";
+        assert_eq!(
+            follow_text(&plan, None, root),
+            format!(
+                "{head}dry run: nothing submitted; to submit by hand:\n  \
+                 id=$(sbatch --parsable reports/s/slurm/array.sh)\n  \
+                 sbatch --dependency=afterany:$id reports/s/slurm/report.sh\n"
+            )
+        );
+        let sub = Submitted {
+            array_job: "11".into(),
+            report_job: "12".into(),
+        };
+        assert_eq!(
+            follow_text(&plan, Some(&sub), root),
+            format!(
+                "{head}submitted: array job 11 (4 tasks), report job 12 (runs after the array: afterany)\n\
+                 follow:  squeue -j 11,12\n\
+                 logs:    reports/s/slurm/logs/task-11_<K>.out, reports/s/slurm/logs/report-12.out\n\
+                 report:  reports/s/README.md once job 12 has ended\n\
+                 cancel:  scancel 11 12\n"
+            )
+        );
     }
 
     #[test]

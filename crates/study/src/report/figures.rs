@@ -117,25 +117,72 @@ impl Fig<'_> {
             .map(|n| format!(" (paper Fig. {n})"))
             .unwrap_or_default()
     }
+
+    /// The experiment's surge-front probe, if it has one.
+    fn front(&self) -> Option<&ProbeSpec> {
+        self.exp.probes.iter().find(|p| p.name == "front_x_m")
+    }
+
+    /// A panel against T.
+    fn panel(&self, title: String, y_desc: &str) -> Panel {
+        Panel {
+            title,
+            x_desc: T_LABEL.into(),
+            y_desc: y_desc.into(),
+            ..Default::default()
+        }
+    }
+
+    /// The model line of one case's probe in plot units.
+    fn line(&self, label: String, d: &CaseData, probe: &str, k: usize) -> Line {
+        Line {
+            label,
+            pts: plot_series(d, probe, self.l, self.g),
+            color: color(k),
+            width: 2,
+            dots: false,
+        }
+    }
+
+    /// The probe at every spacing of the table kernel, one line each.
+    fn spacing_lines(&self, probe: &str) -> Vec<Line> {
+        let ctx = self.ctx;
+        let mut lines = Vec::new();
+        for (k, dr) in ctx.spacings.iter().enumerate() {
+            if let Some(d) = ctx.data(ctx.case(self.ei, self.variant, self.kt, *dr)) {
+                lines.push(self.line(format!("dr = {dr} m"), d, probe, k));
+            }
+        }
+        lines
+    }
+
+    /// The tank's length in plot units, with a margin.
+    fn z_range(&self) -> Option<(f64, f64)> {
+        Some((0.0, self.exp.scene.tank.length_m / self.l * 1.08))
+    }
 }
 
 const T_LABEL: &str = "T = t sqrt(2g/L)";
 
-pub(super) fn figures(
-    ctx: &Ctx,
-    variant: &str,
-    md: &mut String,
-) -> Result<(), Box<dyn std::error::Error>> {
-    let study = ctx.input.study;
-    let kt = table_kernel(study);
-    let vtag = variant_file_tag(variant);
-    let fig_dir = ctx.out_dir.join("figures");
+type Drawn = Result<(), Box<dyn std::error::Error>>;
+
+/// `dir/figures`, created.
+pub(super) fn figures_dir(dir: &Path) -> Result<PathBuf, String> {
+    let fig_dir = dir.join("figures");
     std::fs::create_dir_all(&fig_dir).map_err(|e| {
         format!(
             "{}: cannot create the figures folder: {e}",
             fig_dir.display()
         )
     })?;
+    Ok(fig_dir)
+}
+
+pub(super) fn figures(ctx: &Ctx, variant: &str, md: &mut String) -> Drawn {
+    let study = ctx.input.study;
+    let kt = table_kernel(study);
+    let vtag = variant_file_tag(variant);
+    let fig_dir = figures_dir(&ctx.out_dir)?;
     let mut scatter: Vec<Points> = Vec::new();
     for (ei, exp) in study.experiments.iter().enumerate() {
         let _ = writeln!(md, "\n### {}\n", exp.title);
@@ -172,37 +219,13 @@ pub(super) fn figures(
 }
 
 /// The surge front at every spacing.
-fn front_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Error>> {
-    let ctx = f.ctx;
-    let variant = f.variant;
-    let vtag = &f.vtag;
-    let kt = f.kt;
-    let fig_dir = &f.fig_dir;
-    let ei = f.ei;
+fn front_figure(f: &Fig, md: &mut String) -> Drawn {
     let exp = f.exp;
-    let (l, g) = (f.l, f.g);
-    let t_label = T_LABEL;
-    let fig = |k: &str| f.paper_fig(k);
     // Front for all spacings.
-    let front = exp.probes.iter().find(|p| p.name == "front_x_m");
-    if let Some(probe) = front {
-        let mut panel = Panel {
-            title: format!("{}: surge front, {} kernel", exp.key, kt.name()),
-            x_desc: t_label.into(),
-            y_desc: "Z = x_front / L".into(),
-            ..Default::default()
-        };
-        for (k, dr) in ctx.spacings.iter().enumerate() {
-            if let Some(d) = ctx.data(ctx.case(ei, variant, kt, *dr)) {
-                panel.lines.push(Line {
-                    label: format!("dr = {dr} m"),
-                    pts: plot_series(d, &probe.name, l, g),
-                    color: color(k),
-                    width: 2,
-                    dots: false,
-                });
-            }
-        }
+    if let Some(probe) = f.front() {
+        let title = format!("{}: surge front, {} kernel", exp.key, f.kt.name());
+        let mut panel = f.panel(title, "Z = x_front / L");
+        panel.lines = f.spacing_lines(&probe.name);
         let (pts, lines) = reference_points(exp, &probe.name);
         panel.points = pts;
         panel.lines.extend(lines);
@@ -214,27 +237,17 @@ fn front_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Erro
             .map(|p| p.0)
             .fold(0.0f64, f64::max);
         panel.x_range = Some((0.0, (t_max * 1.3).max(1.0)));
-        panel.y_range = Some((0.0, exp.scene.tank.length_m / l * 1.08));
-        let name = format!("front_{}{vtag}.png", exp.key);
-        plots::line_panels(&fig_dir.join(&name), &[panel], (900, 600))?;
-        let _ = writeln!(md, "![front]({})\n\n*Surge front against T for every spacing{}; black markers: the references inside their valid window, grey: outside it.*\n", format_args!("figures/{name}"), fig("front"));
+        panel.y_range = f.z_range();
+        let name = format!("front_{}{}.png", exp.key, f.vtag);
+        plots::line_panels(&f.fig_dir.join(&name), &[panel], (900, 600))?;
+        let _ = writeln!(md, "![front]({})\n\n*Surge front against T for every spacing{}; black markers: the references inside their valid window, grey: outside it.*\n", format_args!("figures/{name}"), f.paper_fig("front"));
     }
     Ok(())
 }
 
 /// The gauge and left-wall heights at every spacing.
-fn heights_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Error>> {
-    let ctx = f.ctx;
-    let study = ctx.input.study;
-    let variant = f.variant;
-    let vtag = &f.vtag;
-    let kt = f.kt;
-    let fig_dir = &f.fig_dir;
-    let ei = f.ei;
-    let exp = f.exp;
-    let (l, g) = (f.l, f.g);
-    let t_label = T_LABEL;
-    let fig = |k: &str| f.paper_fig(k);
+fn heights_figure(f: &Fig, md: &mut String) -> Drawn {
+    let (study, exp) = (f.ctx.input.study, f.exp);
     // Gauge and left-wall heights.
     let mut panels = Vec::new();
     for probe in exp
@@ -242,23 +255,8 @@ fn heights_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Er
         .iter()
         .filter(|p| p.name != "front_x_m" && p.name.ends_with("_height_m"))
     {
-        let mut panel = Panel {
-            title: format!("{}: {}", exp.key, probe.label),
-            x_desc: t_label.into(),
-            y_desc: "h / L".into(),
-            ..Default::default()
-        };
-        for (k, dr) in ctx.spacings.iter().enumerate() {
-            if let Some(d) = ctx.data(ctx.case(ei, variant, kt, *dr)) {
-                panel.lines.push(Line {
-                    label: format!("dr = {dr} m"),
-                    pts: plot_series(d, &probe.name, l, g),
-                    color: color(k),
-                    width: 2,
-                    dots: false,
-                });
-            }
-        }
+        let mut panel = f.panel(format!("{}: {}", exp.key, probe.label), "h / L");
+        panel.lines = f.spacing_lines(&probe.name);
         let (pts, lines) = reference_points(exp, &probe.name);
         if pts.is_empty() {
             panel.title.push_str(" (no published reference)");
@@ -269,62 +267,43 @@ fn heights_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Er
             0.0,
             exp.end_time_s(study, &exp.scene)
                 .unwrap_or(exp.scene.end_time_s)
-                * (2.0 * g / l).sqrt(),
+                * (2.0 * f.g / f.l).sqrt(),
         ));
         panels.push(panel);
     }
     if !panels.is_empty() {
-        let name = format!("heights_{}{vtag}.png", exp.key);
-        plots::line_panels(&fig_dir.join(&name), &panels, (720, 520))?;
-        let _ = writeln!(md, "![heights](figures/{name})\n\n*Water heights against T{}: gauges (no published record exists, model only) and the residual height at the left wall.*\n", fig("heights"));
+        let name = format!("heights_{}{}.png", exp.key, f.vtag);
+        plots::line_panels(&f.fig_dir.join(&name), &panels, (720, 520))?;
+        let _ = writeln!(md, "![heights](figures/{name})\n\n*Water heights against T{}: gauges (no published record exists, model only) and the residual height at the left wall.*\n", f.paper_fig("heights"));
     }
     Ok(())
 }
 
 /// The surge front of every kernel at the kernel-table spacing.
-fn kernels_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Error>> {
-    let ctx = f.ctx;
-    let study = ctx.input.study;
-    let variant = f.variant;
-    let vtag = &f.vtag;
-    let fig_dir = &f.fig_dir;
-    let ei = f.ei;
-    let exp = f.exp;
-    let (l, g) = (f.l, f.g);
-    let t_label = T_LABEL;
-    let fig = |k: &str| f.paper_fig(k);
-    let front = exp.probes.iter().find(|p| p.name == "front_x_m");
+fn kernels_figure(f: &Fig, md: &mut String) -> Drawn {
+    let (ctx, exp) = (f.ctx, f.exp);
     // Kernels at the kernel-table spacing.
     let kdr = exp.paper.kernel_spacing_m.unwrap_or(0.006);
-    if let Some(probe) = front {
-        let mut panel = Panel {
-            title: format!("{}: surge front by kernel, dr = {kdr} m", exp.key),
-            x_desc: t_label.into(),
-            y_desc: "Z = x_front / L".into(),
-            ..Default::default()
-        };
-        for (k, kern) in study.kernels.iter().enumerate() {
-            if let Some(d) = ctx.data(ctx.case(ei, variant, *kern, kdr)) {
-                panel.lines.push(Line {
-                    label: kern.name().to_string(),
-                    pts: plot_series(d, &probe.name, l, g),
-                    color: color(k),
-                    width: 2,
-                    dots: false,
-                });
+    if let Some(probe) = f.front() {
+        let title = format!("{}: surge front by kernel, dr = {kdr} m", exp.key);
+        let mut panel = f.panel(title, "Z = x_front / L");
+        for (k, kern) in ctx.input.study.kernels.iter().enumerate() {
+            if let Some(d) = ctx.data(ctx.case(f.ei, f.variant, *kern, kdr)) {
+                let line = f.line(kern.name().to_string(), d, &probe.name, k);
+                panel.lines.push(line);
             }
         }
         if !panel.lines.is_empty() {
             let (pts, _) = reference_points(exp, &probe.name);
             panel.points = pts;
             panel.x_range = Some((0.0, 4.5));
-            panel.y_range = Some((0.0, exp.scene.tank.length_m / l * 1.08));
-            let name = format!("kernels_{}{vtag}.png", exp.key);
-            plots::line_panels(&fig_dir.join(&name), &[panel], (900, 600))?;
+            panel.y_range = f.z_range();
+            let name = format!("kernels_{}{}.png", exp.key, f.vtag);
+            plots::line_panels(&f.fig_dir.join(&name), &[panel], (900, 600))?;
             let _ = writeln!(
                 md,
                 "![kernels](figures/{name})\n\n*The three kernels at dr = {kdr} m{}.*\n",
-                fig("kernels")
+                f.paper_fig("kernels")
             );
         }
     }
@@ -332,35 +311,21 @@ fn kernels_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Er
 }
 
 /// Error against spacing (paper Fig. 12), against the primary references.
-fn error_bars_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Error>> {
-    let ctx = f.ctx;
-    let variant = f.variant;
-    let vtag = &f.vtag;
-    let kt = f.kt;
-    let fig_dir = &f.fig_dir;
-    let exp = f.exp;
+fn error_bars_figure(f: &Fig, md: &mut String) -> Drawn {
+    let (ctx, exp, kt) = (f.ctx, f.exp, f.kt);
     // Error against spacing (bars).
-    let mut groups = Vec::new();
-    let mut series: Vec<(String, Vec<Option<f64>>)> = Vec::new();
     let mut sorted = ctx.spacings.clone();
     sorted.sort_by(|a, b| b.total_cmp(a));
-    for dr in &sorted {
-        groups.push(format!("dr = {dr} m"));
-    }
+    let groups: Vec<String> = sorted.iter().map(|dr| format!("dr = {dr} m")).collect();
+    let mut series: Vec<(String, Vec<Option<f64>>)> = Vec::new();
     for probe in &exp.probes {
         for r in probe.scored().filter(|r| r.role == Role::Primary) {
-            for (metric, label) in [("mre", "MRE %"), ("nrmse", "NRMSE %")] {
+            for (metric, label) in [("mre_pct", "MRE %"), ("nrmse_pct", "NRMSE %")] {
                 let vals = sorted
                     .iter()
                     .map(|dr| {
-                        ctx.row(&exp.key, variant, kt, *dr, &probe.name, &r.name)
-                            .map(|x| {
-                                if metric == "mre" {
-                                    x.mre_pct
-                                } else {
-                                    x.nrmse_pct
-                                }
-                            })
+                        ctx.row(&exp.key, f.variant, kt, *dr, &probe.name, &r.name)
+                            .map(|x| x.metric(metric))
                             .filter(|v| v.is_finite())
                     })
                     .collect();
@@ -369,9 +334,9 @@ fn error_bars_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error:
         }
     }
     if series.iter().any(|s| s.1.iter().any(|v| v.is_some())) {
-        let name = format!("error_bars_{}{vtag}.png", exp.key);
+        let name = format!("error_bars_{}{}.png", exp.key, f.vtag);
         plots::bar_chart(
-            &fig_dir.join(&name),
+            &f.fig_dir.join(&name),
             &format!("{}: error against spacing, {} kernel", exp.key, kt.name()),
             "error (%)",
             &groups,
@@ -383,82 +348,67 @@ fn error_bars_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error:
 }
 
 /// Snapshots of the finest case of the table kernel.
-fn snapshots_figure(f: &Fig, md: &mut String) -> Result<(), Box<dyn std::error::Error>> {
-    let ctx = f.ctx;
-    let variant = f.variant;
-    let vtag = &f.vtag;
-    let kt = f.kt;
-    let fig_dir = &f.fig_dir;
-    let ei = f.ei;
-    let exp = f.exp;
-    let (l, g) = (f.l, f.g);
-    let fig = |k: &str| f.paper_fig(k);
+fn snapshots_figure(f: &Fig, md: &mut String) -> Drawn {
+    let (ctx, exp, kt, l) = (f.ctx, f.exp, f.kt, f.l);
     // Snapshots of the finest cubic case.
     let finest = ctx.spacings.iter().copied().fold(f64::INFINITY, f64::min);
-    if let Some(d) = ctx.data(ctx.case(ei, variant, kt, finest)) {
-        let mut panels = Vec::new();
-        for p in &d.snapshots {
-            if let Ok((t, pts)) = store::read_snapshot_points(p) {
-                panels.push((
-                    format!("t = {t:.3} s, T = {:.2}", t * (2.0 * g / l).sqrt()),
-                    pts,
-                ));
-            }
+    let Some(d) = ctx.data(ctx.case(f.ei, f.variant, kt, finest)) else {
+        return Ok(());
+    };
+    let mut panels = Vec::new();
+    for p in &d.snapshots {
+        if let Ok((t, pts)) = store::read_snapshot_points(p) {
+            let title = format!("t = {t:.3} s, T = {:.2}", t * (2.0 * f.g / l).sqrt());
+            panels.push((title, pts));
         }
-        if !panels.is_empty() {
-            let name = format!("snapshots_{}{vtag}.png", exp.key);
-            let ext = (
-                exp.scene.tank.length_m / l,
-                exp.scene.tank.height_m.min(exp.scene.column.height_m * 2.0) / l,
-            );
-            plots::snapshot_panels(
-                &fig_dir.join(&name),
-                &format!(
-                    "{}: particles coloured by pressure, dr = {finest} m, {} kernel",
-                    exp.key,
-                    kt.name()
-                ),
-                &panels,
-                ext,
-                l,
-            )?;
-            let _ = writeln!(md, "![snapshots](figures/{name})\n\n*Particles at the photograph times{}; fluid coloured by pressure, walls grey.*\n", fig("snapshots"));
-        }
+    }
+    if !panels.is_empty() {
+        let name = format!("snapshots_{}{}.png", exp.key, f.vtag);
+        let ext = (
+            exp.scene.tank.length_m / l,
+            exp.scene.tank.height_m.min(exp.scene.column.height_m * 2.0) / l,
+        );
+        plots::snapshot_panels(
+            &f.fig_dir.join(&name),
+            &format!(
+                "{}: particles coloured by pressure, dr = {finest} m, {} kernel",
+                exp.key,
+                kt.name()
+            ),
+            &panels,
+            ext,
+            l,
+        )?;
+        let _ = writeln!(md, "![snapshots](figures/{name})\n\n*Particles at the photograph times{}; fluid coloured by pressure, walls grey.*\n", f.paper_fig("snapshots"));
     }
     Ok(())
 }
 
 /// Run time against front MRE: the experiment's points of the scatter.
 fn time_error_points(f: &Fig, scatter: &mut Vec<Points>) {
-    let ctx = f.ctx;
-    let study = ctx.input.study;
-    let variant = f.variant;
-    let ei = f.ei;
-    let exp = f.exp;
-    let front = exp.probes.iter().find(|p| p.name == "front_x_m");
+    let (ctx, exp) = (f.ctx, f.exp);
     // Run time against error.
-    if let Some(probe) = front {
-        if let Some(r) = probe.primary() {
-            for (k, kern) in study.kernels.iter().enumerate() {
-                let pts: Vec<(f64, f64)> = ctx
-                    .spacings
-                    .iter()
-                    .filter_map(|dr| ctx.row(&exp.key, variant, *kern, *dr, &probe.name, &r.name))
-                    .map(|x| (x.wall_s, x.mre_pct))
-                    .collect();
-                scatter.push(Points {
-                    label: format!("{} {}", exp.key, kern.name()),
-                    pts,
-                    color: color(k),
-                    marker: MARKERS[ei % MARKERS.len()],
-                });
-            }
-        }
+    let Some((probe, r)) = f.front().and_then(|p| Some((p, p.primary()?))) else {
+        return;
+    };
+    for (k, kern) in ctx.input.study.kernels.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = ctx
+            .spacings
+            .iter()
+            .filter_map(|dr| ctx.row(&exp.key, f.variant, *kern, *dr, &probe.name, &r.name))
+            .map(|x| (x.wall_s, x.mre_pct))
+            .collect();
+        scatter.push(Points {
+            label: format!("{} {}", exp.key, kern.name()),
+            pts,
+            color: color(k),
+            marker: MARKERS[f.ei % MARKERS.len()],
+        });
     }
 }
 
 /// The figures of every variant.
-pub(super) fn all_figures(ctx: &Ctx, md: &mut String) -> Result<(), Box<dyn std::error::Error>> {
+pub(super) fn all_figures(ctx: &Ctx, md: &mut String) -> Drawn {
     let _ = writeln!(
         md,
         "## Figures\n\nDimensionless axes as in the paper: T = t sqrt(2g/L), lengths over L."

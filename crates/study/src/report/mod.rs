@@ -13,8 +13,8 @@ mod tables;
 
 use convergence::*;
 use figures::*;
-pub use setup::machine_facts;
 use setup::*;
+pub use setup::{machine_facts, machine_table};
 use tables::*;
 
 use crate::analysis::{self, ErrorConvergence, ResultRow, SelfConvergence};
@@ -22,8 +22,9 @@ use crate::case::Case;
 use crate::convergence::in_asymptotic_range;
 use crate::plots::{self, color, Line, Marker, Panel, Points};
 use crate::runner::{CaseResult, Outcome};
-use crate::spec::{Experiment, Reference, Role, Study};
+use crate::spec::{Experiment, ProbeSpec, Reference, Role, Study};
 use crate::store::{self, CaseData};
+use isph_harness::table::Table;
 use isph_solver::KernelKind;
 use polars::prelude::DataFrame;
 use std::collections::BTreeMap;
@@ -64,6 +65,38 @@ pub(super) struct Ctx<'a> {
     pub(super) out_dir: PathBuf,
 }
 
+/// The result row of one case's probe against one reference.
+pub(super) fn find_row<'a>(
+    rows: &'a [ResultRow],
+    exp: &str,
+    (variant, kernel, dr): (&str, KernelKind, f64),
+    probe: &str,
+    reference: &str,
+) -> Option<&'a ResultRow> {
+    rows.iter().find(|r| {
+        r.experiment == exp
+            && r.variant == variant
+            && r.kernel == kernel.name()
+            && (r.spacing_m - dr).abs() < 1e-12
+            && r.probe == probe
+            && r.reference == reference
+    })
+}
+
+/// The planned case of an experiment, variant, kernel and spacing.
+pub(super) fn find_case<'a>(
+    cases: &'a [Case],
+    exp_index: usize,
+    (variant, kernel, dr): (&str, KernelKind, f64),
+) -> Option<&'a Case> {
+    cases.iter().find(|c| {
+        c.experiment == exp_index
+            && c.variant == variant
+            && c.kernel == kernel
+            && (c.spacing_m - dr).abs() < 1e-12
+    })
+}
+
 impl<'a> Ctx<'a> {
     pub(super) fn row(
         &self,
@@ -74,14 +107,13 @@ impl<'a> Ctx<'a> {
         probe: &str,
         reference: &str,
     ) -> Option<&'a ResultRow> {
-        self.input.rows.iter().find(|r| {
-            r.experiment == exp
-                && r.variant == variant
-                && r.kernel == kernel.name()
-                && (r.spacing_m - dr).abs() < 1e-12
-                && r.probe == probe
-                && r.reference == reference
-        })
+        find_row(
+            self.input.rows,
+            exp,
+            (variant, kernel, dr),
+            probe,
+            reference,
+        )
     }
     pub(super) fn case(
         &self,
@@ -90,12 +122,7 @@ impl<'a> Ctx<'a> {
         kernel: KernelKind,
         dr: f64,
     ) -> Option<&'a Case> {
-        self.input.cases.iter().find(|c| {
-            c.experiment == exp_index
-                && c.variant == variant
-                && c.kernel == kernel
-                && (c.spacing_m - dr).abs() < 1e-12
-        })
+        find_case(self.input.cases, exp_index, (variant, kernel, dr))
     }
     pub(super) fn data(&self, case: Option<&Case>) -> Option<&'a CaseData> {
         case.and_then(|c| self.input.data.get(&c.id))
@@ -222,16 +249,7 @@ pub fn write_report(
     let sc = analysis::self_convergences(study, input.cases, input.data);
     convergence_section(&ctx, &mut md, &ec, &sc);
     sampling_section(&ctx, &mut md);
-    {
-        let fig_dir = out_dir.join("figures");
-        std::fs::create_dir_all(&fig_dir).map_err(|e| {
-            format!(
-                "{}: cannot create the figures folder: {e}",
-                fig_dir.display()
-            )
-        })?;
-        pressure_section::section(input, &fig_dir, &mut md)?;
-    }
+    pressure_section::section(input, &figures_dir(out_dir)?, &mut md)?;
     all_figures(&ctx, &mut md)?;
     kernel_ranking(&ctx, &mut md);
     references(&ctx, &mut md);

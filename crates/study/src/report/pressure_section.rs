@@ -5,7 +5,7 @@
 //! and the model's convergence to itself for the peak, the arrival and the
 //! plateau mean.
 
-use super::{variant_file_tag, ReportInput};
+use super::{find_case, find_row, variant_file_tag, ReportInput};
 use crate::analysis::{model_in_reference_units, ResultRow};
 use crate::case::Case;
 use crate::convergence::{gci, in_asymptotic_range, Gci, GciFailure};
@@ -49,25 +49,6 @@ pub fn pressure_references(study: &Study) -> Vec<(usize, &ProbeSpec, &Reference)
         }
     }
     out
-}
-
-fn row<'a>(
-    rows: &'a [ResultRow],
-    exp: &Experiment,
-    variant: &str,
-    kernel: KernelKind,
-    dr: f64,
-    probe: &str,
-    reference: &str,
-) -> Option<&'a ResultRow> {
-    rows.iter().find(|r| {
-        r.experiment == exp.key
-            && r.variant == variant
-            && r.kernel == kernel.name()
-            && (r.spacing_m - dr).abs() < 1e-12
-            && r.probe == probe
-            && r.reference == reference
-    })
 }
 
 /// The quantities whose convergence to itself is reported.
@@ -134,24 +115,12 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn case(&self, v: &str, k: KernelKind, dr: f64) -> Option<&Case> {
-        self.input.cases.iter().find(|c| {
-            c.experiment == self.ei
-                && c.variant == v
-                && c.kernel == k
-                && (c.spacing_m - dr).abs() < 1e-12
-        })
+        find_case(self.input.cases, self.ei, (v, k, dr))
     }
 
     fn row(&self, v: &str, k: KernelKind, dr: f64) -> Option<&ResultRow> {
-        row(
-            self.input.rows,
-            self.exp,
-            v,
-            k,
-            dr,
-            &self.probe.name,
-            &self.r.name,
-        )
+        let (exp, probe, r) = (&self.exp.key, &self.probe.name, &self.r.name);
+        find_row(self.input.rows, exp, (v, k, dr), probe, r)
     }
 }
 

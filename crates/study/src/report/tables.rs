@@ -2,7 +2,6 @@
 //! run time, kernels), ours beside the paper's numbers.
 
 use super::*;
-use crate::spec::ProbeSpec;
 
 /// The kernel of the paper-layout tables: cubic if the study has it.
 pub(super) fn table_kernel(study: &Study) -> KernelKind {
@@ -13,6 +12,14 @@ pub(super) fn table_kernel(study: &Study) -> KernelKind {
     }
 }
 
+/// The index of spacing `dr` in the paper's `spacings_m`.
+fn paper_index(paper: &serde_json::Value, dr: f64) -> Option<usize> {
+    let spacings = paper.get("spacings_m")?.as_array()?;
+    spacings
+        .iter()
+        .position(|s| s.as_f64().is_some_and(|s| (s - dr).abs() < 1e-9))
+}
+
 pub(super) fn paper_value(
     paper: &serde_json::Value,
     table: &str,
@@ -20,18 +27,12 @@ pub(super) fn paper_value(
     metric: &str,
     dr: f64,
 ) -> Option<f64> {
-    let spacings = paper.get("spacings_m")?.as_array()?;
-    let k = spacings
-        .iter()
-        .position(|s| s.as_f64().is_some_and(|s| (s - dr).abs() < 1e-9))?;
+    let k = paper_index(paper, dr)?;
     paper.get(table)?.get(row)?.get(metric)?.get(k)?.as_f64()
 }
 
 pub(super) fn paper_cpu(paper: &serde_json::Value, key: &str, dr: f64) -> Option<f64> {
-    let spacings = paper.get("spacings_m")?.as_array()?;
-    let k = spacings
-        .iter()
-        .position(|s| s.as_f64().is_some_and(|s| (s - dr).abs() < 1e-9))?;
+    let k = paper_index(paper, dr)?;
     let t3 = paper
         .as_object()?
         .iter()
@@ -41,21 +42,12 @@ pub(super) fn paper_cpu(paper: &serde_json::Value, key: &str, dr: f64) -> Option
 }
 
 pub(super) fn paper_particles(paper: &serde_json::Value, key: &str, dr: f64) -> Option<f64> {
-    let spacings = paper.get("spacings_m")?.as_array()?;
-    let k = spacings
-        .iter()
-        .position(|s| s.as_f64().is_some_and(|s| (s - dr).abs() < 1e-9))?;
+    let k = paper_index(paper, dr)?;
     paper.get("particle_counts")?.get(key)?.get(k)?.as_f64()
 }
 
 pub(super) fn cell(ours: Option<&ResultRow>, metric: &str, paper: Option<f64>) -> String {
-    let v = ours.map(|r| {
-        if metric == "mre_pct" {
-            r.mre_pct
-        } else {
-            r.nrmse_pct
-        }
-    });
+    let v = ours.map(|r| r.metric(metric));
     let p = paper.map_or("–".to_string(), |p| format!("{p}"));
     let mark = if ours.is_some_and(|r| r.status != "complete") {
         "†"
@@ -184,13 +176,12 @@ fn paper_table_rows(
     kt: KernelKind,
     md: &mut String,
 ) {
-    let _ = write!(md, "\n| dr (m) |");
-    for p in paper_rows {
-        let _ = write!(md, " {} NRMSE % | {} MRE % |", p.label, p.label);
-    }
-    let _ = writeln!(md, "\n|---|{}", "---|---|".repeat(paper_rows.len()));
+    let heads = paper_rows
+        .iter()
+        .flat_map(|p| [format!("{} NRMSE %", p.label), format!("{} MRE %", p.label)]);
+    let mut t = Table::new(std::iter::once("dr (m)".to_string()).chain(heads));
     for dr in &ctx.spacings {
-        let _ = write!(md, "| {dr} |");
+        let mut cells = vec![dr.to_string()];
         for p in paper_rows {
             let row = p.paper_row.as_deref().unwrap_or("");
             let pn = paper_value(&ctx.paper, table, row, "nrmse_pct", *dr);
@@ -198,12 +189,7 @@ fn paper_table_rows(
             match p.primary() {
                 Some(r) => {
                     let ours = ctx.row(&exp.key, variant, kt, *dr, &p.name, &r.name);
-                    let _ = write!(
-                        md,
-                        " {} | {} |",
-                        cell(ours, "nrmse_pct", pn),
-                        cell(ours, "mre_pct", pm)
-                    );
+                    cells.extend([cell(ours, "nrmse_pct", pn), cell(ours, "mre_pct", pm)]);
                 }
                 None => {
                     let peak = ctx
@@ -212,17 +198,15 @@ fn paper_table_rows(
                         .filter(|v| v.is_finite())
                         .map_or(String::new(), |v| format!("; model peak {v:.3} m"));
                     let pf = |x: Option<f64>| x.map_or("–".into(), |x| x.to_string());
-                    let _ = write!(
-                        md,
-                        " no published reference{peak} ({}) | no published reference ({}) |",
-                        pf(pn),
-                        pf(pm)
-                    );
+                    cells.push(format!("no published reference{peak} ({})", pf(pn)));
+                    cells.push(format!("no published reference ({})", pf(pm)));
                 }
             }
         }
-        let _ = writeln!(md);
+        t.row(cells);
     }
+    md.push('\n');
+    t.write_to(md);
 }
 
 /// Every scored reference of an experiment and every kernel.
@@ -234,46 +218,33 @@ fn every_reference(ctx: &Ctx, exp: &Experiment, variant: &str, md: &mut String) 
         "\nEvery scored reference and kernel for {} (MRE % / NRMSE % / points used):\n",
         exp.key
     );
-    let _ = write!(md, "| probe | reference | role | kernel |");
-    for dr in &ctx.spacings {
-        let _ = write!(md, " {dr} m |");
-    }
-    let _ = writeln!(
-        md,
-        "\n|---|---|---|---|{}",
-        "---|".repeat(ctx.spacings.len())
+    let mut t = Table::new(
+        ["probe", "reference", "role", "kernel"]
+            .map(String::from)
+            .into_iter()
+            .chain(ctx.spacings.iter().map(|dr| format!("{dr} m"))),
     );
     for p in &exp.probes {
         for r in p.scored() {
             for k in &study.kernels {
-                let _ = write!(
-                    md,
-                    "| {} | {} | {} | {} |",
-                    p.label,
-                    r.name,
-                    r.role.name(),
-                    k.name()
-                );
+                let mut cells = vec![p.label.clone(), r.name.clone()];
+                cells.extend([r.role.name(), k.name()].map(String::from));
                 for dr in &ctx.spacings {
-                    match ctx.row(&exp.key, variant, *k, *dr, &p.name, &r.name) {
-                        Some(x) if x.n_points > 0 => {
-                            let _ = write!(
-                                md,
-                                " {} / {} / {} |",
-                                f(x.mre_pct, 2),
-                                f(x.nrmse_pct, 2),
-                                x.n_points
-                            );
-                        }
-                        _ => {
-                            let _ = write!(md, " – |");
-                        }
-                    }
+                    cells.push(
+                        match ctx.row(&exp.key, variant, *k, *dr, &p.name, &r.name) {
+                            Some(x) if x.n_points > 0 => {
+                                let (m, n) = (f(x.mre_pct, 2), f(x.nrmse_pct, 2));
+                                format!("{m} / {n} / {}", x.n_points)
+                            }
+                            _ => "–".into(),
+                        },
+                    );
                 }
-                let _ = writeln!(md);
+                t.row(cells);
             }
         }
     }
+    t.write_to(md);
 }
 
 /// Table 3: run time, ours beside the paper's CPU seconds.
@@ -319,17 +290,18 @@ fn run_time_table(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
             kt.name(),
             text("table3", &[("how", how)])
         );
-        let _ = write!(md, "| dr (m) |");
-        for (_, e) in &cpu_exps {
-            let _ = write!(
-                md,
-                " {} particles | {} ours (s) | {} paper (s) | ratio |",
-                e.key, e.key, e.key
-            );
-        }
-        let _ = writeln!(md, "\n|---|{}", "---|---|---|---|".repeat(cpu_exps.len()));
+        let heads = cpu_exps.iter().flat_map(|(_, e)| {
+            let k = &e.key;
+            [
+                format!("{k} particles"),
+                format!("{k} ours (s)"),
+                format!("{k} paper (s)"),
+                "ratio".into(),
+            ]
+        });
+        let mut t = Table::new(std::iter::once("dr (m)".to_string()).chain(heads));
         for dr in &ctx.spacings {
-            let _ = write!(md, "| {dr} |");
+            let mut cells = vec![dr.to_string()];
             for (ei, e) in &cpu_exps {
                 let key = e.paper.cpu.as_deref().unwrap_or("");
                 let d = ctx.data(ctx.case(*ei, variant, kt, *dr));
@@ -345,17 +317,17 @@ fn run_time_table(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
                     (Some(o), Some(p)) if o > 0.0 => format!("{:.0}", p / o),
                     _ => "–".into(),
                 };
-                let _ = write!(
-                    md,
-                    " {} ({}) | {}{mark} | {} | {ratio} |",
-                    d.map_or("–".into(), |d| d.summary.particles.total.to_string()),
-                    pp.map_or("–".into(), |v| v.to_string()),
-                    fo(ours, 1),
-                    p.map_or("–".into(), |v| v.to_string())
-                );
+                let n = d.map_or("–".into(), |d| d.summary.particles.total.to_string());
+                cells.extend([
+                    format!("{n} ({})", pp.map_or("–".into(), |v| v.to_string())),
+                    format!("{}{mark}", fo(ours, 1)),
+                    p.map_or("–".into(), |v| v.to_string()),
+                    ratio,
+                ]);
             }
-            let _ = writeln!(md);
+            t.row(cells);
         }
+        t.write_to(md);
         let _ = writeln!(md);
     }
 }
@@ -365,7 +337,7 @@ fn kernel_tables(ctx: &Ctx, variant: &str, md: &mut String) {
     let study = ctx.input.study;
     let ours_hdr = OURS_HDR;
     // Tables 4, 5
-    for (ei, exp) in study.experiments.iter().enumerate() {
+    for exp in &study.experiments {
         let Some(kt_key) = exp.paper.kernel_table.as_deref() else {
             continue;
         };
@@ -379,7 +351,8 @@ fn kernel_tables(ctx: &Ctx, variant: &str, md: &mut String) {
             continue;
         };
         let Some(r) = front.primary() else { continue };
-        let _ = writeln!(md, "## Table {num}: kernels, {} , dr = {kdr} m\n\nFront MRE %, {ours_hdr}; ours against `{}` ({}).\n\n| kernel | front MRE % | front NRMSE % (ours) | points |\n|---|---|---|---|", exp.title, r.display_file, r.name);
+        let _ = writeln!(md, "## Table {num}: kernels, {} , dr = {kdr} m\n\nFront MRE %, {ours_hdr}; ours against `{}` ({}).\n", exp.title, r.display_file, r.name);
+        let mut t = Table::new(["kernel", "front MRE %", "front NRMSE % (ours)", "points"]);
         for k in &study.kernels {
             let ours = ctx.row(&exp.key, variant, *k, kdr, &front.name, &r.name);
             let p = ctx
@@ -387,16 +360,14 @@ fn kernel_tables(ctx: &Ctx, variant: &str, md: &mut String) {
                 .get(kt_key)
                 .and_then(|t| t.get(kernel_key(*k)))
                 .and_then(|v| v.as_f64());
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | {} |",
-                k.name(),
+            t.row([
+                k.name().to_string(),
                 cell(ours, "mre_pct", p),
                 ours.map_or("–".into(), |x| f(x.nrmse_pct, 2)),
-                ours.map_or("–".into(), |x| x.n_points.to_string())
-            );
+                ours.map_or("–".into(), |x| x.n_points.to_string()),
+            ]);
         }
+        t.write_to(md);
         let _ = writeln!(md);
-        let _ = ei;
     }
 }

@@ -93,12 +93,7 @@ impl Study {
         let spacings_m = raw.spacings_m.into_inner();
         let quick_spacings_m = match raw.quick_spacings_m {
             Some(q) => q.into_inner(),
-            None => {
-                let mut s = spacings_m.clone();
-                s.sort_by(|a, b| b.total_cmp(a));
-                s.truncate(2);
-                s
-            }
+            None => two_coarsest(&spacings_m),
         };
         Ok(Study {
             name: raw.name,
@@ -116,6 +111,14 @@ impl Study {
             experiments,
         })
     }
+}
+
+/// The default quick spacings: the two coarsest.
+fn two_coarsest(spacings: &[f64]) -> Vec<f64> {
+    let mut s = spacings.to_vec();
+    s.sort_by(|a, b| b.total_cmp(a));
+    s.truncate(2);
+    s
 }
 
 /// `name`: letters, digits, '_' and '-'.
@@ -354,14 +357,8 @@ fn experiment(
         paper: re.paper.clone(),
         probes,
         spacings_m: re.spacings_m.clone(),
-        quick_spacings_m: re.quick_spacings_m.clone().or_else(|| {
-            re.spacings_m.as_ref().map(|s| {
-                let mut s = s.clone();
-                s.sort_by(|a, b| b.total_cmp(a));
-                s.truncate(2);
-                s
-            })
-        }),
+        quick_spacings_m: (re.quick_spacings_m.clone())
+            .or_else(|| re.spacings_m.as_deref().map(two_coarsest)),
         exact: re.exact.clone(),
     })
 }

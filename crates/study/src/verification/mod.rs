@@ -53,6 +53,17 @@ pub struct Measured {
     pub note: String,
 }
 
+impl Measured {
+    /// No value, for the reason `note`.
+    pub fn missing(note: String) -> Measured {
+        Measured {
+            value: None,
+            error: None,
+            note,
+        }
+    }
+}
+
 /// A measure's definition and exact value (from the scene).
 #[derive(Clone, Debug)]
 pub struct MeasureDef {
@@ -190,14 +201,8 @@ pub fn measure_case(exact: &Exact, case: &Case, data: &CaseData) -> Vec<Measured
     match exact {
         Exact::StandingWave { probe } => {
             let Some(h) = data.probe(probe) else {
-                return defs
-                    .iter()
-                    .map(|_| Measured {
-                        value: None,
-                        error: None,
-                        note: format!("no probe {probe}"),
-                    })
-                    .collect();
+                let missing = |_| Measured::missing(format!("no probe {probe}"));
+                return defs.iter().map(missing).collect();
             };
             let w = WaveExact::of(&case.scene);
             let (period, decay, note) = wave_measures(&data.t, h, w.period);
@@ -248,11 +253,7 @@ pub fn measure_case(exact: &Exact, case: &Case, data: &CaseData) -> Vec<Measured
                         error: Some(v),
                         note: String::new(),
                     },
-                    Err(n) => Measured {
-                        value: None,
-                        error: None,
-                        note: n,
-                    },
+                    Err(n) => Measured::missing(n),
                 },
             ]
         }

@@ -73,7 +73,6 @@ type SeriesKey = (String, String);
 fn series_of(
     inp: &VerificationInput,
     ei: usize,
-    exp: &Experiment,
     exact: &Exact,
     mi: usize,
 ) -> BTreeMap<SeriesKey, Vec<Point>> {
@@ -82,18 +81,11 @@ fn series_of(
         let (len, _) = reference_length(exact, &c.scene);
         let m = match inp.data.get(&c.id) {
             Some(d) => measure_case(exact, c, d).swap_remove(mi),
-            None => Measured {
-                value: None,
-                error: None,
-                note: inp
-                    .failures
-                    .get(&c.id)
-                    .cloned()
-                    .unwrap_or_else(|| "not run".into()),
-            },
+            None => Measured::missing(
+                (inp.failures.get(&c.id).cloned()).unwrap_or_else(|| "not run".into()),
+            ),
         };
         let wall = inp.data.get(&c.id).map(|d| d.record.wall_s);
-        let _ = exp;
         out.entry((c.variant.clone(), c.kernel.name().to_string()))
             .or_default()
             .push(Point {
@@ -202,10 +194,7 @@ fn preamble(inp: &VerificationInput) -> String {
         ran,
         inp.invocation_wall_s
     );
-    let _ = writeln!(md, "| machine | |\n|---|---|");
-    for (k, v) in crate::report::machine_facts(&study.root) {
-        let _ = writeln!(md, "| {k} | {v} |");
-    }
+    crate::report::machine_table(&study.root, &mut md);
     md.push('\n');
     md
 }
@@ -242,7 +231,7 @@ fn measure_section(
         inp.study.convergence.asymptotic_tolerance,
         inp.study.convergence.order_band,
     );
-    let series = series_of(inp, ei, exp, exact, mi);
+    let series = series_of(inp, ei, exact, mi);
     let _ = writeln!(body, "### {}: {}\n", exp.key, d.label);
     match d.exact {
         Some(x) => {
@@ -362,7 +351,7 @@ pub fn write_report(inp: &VerificationInput, out_dir: &Path) -> Result<PathBuf, 
     for (ei, exp) in study.experiments.iter().enumerate() {
         let Some(exact) = &exp.exact else { continue };
         let scene = &exp.scene;
-        let (len, res_name) = reference_length(exact, scene);
+        let (_, res_name) = reference_length(exact, scene);
         let _ = writeln!(body, "## {}\n", exp.title);
         let _ = writeln!(body, "{}\n", exact_text(exact, scene));
         let defs = measure_defs(exact, scene);
@@ -377,7 +366,7 @@ pub fn write_report(inp: &VerificationInput, out_dir: &Path) -> Result<PathBuf, 
             };
             measure_section(inp, &at, &fig_dir, &mut body, &mut csv, &mut summary);
         }
-        let _ = writeln!(body, "{}\n", case_paragraph(inp, ei, exp, exact, len));
+        let _ = writeln!(body, "{}\n", case_paragraph(inp, ei, exp, exact));
     }
     let _ = writeln!(md, "## Observed orders at a glance\n\n{summary}");
     md.push_str(&body);
@@ -466,13 +455,7 @@ fn exact_text(exact: &Exact, scene: &Scene) -> String {
 }
 
 /// The case's paragraph: what order each series shows, plainly.
-fn case_paragraph(
-    inp: &VerificationInput,
-    ei: usize,
-    exp: &Experiment,
-    exact: &Exact,
-    _len: f64,
-) -> String {
+fn case_paragraph(inp: &VerificationInput, ei: usize, exp: &Experiment, exact: &Exact) -> String {
     let defs = measure_defs(exact, &exp.scene);
     let (tol, band) = (
         inp.study.convergence.asymptotic_tolerance,
@@ -480,7 +463,7 @@ fn case_paragraph(
     );
     let mut s = format!("**{}, in short.** ", exp.key);
     for (mi, d) in defs.iter().enumerate() {
-        let series = series_of(inp, ei, exp, exact, mi);
+        let series = series_of(inp, ei, exact, mi);
         let mut orders_txt = Vec::new();
         let (mut stalls, mut none, mut asym) = (Vec::new(), Vec::new(), 0);
         for ((v, k), pts) in &series {
