@@ -65,25 +65,30 @@ pub(super) fn convergence_section(
     let _ = writeln!(md);
 }
 
+/// "dr: value" pairs, two decimals.
+fn by_spacing(pts: &[(f64, f64)]) -> String {
+    let pair = |(d, v): &(f64, f64)| format!("{d}: {v:.2}");
+    pts.iter().map(pair).collect::<Vec<_>>().join(", ")
+}
+
+/// A slope and its R², or "–".
+fn slope_cell(slope: Option<(f64, f64)>) -> String {
+    slope.map_or("–".into(), |(s, r2)| format!("{s:.2} ({r2:.2})"))
+}
+
 /// The error-convergence table's rows; the MRE rows' sentences.
 fn error_rows(md: &mut String, ec: &[ErrorConvergence], tol: f64, band: (f64, f64)) -> Vec<String> {
     let mut sentences = Vec::new();
     for e in ec {
-        let es = e
-            .points
-            .iter()
-            .map(|(d, v)| format!("{d}: {v:.2}"))
-            .collect::<Vec<_>>()
-            .join(", ");
+        let es = by_spacing(&e.points);
         let pw = e
             .pairwise
             .iter()
             .map(|(_, _, p)| fo(*p, 2))
             .collect::<Vec<_>>()
             .join(", ");
-        let slope = e
-            .slope
-            .map_or("–".into(), |(s, r2)| format!("{s:.2} ({r2:.2})"));
+        let slope = slope_cell(e.slope);
+        let no_gci = |p: String| (p, "–".into(), "–".into(), "–".into());
         let (p, ext, gf, ar) = match &e.gci {
             Some(Ok(g)) => (
                 f(g.order, 2),
@@ -91,13 +96,8 @@ fn error_rows(md: &mut String, ec: &[ErrorConvergence], tol: f64, band: (f64, f6
                 f(g.gci_fine * 100.0, 1),
                 f(g.asymptotic_ratio, 3),
             ),
-            Some(Err(fail)) => (fail.to_string(), "–".into(), "–".into(), "–".into()),
-            None => (
-                "needs 3 spacings".into(),
-                "–".into(),
-                "–".into(),
-                "–".into(),
-            ),
+            Some(Err(fail)) => no_gci(fail.to_string()),
+            None => no_gci("needs 3 spacings".into()),
         };
         let pc = match &e.gci_coarse_triple {
             Some(Ok(g)) => f(g.order, 2),
@@ -156,15 +156,7 @@ fn error_rows(md: &mut String, ec: &[ErrorConvergence], tol: f64, band: (f64, f6
 fn self_rows(md: &mut String, sc: &[SelfConvergence], tol: f64, band: (f64, f64)) -> Vec<String> {
     let mut sent = Vec::new();
     for s in sc {
-        let d = s
-            .diff_to_finest
-            .iter()
-            .map(|(dr, v)| format!("{dr}: {v:.2}"))
-            .collect::<Vec<_>>()
-            .join(", ");
-        let slope = s
-            .slope
-            .map_or("–".into(), |(a, r2)| format!("{a:.2} ({r2:.2})"));
+        let (d, slope) = (by_spacing(&s.diff_to_finest), slope_cell(s.slope));
         let o3 = match &s.order_three_finest {
             Some(Ok(p)) => f(*p, 2),
             Some(Err(e)) => e.to_string(),

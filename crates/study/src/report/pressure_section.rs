@@ -423,25 +423,15 @@ fn self_convergence(c: &Ctx, md: &mut String) {
                     }
                     cells
                 } else {
-                    [
-                        "needs 3 spacings".into(),
-                        "–".into(),
-                        "–".into(),
-                        "–".into(),
-                        "–".into(),
-                    ]
+                    ["needs 3 spacings", "–", "–", "–", "–"].map(String::from)
                 };
                 let _ = writeln!(
                     md,
-                    "| {} | {} | {qname} | {vals} | {} | {} | {} | {} | {} | {} |",
+                    "| {} | {} | {qname} | {vals} | {} | {} |",
                     variant_label(v),
                     k.name(),
                     f(measured, 3),
-                    cells[0],
-                    cells[1],
-                    cells[2],
-                    cells[3],
-                    cells[4]
+                    cells.join(" | ")
                 );
             }
         }

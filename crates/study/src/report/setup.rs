@@ -297,15 +297,7 @@ pub(super) fn references(ctx: &Ctx, md: &mut String) {
     for e in &study.experiments {
         for p in &e.probes {
             if p.references.is_empty() {
-                let _ = writeln!(
-                    md,
-                    "- {} {}: {}",
-                    e.key,
-                    p.label,
-                    p.no_reference
-                        .as_deref()
-                        .unwrap_or("no published reference")
-                );
+                let _ = writeln!(md, "- {} {}: {}", e.key, p.label, p.no_reference_text());
             }
             for r in &p.references {
                 let (wt, _) = r.window_points(&e.scene);

@@ -62,6 +62,12 @@ pub(super) fn cell(ours: Option<&ResultRow>, metric: &str, paper: Option<f64>) -
     }
 }
 
+/// The paper's number of a table key ("table4_..." -> "4").
+fn table_number(key: &str) -> &str {
+    let rest = key.trim_start_matches("table");
+    rest.split('_').next().unwrap_or("?")
+}
+
 /// How a paper-layout cell reads.
 const OURS_HDR: &str = "each cell: **ours** (paper)";
 
@@ -94,11 +100,7 @@ fn paper_table_head(
     md: &mut String,
 ) {
     let ours_hdr = OURS_HDR;
-    let num = table
-        .trim_start_matches("table")
-        .split('_')
-        .next()
-        .unwrap_or("?");
+    let num = table_number(table);
     let _ = writeln!(
         md,
         "## Table {num}: {} ({} kernel)\n\nError in %, {ours_hdr}; † marks a case that ended in a fault (scored over the points it reached, see Failed cases). Ours against:",
@@ -122,14 +124,7 @@ fn paper_table_head(
                 );
             }
             None => {
-                let _ = writeln!(
-                    md,
-                    "- {}: {}",
-                    p.label,
-                    p.no_reference
-                        .as_deref()
-                        .unwrap_or("no published reference")
-                );
+                let _ = writeln!(md, "- {}: {}", p.label, p.no_reference_text());
             }
         }
     }
@@ -342,11 +337,7 @@ fn kernel_tables(ctx: &Ctx, variant: &str, md: &mut String) {
             continue;
         };
         let kdr = exp.paper.kernel_spacing_m.unwrap_or(0.006);
-        let num = kt_key
-            .trim_start_matches("table")
-            .split('_')
-            .next()
-            .unwrap_or("?");
+        let num = table_number(kt_key);
         let Some(front) = exp.probes.iter().find(|p| p.name == "front_x_m") else {
             continue;
         };

@@ -322,6 +322,10 @@ impl ProbeSpec {
     pub fn scored(&self) -> impl Iterator<Item = &Reference> {
         self.references.iter().filter(|r| r.role != Role::Peer)
     }
+    /// Why the probe has no reference, for reports.
+    pub fn no_reference_text(&self) -> &str {
+        (self.no_reference.as_deref()).unwrap_or("no published reference")
+    }
 
     /// End of the window in which the probe is scored, and compared with
     /// itself: the latest valid reference time (s) of its scored

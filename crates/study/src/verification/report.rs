@@ -26,6 +26,14 @@ pub struct VerificationInput<'a> {
     pub invocation_wall_s: f64,
 }
 
+impl VerificationInput<'_> {
+    /// The asymptotic tolerance and the plausible order band.
+    fn tol_band(&self) -> (f64, [f64; 2]) {
+        let c = &self.study.convergence;
+        (c.asymptotic_tolerance, c.order_band)
+    }
+}
+
 /// Spacings per reference length of an experiment: d/dr (wave), L/dr
 /// (vortex), H/dr (still water).
 fn reference_length(exact: &Exact, scene: &Scene) -> (f64, &'static str) {
@@ -227,20 +235,14 @@ fn measure_section(
         d,
         res_name,
     } = *at;
-    let (tol, band) = (
-        inp.study.convergence.asymptotic_tolerance,
-        inp.study.convergence.order_band,
-    );
+    let (tol, band) = inp.tol_band();
     let series = series_of(inp, ei, exact, mi);
     let _ = writeln!(body, "### {}: {}\n", exp.key, d.label);
-    match d.exact {
-        Some(x) => {
-            let _ = writeln!(body, "Exact: {} {}.\n", fmt(Some(x), 5), d.unit);
-        }
-        None => {
-            let _ = writeln!(body, "Exact: 0 (the measure is an error).\n");
-        }
-    }
+    let exact_value = |x| format!("{} {}", fmt(Some(x), 5), d.unit);
+    let exact_is = d
+        .exact
+        .map_or("0 (the measure is an error)".into(), exact_value);
+    let _ = writeln!(body, "Exact: {exact_is}.\n");
     // Table: one row per series and spacing.
     let _ = writeln!(
         body,
@@ -457,10 +459,7 @@ fn exact_text(exact: &Exact, scene: &Scene) -> String {
 /// The case's paragraph: what order each series shows, plainly.
 fn case_paragraph(inp: &VerificationInput, ei: usize, exp: &Experiment, exact: &Exact) -> String {
     let defs = measure_defs(exact, &exp.scene);
-    let (tol, band) = (
-        inp.study.convergence.asymptotic_tolerance,
-        inp.study.convergence.order_band,
-    );
+    let (tol, band) = inp.tol_band();
     let mut s = format!("**{}, in short.** ", exp.key);
     for (mi, d) in defs.iter().enumerate() {
         let series = series_of(inp, ei, exact, mi);
