@@ -200,9 +200,7 @@ fn root() -> PathBuf {
 }
 
 fn options(name: String, quick: bool, run: &RunArgs) -> isph_study::StudyOptions {
-    let cpus = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
+    let cpus = isph_harness::machine::logical_cpus();
     isph_study::StudyOptions {
         root: root(),
         name,

@@ -66,9 +66,7 @@ impl StudyOptions {
             quick: false,
             force: false,
             shard: None,
-            jobs: std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1),
+            jobs: isph_harness::machine::logical_cpus(),
             progress: true,
             run_cases: true,
             write_report: true,

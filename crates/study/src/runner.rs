@@ -82,9 +82,7 @@ fn panic_text(p: Box<dyn std::any::Any + Send>) -> String {
 
 /// The solver threads each case gets when `jobs` cases run at once.
 pub fn threads_per_case(jobs: usize) -> usize {
-    let cpus = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
+    let cpus = isph_harness::machine::logical_cpus();
     (cpus / jobs.max(1)).max(1)
 }
 

@@ -263,13 +263,7 @@ fn run_time_table(ctx: &Ctx, variant: &str, md: &mut String, kt: KernelKind) {
                 "table3_ran_here",
                 &[
                     ("jobs", ctx.input.jobs.to_string()),
-                    (
-                        "cpus",
-                        std::thread::available_parallelism()
-                            .map(|n| n.get())
-                            .unwrap_or(1)
-                            .to_string(),
-                    ),
+                    ("cpus", isph_harness::machine::logical_cpus().to_string()),
                     (
                         "threads",
                         crate::runner::threads_per_case(ctx.input.jobs).to_string(),

@@ -116,12 +116,7 @@ pub(crate) fn run_job(job: Job) -> Done {
     done
 }
 
-/// The CPUs of the machine.
-pub(crate) fn cpus() -> usize {
-    std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-}
+pub(crate) use isph_harness::machine::logical_cpus as cpus;
 
 /// Run `jobs` over `workers` threads of `threads_each` rayon threads, the
 /// costliest first (by `cost`; ties in the jobs' order), each logged by
