@@ -47,7 +47,7 @@ run() { # $1: root; prints stderr; returns the exit code
 # 1. The size of a case folder, measured on the ordinary disk.
 layout "$d/measure"
 run "$d/measure" || { cat "$d/err.txt"; fail "the study does not run on an ordinary disk"; }
-case_kb=$(du -sk "$d"/measure/reports/full/cases/* | sort -n | tail -1 | cut -f1)
+case_kb=$(du -sk "$d"/measure/reports/cases/* | sort -n | tail -1 | cut -f1)
 inputs_kb=$(du -sk "$d/measure/studies" | cut -f1)
 size_kb=$((inputs_kb + case_kb * 3 / 2 + 32))
 echo "a case folder: $case_kb KB; file system of $size_kb KB: room for one case, not two"
@@ -62,12 +62,12 @@ run "$mnt" || code=$?
 cat "$d/err.txt"
 [ "$code" = 3 ] || fail "exit code $code on a full disk, expected 3"
 grep -q 'No space left on device' "$d/err.txt" || fail "the error does not say the disk is full"
-grep -q "$mnt/reports/full/cases/" "$d/err.txt" || fail "the error does not name the file"
+grep -q "$mnt/reports/cases/" "$d/err.txt" || fail "the error does not name the file"
 grep -qE 'case koshizuka_oka_1996-(cubic|wendland)-100-[0-9a-f]{16}' "$d/err.txt" || fail "the error does not name the case"
 grep -q 'run the same command again' "$d/err.txt" || fail "the error does not say how to resume"
 left=$(find "$mnt/reports" \( -name '*.partial' -o -name '*.tmp' -o -name '*.claim*' -o -name '*.old' \) | wc -l)
 [ "$left" = 0 ] || fail "left behind: $(find "$mnt/reports" \( -name '*.partial' -o -name '*.tmp' -o -name '*.claim*' \))"
-done1=$(find "$mnt/reports/full/cases" -mindepth 1 -maxdepth 1 -type d | wc -l)
+done1=$(find "$mnt/reports/cases" -mindepth 1 -maxdepth 1 -type d | wc -l)
 [ "$done1" = 1 ] || fail "expected 1 complete case kept, found $done1"
 
 # 3. Room again: the same command resumes.

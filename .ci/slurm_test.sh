@@ -27,6 +27,8 @@ trap slurm_down EXIT
 
 study=convergence
 out=reports/$study-quick
+# Every study's case folders: reports/cases/ (shared).
+cases=reports/cases
 plain=${1:-$out/results.csv}
 [ -s "$plain" ] || { echo "slurm test: no plain results.csv at $plain (run the quick study first)"; exit 1; }
 
@@ -92,7 +94,11 @@ for what in BIN_SHA256 SOURCE_HASH; do
     echo "wrong $what refused: $(cat "$work/wrong.out")"
 done
 
-rm -rf "$out/cases" "$out/results.csv" "$out/README.md"
+# The quick study's own case folders (by the case ids of its results.csv)
+# go, so that the array computes them again; other studies' stay.
+awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "case_id") c = i; next } c && $c != "" { print $c }' "$plain" \
+    | sort -u | while read -r id; do rm -rf "${cases:?}/$id"; done
+rm -rf "$out/results.csv" "$out/README.md"
 start=$(date +%s.%N)
 submit --time 00:20:00
 wait_jobs "$array_id,$report_id" 1800
@@ -117,15 +123,15 @@ rows=$(($(wc -l <"$work/slurm.txt") - 1))
 [ "$rows" -gt 0 ] || fail "results.csv has no rows"
 [ "$computed" -gt 0 ] || fail "no task computed a case"
 grep -q '## Cases not finished' "$out/README.md" && fail "the report lists cases not finished"
-left=$(find "$out/cases" -maxdepth 1 \( -name '*.claim*' -o -name '*.partial' -o -name '*.tmp' -o -name '*.old' \) | wc -l)
-[ "$left" = 0 ] || fail "left in cases/: $(ls "$out/cases")"
+left=$(find "$cases" -maxdepth 1 \( -name '*.claim*' -o -name '*.partial' -o -name '*.tmp' -o -name '*.old' \) | wc -l)
+[ "$left" = 0 ] || fail "left in $cases/: $(find "$cases" -maxdepth 1 -name "*.*")"
 echo "equal: $rows rows, every number but wall_s"
 
 echo "== slurm: a second submission runs nothing"
-find "$out/cases" -name case.json -printf '%p %T@\n' | sort >"$work/stamps-before.txt"
+find "$cases" -name case.json -printf '%p %T@\n' | sort >"$work/stamps-before.txt"
 submit --time 00:20:00
 wait_jobs "$array_id,$report_id" 600
-find "$out/cases" -name case.json -printf '%p %T@\n' | sort >"$work/stamps-after.txt"
+find "$cases" -name case.json -printf '%p %T@\n' | sort >"$work/stamps-after.txt"
 diff -q "$work/stamps-before.txt" "$work/stamps-after.txt" >/dev/null || fail "case folders changed on the second submission"
 again=$(cat "$out"/slurm/logs/task-"$array_id"_*.out | grep -c ': done in ' || true)
 [ "$again" = 0 ] || fail "the second submission computed $again case(s)"
@@ -186,7 +192,7 @@ state=$(job_states "$array_id")
 echo "array task: $state"
 [[ "$state" == TIMEOUT* ]] || { cat "$tl_out"/slurm/logs/task-*.out; fail "the task was not ended by its time limit: $state"; }
 grep -q 'DUE TO TIME LIMIT' "$tl_out/slurm/logs/task-${array_id}_1.out" || fail "no time-limit line in the task's log"
-done_tl=$(find "$tl_out/cases" -mindepth 1 -maxdepth 1 -type d ! -name '*.*' | wc -l)
+done_tl=$(find "$tl/reports/cases" -mindepth 1 -maxdepth 1 -type d ! -name '*.*' | wc -l)
 [ "$done_tl" = 2 ] || fail "expected the 2 short cases kept, found $done_tl case folders"
 [ "$(job_states "$report_id")" = "COMPLETED 0:0" ] || { cat "$tl_out"/slurm/logs/report-*.out; fail "report job after a timeout: $(job_states "$report_id")"; }
 grep -A4 '## Cases not finished' "$tl_out/README.md" || fail "the report does not list the case that ran out of time"
@@ -197,7 +203,7 @@ grep -q '2 of 4 planned cases have no case folder' "$tl_out/README.md" || fail "
 # Slurm's SIGTERM: the task releases the claim of the case it was running
 grep -q 'SIGTERM (a Slurm time limit or scancel, or kill): 1 running case(s) lost, their claims released: koshizuka_oka_1996-cubic-100-' \
     "$tl_out/slurm/logs/task-${array_id}_1.out" || fail "the task did not say which case it lost at SIGTERM"
-[ -z "$(find "$tl_out/cases" -name '*.claim*')" ] || fail "a claim is left after SIGTERM: $(ls "$tl_out/cases")"
+[ -z "$(find "$tl/reports/cases" -name '*.claim*')" ] || fail "a claim is left after SIGTERM: $(ls "$tl/reports/cases")"
 echo "time limit: task $state, the 2 short cases kept, the 2 long ones listed as not finished"
 
 echo "slurm test: passed (quick study through Slurm: $(printf %.1f "$slurm_s") s, $tasks array tasks on $(nproc) CPUs)"

@@ -13,8 +13,8 @@
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
 //!   cargo xtask bench [--quick] [--repetitions N] [--no-profile] [--before BIN]
 //!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
-//!   cargo xtask stress [--quick] [--scheme paper|stabilised|both]
-//!   cargo xtask stabilisation [--quick]
+//!   cargo xtask stress [--quick] [--force] [--scheme paper|stabilised|both]
+//!   cargo xtask stabilisation [--quick] [--force]
 //!
 //! Exit codes: 0 success; 1 a regression (nightly) or a flagged bench; 2 bad
 //! input (study or scene file, arguments, solver source not the binary's);
@@ -173,6 +173,9 @@ enum Task {
         /// The scheme preset(s) every case runs with (numerics.scheme).
         #[arg(long, default_value = "both", value_parser = ["paper", "stabilised", "both"])]
         scheme: String,
+        /// Recompute cases whose folders exist (reports/cases/).
+        #[arg(long)]
+        force: bool,
     },
     /// The paper scheme, one stabilising option at a time and the stabilised
     /// preset (studies/stabilisation.toml) -> reports/stabilisation/
@@ -181,6 +184,9 @@ enum Task {
         /// The quick spacings and end times of the study file.
         #[arg(long)]
         quick: bool,
+        /// Recompute cases whose folders exist (reports/cases/).
+        #[arg(long)]
+        force: bool,
     },
     /// The full convergence study, then the error thresholds; non-zero exit on regression.
     Nightly {
@@ -295,7 +301,11 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Task::Reports { check, regenerate } => reports_status(check, regenerate),
-        Task::Stress { quick, scheme } => {
+        Task::Stress {
+            quick,
+            scheme,
+            force,
+        } => {
             let scheme = match isph_tasks::stress::SchemeChoice::parse(&scheme) {
                 Ok(s) => s,
                 Err(e) => {
@@ -305,7 +315,11 @@ fn main() -> ExitCode {
             };
             match isph_tasks::stress::run_stress(
                 &root(),
-                &isph_tasks::stress::StressOptions { quick, scheme },
+                &isph_tasks::stress::StressOptions {
+                    quick,
+                    scheme,
+                    force,
+                },
             ) {
                 Ok(reports) => {
                     for r in reports {
@@ -319,10 +333,10 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Task::Stabilisation { quick } => {
+        Task::Stabilisation { quick, force } => {
             match isph_tasks::stabilisation::run_stabilisation(
                 &root(),
-                &isph_tasks::stabilisation::StabilisationOptions { quick },
+                &isph_tasks::stabilisation::StabilisationOptions { quick, force },
             ) {
                 Ok(report) => {
                     println!("{}", report.headline());

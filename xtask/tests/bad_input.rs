@@ -252,8 +252,8 @@ fn bad_studies_fail_before_any_case_runs_and_say_where() {
         if c.names_file && !names_a_file(&stderr, &root) {
             why.push("no file under the study root is named".into());
         }
-        if reports.join("bad/cases").exists() && reports.is_dir() {
-            let n = std::fs::read_dir(reports.join("bad/cases")).map_or(0, |r| r.count());
+        if reports.join("cases").exists() && reports.is_dir() {
+            let n = std::fs::read_dir(reports.join("cases")).map_or(0, |r| r.count());
             if n > 0 {
                 why.push(format!("{n} case folders were written"));
             }

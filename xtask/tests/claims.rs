@@ -110,7 +110,7 @@ fn two_runs_of_one_study_at_once_compute_every_case_exactly_once() {
     }
 
     // Each case folder is complete and names the process that computed it.
-    let cases = root.join("reports/claims/cases");
+    let cases = root.join("reports/cases");
     let mut by: BTreeMap<u32, usize> = BTreeMap::new();
     let mut leftovers = Vec::new();
     for e in std::fs::read_dir(&cases).unwrap().flatten() {

@@ -111,7 +111,7 @@ fn stamp(dir: &Path) -> BTreeMap<String, (Vec<u8>, SystemTime)> {
 #[test]
 fn a_killed_study_resumes_without_recomputing_and_leaves_nothing_half_written() {
     let root = layout();
-    let cases = root.join("reports/kill/cases");
+    let cases = root.join("reports/cases");
 
     // 1. Start the study; SIGKILL it once a case is complete and before the last one is.
     let log = std::fs::File::create(root.join("first.log")).unwrap();

@@ -111,7 +111,8 @@ pub fn read_study(root: &Path, study: &str) -> Result<Vec<Point>, String> {
         if at(&r, "probe") != "front_x_m" || at(&r, "role") != "primary" {
             continue;
         }
-        let case_dir = dir.join("cases").join(at(&r, "case_id"));
+        // every study's case folders are in the shared reports/cases/
+        let case_dir = root.join("reports/cases").join(at(&r, "case_id"));
         let case: serde_json::Value = std::fs::read_to_string(case_dir.join("case.json"))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
@@ -623,7 +624,8 @@ mod tests {
     fn a_study_is_read_by_column_name_with_its_cases_settings() {
         let root = isph_harness::testing::temp("efficiency-read");
         let dir = root.join("reports/s");
-        std::fs::create_dir_all(dir.join("cases/c1")).unwrap();
+        std::fs::create_dir_all(root.join("reports/cases/c1")).unwrap();
+        std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(
             dir.join("results.csv"),
             "case_id,status,wall_s,mre_pct,role,reference,probe,spacing_m,kernel,experiment,x\n\
@@ -633,7 +635,7 @@ mod tests {
         )
         .unwrap();
         std::fs::write(
-            dir.join("cases/c1/case.json"),
+            root.join("reports/cases/c1/case.json"),
             r#"{"config": {"scene": {"numerics": {"cfl": 0.3}, "tank": {"length_m": 0.584}}}}"#,
         )
         .unwrap();

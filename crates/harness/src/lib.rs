@@ -4,7 +4,7 @@
 //! (`metrics`), reference CSV files with their units and windows
 //! (`reference`), Markdown tables (`table`) and their numbers (`format`),
 //! machine facts (`machine`), the FNV hash (`hash`) and UTC
-//! dates (`date`). No polars: the bench and the stress task build without it.
+//! dates (`date`). No polars: the bench builds without it.
 
 pub mod case_file;
 pub mod csv;

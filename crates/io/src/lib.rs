@@ -12,8 +12,9 @@ pub use atomic::{publish_dir, write_atomic, PartialDir};
 pub use error::{InputError, OutputError, Problem};
 
 pub use run_dir::{
-    read_steps, read_summary, read_summary_value, read_timeseries, write_run_dir, CsvSampleWriter,
-    Fanout, FaultRecord, SnapshotWriter, SummaryFile,
+    read_run_output, read_snapshot, read_snapshots, read_steps, read_summary, read_summary_lenient,
+    read_summary_value, read_timeseries, write_run_dir, CsvSampleWriter, Fanout, FaultRecord,
+    SnapshotWriter, SummaryFile,
 };
 pub use scene_file::{
     apply_overrides, load_scene, load_scene_source, load_scene_value, load_scene_with_overrides,

@@ -113,6 +113,15 @@ pub fn study_file(root: &Path, name: &str) -> PathBuf {
     root.join("studies").join(format!("{name}.toml"))
 }
 
+/// The case folders of every study, shared (`reports/cases/<id>/`): a case id
+/// hashes all a run depends on (the scene with its overrides, spacing,
+/// kernel, end time, solver source), so studies that plan the same case (a
+/// study and its `--quick` run, validation and validation_stabilised, ...)
+/// compute it once and read the same folder.
+pub fn cases_root(root: &Path) -> PathBuf {
+    root.join("reports").join("cases")
+}
+
 pub fn output_dir(root: &Path, name: &str, quick: bool) -> PathBuf {
     root.join("reports").join(if quick {
         format!("{name}-quick")
@@ -216,13 +225,16 @@ pub fn run_study_with(
         None => cases.clone(),
     };
     let out_dir = output_dir(&opts.root, &study.name, opts.quick);
-    let cases_root = out_dir.join("cases");
-    std::fs::create_dir_all(&cases_root).map_err(|e| {
-        format!(
-            "{}: cannot create the study's output folder: {e}",
-            cases_root.display()
-        )
-    })?;
+    let cases_root = cases_root(&opts.root);
+    for (dir, what) in [
+        (&out_dir, "the study's output"),
+        (&cases_root, "the shared case"),
+    ] {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("{}: cannot create {what} folder: {e}", dir.display()))?;
+    }
+    store::adopt_own_cases(&out_dir.join("cases"), &cases_root)
+        .map_err(|e| format!("moving the study's case folders into the shared one: {e}"))?;
     let results = if opts.run_cases {
         runner::run_cases(
             &selected,

@@ -200,7 +200,14 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
     let study = crate::load_study(&so.root, &so.name)?;
     let cases: Vec<Case> = crate::case::plan(&study, so.quick)?;
     let out_dir = crate::output_dir(&so.root, &study.name, so.quick);
-    let cases_root = out_dir.join("cases");
+    let cases_root = crate::cases_root(&so.root);
+    crate::store::adopt_own_cases(&out_dir.join("cases"), &cases_root).map_err(|e| {
+        env_err(
+            &cases_root,
+            "cannot move the study's case folders into it",
+            e,
+        )
+    })?;
     let complete = cases
         .iter()
         .filter(|c| store::is_complete(&cases_root, &c.id))

@@ -1,5 +1,5 @@
-//! Case folders: `reports/<study>/cases/<id>/` holds case.json and the run
-//! folder of isph-io (summary.json, timeseries.csv, steps.csv,
+//! Case folders: `reports/cases/<id>/` (shared by every study,
+//! `crate::cases_root`) holds case.json and the run folder of isph-io (summary.json, timeseries.csv, steps.csv,
 //! snapshots/*.{csv,vtu}). A folder is written as `<id>.partial` and renamed
 //! into place, so it exists complete or not at all.
 
@@ -156,6 +156,35 @@ impl From<isph_io::OutputError> for PublishError {
     }
 }
 
+/// Move the complete case folders of a study's own `cases/` folder (where
+/// each study kept them before `reports/cases/` was shared) into `shared`,
+/// so that nothing computed is lost; where `shared` has the case already,
+/// the study's copy goes. Claims, `.partial` and `.old` folders stay (an
+/// older binary may be writing them); the folder goes once empty. Returns
+/// the number of folders moved.
+pub fn adopt_own_cases(own: &Path, shared: &Path) -> io::Result<usize> {
+    let Ok(rd) = std::fs::read_dir(own) else {
+        return Ok(0);
+    };
+    let mut moved = 0;
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.contains('.') || !is_complete(own, &name) {
+            continue;
+        }
+        if is_complete(shared, &name) {
+            std::fs::remove_dir_all(e.path())?;
+        } else {
+            std::fs::create_dir_all(shared)?;
+            let _ = std::fs::remove_dir_all(case_dir(shared, &name));
+            std::fs::rename(e.path(), case_dir(shared, &name))?;
+            moved += 1;
+        }
+    }
+    let _ = std::fs::remove_dir(own);
+    Ok(moved)
+}
+
 /// Remove stale claims, and `.partial` / `.old` folders left by interrupted
 /// runs (isph-io also removes a stale `.partial` when it re-creates one),
 /// except those of cases another live run has claimed (it is writing them
@@ -186,15 +215,8 @@ pub fn read_case(dir: &Path) -> io::Result<CaseData> {
     let record: CaseRecord = serde_json::from_str(&std::fs::read_to_string(dir.join("case.json"))?)
         .map_err(|e| bad(&dir.join("case.json"), e))?;
     let in_err = |e: isph_io::InputError| io::Error::new(io::ErrorKind::InvalidData, e.to_string());
-    let summary = match isph_io::read_summary(&dir.join("summary.json")) {
-        Ok(s) => s.summary,
-        // A NaN written as null (a faulted run): read what can be read.
-        Err(e) => {
-            let mut v = isph_io::read_summary_value(&dir.join("summary.json")).map_err(in_err)?;
-            null_to_zero(&mut v);
-            serde_json::from_value(v).map_err(|_| in_err(e))?
-        }
-    };
+    // A NaN written as null (a faulted run) reads as 0.
+    let summary = isph_io::read_summary_lenient(&dir.join("summary.json")).map_err(in_err)?;
     let (header, mut cols) =
         isph_io::read_timeseries(&dir.join("timeseries.csv")).map_err(in_err)?;
     let t = cols.remove(0);
@@ -216,18 +238,6 @@ pub fn read_case(dir: &Path) -> io::Result<CaseData> {
         values: cols,
         snapshots,
     })
-}
-
-fn null_to_zero(v: &mut serde_json::Value) {
-    match v {
-        serde_json::Value::Null => *v = serde_json::Value::from(0.0),
-        serde_json::Value::Array(a) => a.iter_mut().for_each(null_to_zero),
-        serde_json::Value::Object(o) => o
-            .iter_mut()
-            .filter(|(k, _)| k.as_str() != "gate_dropped_at_s")
-            .for_each(|(_, x)| null_to_zero(x)),
-        _ => {}
-    }
 }
 
 pub use isph_io::run_dir::read_snapshot_points;

@@ -247,7 +247,7 @@ fn synthetic_study_end_to_end() {
     assert_eq!(third.cases.len(), 12);
     assert!(third.cases.iter().all(|c| c.outcome != Outcome::Cached));
     // no temporary folder is left behind
-    let tmp = std::fs::read_dir(dir.join("cases"))
+    let tmp = std::fs::read_dir(root.join("reports/cases"))
         .unwrap()
         .flatten()
         .filter(|e| {
@@ -256,6 +256,43 @@ fn synthetic_study_end_to_end() {
         })
         .count();
     assert_eq!(tmp, 0);
+    // Case folders kept in the study's own `cases/` (before reports/cases/
+    // was shared) are moved there, not computed again: move every one back
+    // (as an older checkout has them), and a re-run computes nothing.
+    let shared = root.join("reports/cases");
+    let own = dir.join("cases");
+    std::fs::create_dir_all(&own).unwrap();
+    let mut moved = 0;
+    for e in std::fs::read_dir(&shared).unwrap().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !name.contains('.') {
+            std::fs::rename(e.path(), own.join(&name)).unwrap();
+            moved += 1;
+        }
+    }
+    assert_eq!(moved, 22);
+    let fourth = isph_study::run_study_with(&opts, &synthetic).unwrap();
+    let cached = fourth
+        .cases
+        .iter()
+        .filter(|c| c.outcome == Outcome::Cached)
+        .count();
+    assert_eq!(cached, 22, "the study's own case folders were not adopted");
+    assert!(!own.exists(), "the emptied study folder `cases/` stays");
+    // The quick run plans a subset of the same cases: it reads their folders.
+    let quick = StudyOptions {
+        quick: true,
+        ..opts.clone()
+    };
+    let q = isph_study::run_study_with(&quick, &synthetic).unwrap();
+    assert!(q.planned > 0 && q.planned < 24, "{}", q.planned);
+    assert!(
+        q.cases
+            .iter()
+            .all(|c| !matches!(c.outcome, Outcome::Ran { .. })),
+        "the quick run recomputed a case of the full one: {:?}",
+        q.cases
+    );
     // ISPH_STUDY_KEEP=1 keeps the synthetic report for a look.
     if std::env::var_os("ISPH_STUDY_KEEP").is_none() {
         std::fs::remove_dir_all(&root).unwrap();

@@ -21,7 +21,11 @@ fn main() -> std::process::ExitCode {
     };
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let root = root.canonicalize().unwrap_or(root);
-    let opts = isph_tasks::stress::StressOptions { quick, scheme };
+    let opts = isph_tasks::stress::StressOptions {
+        quick,
+        scheme,
+        force: false,
+    };
     match isph_tasks::stress::run_stress(&root, &opts) {
         Ok(reports) => {
             for r in reports {

@@ -613,6 +613,70 @@ mod tests {
     }
 
     #[test]
+    fn a_run_folder_reads_back_as_its_run_output_and_snapshots_bit_for_bit() {
+        let dir = temp("whole");
+        let mut out = output(true);
+        out.summary.shift_largest_m = f64::NAN; // written as null, read as 0
+        write_run_dir(&dir, &out).unwrap();
+        let back = read_run_output(&dir).unwrap();
+        assert_eq!(back.probe_names, out.probe_names);
+        assert_eq!(back.steps, out.steps);
+        assert_eq!(back.fault, out.fault);
+        assert_eq!(back.summary.shift_largest_m, 0.0);
+        out.summary.shift_largest_m = 0.0;
+        assert_eq!(back.summary, out.summary);
+        assert_eq!(back.samples.len(), out.samples.len());
+        for (a, b) in back.samples.iter().zip(&out.samples) {
+            assert_eq!(a.t_s, b.t_s);
+            assert_eq!(a.values[0], b.values[0]);
+            assert!(a.values[1] == b.values[1] || (a.values[1].is_nan() && b.values[1].is_nan()));
+        }
+        // Snapshots in time order (t = 10 s sorts before t = 2 s by name),
+        // each with its exact time and every value bit for bit.
+        let snaps = dir.join("snapshots");
+        fs::create_dir_all(&snaps).unwrap();
+        let mut written = Vec::new();
+        for t in [10.0, 0.1 + 0.2, 2.0] {
+            let mut s = snapshot(9);
+            s.t_s = t;
+            s.vy[4] = 1.0 / 3.0 * t;
+            s.pressure[5] = -1e-7 / t;
+            write_snapshot(&snaps, &s).unwrap();
+            written.push(s);
+        }
+        written.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+        // (Snapshot has no PartialEq: compared by its Debug text, which
+        // prints every f64 in full.)
+        let text = |v: &[Snapshot]| format!("{v:?}");
+        assert_eq!(text(&read_snapshots(&snaps).unwrap()), text(&written));
+        assert_eq!(written[0].t_s, 0.30000000000000004);
+        // Without its VTK file the time comes from the name.
+        fs::remove_file(snaps.join("snapshot_t2.0000.vtu")).unwrap();
+        assert_eq!(
+            read_snapshot(&snaps.join("snapshot_t2.0000.csv"))
+                .unwrap()
+                .t_s,
+            2.0
+        );
+        // A bad cell is named by file, line and column.
+        let bad = snaps.join("snapshot_t2.0000.csv");
+        let text = fs::read_to_string(&bad)
+            .unwrap()
+            .replacen(",dummy,", ",steam,", 1);
+        fs::write(&bad, text).unwrap();
+        let e = read_snapshot(&bad).unwrap_err().to_string();
+        assert!(
+            e.contains("snapshot_t2.0000.csv") && e.contains("kind"),
+            "{e}"
+        );
+        assert!(
+            e.contains("'steam'; allowed: fluid, wall, dummy, gate"),
+            "{e}"
+        );
+        assert!(read_snapshots(&dir.join("none")).unwrap().is_empty());
+    }
+
+    #[test]
     fn a_step_log_from_before_dt_bound_reads_and_a_bad_bound_is_named() {
         let dir = temp("steps_old");
         let old = dir.join(STEPS);

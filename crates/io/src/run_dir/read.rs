@@ -3,7 +3,9 @@
 
 use super::*;
 use crate::error::InputError;
-use isph_solver::{DtBound, StepRecord, Summary};
+use isph_solver::{
+    DtBound, ParticleKind, RunFault, RunOutput, Sample, Snapshot, StepRecord, Summary,
+};
 use std::fs;
 use std::path::Path;
 
@@ -271,4 +273,149 @@ pub(super) fn json_line(text: &str, field: &str) -> Option<usize> {
     text.lines()
         .position(|l| l.contains(&needle))
         .map(|i| i + 1)
+}
+
+/// `summary.json` read even where a number is `null` (NaN or infinite,
+/// as a faulted run may leave one): such a number reads as 0.
+pub fn read_summary_lenient(path: &Path) -> Result<Summary, InputError> {
+    match read_summary(path) {
+        Ok(s) => Ok(s.summary),
+        Err(e) => {
+            let mut v = read_summary_value(path)?;
+            if let Some(o) = v.as_object_mut() {
+                o.remove("fault");
+            }
+            null_to_zero(&mut v);
+            serde_json::from_value(v).map_err(|_| e)
+        }
+    }
+}
+
+fn null_to_zero(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Null => *v = serde_json::Value::from(0.0),
+        serde_json::Value::Array(a) => a.iter_mut().for_each(null_to_zero),
+        serde_json::Value::Object(o) => o
+            .iter_mut()
+            .filter(|(k, _)| k.as_str() != "gate_dropped_at_s")
+            .for_each(|(_, x)| null_to_zero(x)),
+        _ => {}
+    }
+}
+
+/// A run folder (what [`write_run_dir`] wrote) read back as the
+/// `RunOutput` that wrote it: every number round-trips bit for bit, but
+/// for a summary number written as `null` (read as 0).
+pub fn read_run_output(dir: &Path) -> Result<RunOutput, InputError> {
+    let (names, mut columns) = read_timeseries(&dir.join(TIMESERIES))?;
+    let t = columns.remove(0);
+    let samples = (0..t.len())
+        .map(|k| Sample {
+            t_s: t[k],
+            values: columns.iter().map(|c| c[k]).collect(),
+        })
+        .collect();
+    let path = dir.join(SUMMARY);
+    let fault = match read_summary_value(&path)?.get("fault") {
+        None | Some(serde_json::Value::Null) => None,
+        Some(f) => Some(
+            serde_json::from_value::<FaultRecord>(f.clone())
+                .map_err(|e| InputError::new(&path, None, Some("fault".into()), e.to_string()))?,
+        ),
+    };
+    Ok(RunOutput {
+        probe_names: names[1..].to_vec(),
+        samples,
+        steps: read_steps(&dir.join(STEPS))?,
+        summary: read_summary_lenient(&path)?,
+        fault: fault.map(|f| RunFault {
+            step: f.step,
+            t_s: f.t_s,
+            particle: f.particle,
+            cause: f.cause,
+        }),
+    })
+}
+
+/// A snapshot CSV (`snapshot_t<time>.csv`) read back whole, bit for bit,
+/// with its time from the VTK file beside it (`TimeValue`, written in
+/// full), else from the file name (4 decimals).
+pub fn read_snapshot(csv: &Path) -> Result<Snapshot, InputError> {
+    let text = read_text(csv, "snapshot")?;
+    let (names, rows) = csv_rows(csv, &text)?;
+    let want = "id,kind,x,y,vx,vy,pressure,density,free_surface";
+    if names.join(",") != want {
+        return Err(InputError::new(
+            csv,
+            Some(1),
+            None,
+            format!("header is '{}'; expected {want}", names.join(",")),
+        ));
+    }
+    let mut s = Snapshot {
+        t_s: snapshot_time(csv),
+        ..Snapshot::default()
+    };
+    let kinds = [
+        ParticleKind::Fluid,
+        ParticleKind::Wall,
+        ParticleKind::Dummy,
+        ParticleKind::Gate,
+    ];
+    for (line, c) in rows {
+        let num = |k: usize| cell::<f64>(csv, line, names[k], c[k], "a number");
+        s.id.push(cell(csv, line, "id", c[0], "a whole number >= 0")?);
+        s.kind
+            .push(*kinds.iter().find(|k| k.name() == c[1]).ok_or_else(|| {
+                InputError::new(
+                    csv,
+                    Some(line),
+                    Some("kind".into()),
+                    format!("is '{}'; allowed: fluid, wall, dummy, gate", c[1]),
+                )
+            })?);
+        s.x.push(num(2)?);
+        s.y.push(num(3)?);
+        s.vx.push(num(4)?);
+        s.vy.push(num(5)?);
+        s.pressure.push(num(6)?);
+        s.density.push(num(7)?);
+        s.free_surface
+            .push(cell::<u8>(csv, line, "free_surface", c[8], "0 or 1")? == 1);
+    }
+    Ok(s)
+}
+
+/// A snapshot's time: `TimeValue` of its VTK file, else its file name's.
+fn snapshot_time(csv: &Path) -> f64 {
+    let tag = "Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">";
+    let from_vtu = fs::read_to_string(csv.with_extension("vtu"))
+        .ok()
+        .and_then(|v| {
+            let rest = &v[v.find(tag)? + tag.len()..];
+            rest[..rest.find('<')?].trim().parse::<f64>().ok()
+        });
+    from_vtu.unwrap_or_else(|| {
+        csv.file_stem()
+            .and_then(|s| s.to_str())
+            .and_then(|s| s.rsplit("_t").next())
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    })
+}
+
+/// Every snapshot CSV of `dir` (a run folder's `snapshots/`; none if it
+/// does not exist), in time order.
+pub fn read_snapshots(dir: &Path) -> Result<Vec<Snapshot>, InputError> {
+    let Ok(rd) = fs::read_dir(dir) else {
+        return Ok(Vec::new());
+    };
+    let mut all = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .map(|p| read_snapshot(&p))
+        .collect::<Result<Vec<_>, _>>()?;
+    all.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    Ok(all)
 }

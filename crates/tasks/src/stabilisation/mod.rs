@@ -5,9 +5,10 @@
 //! Writes `reports/stabilisation/` (`README.md`, `stabilisation.csv`,
 //! `figures/`) as one folder that appears complete or not at all.
 //!
-//! The cases run with the solver directly, fanned out over the CPUs (one
-//! thread each) with `isph_solver::team::fan_out`, through the stress task's
-//! job runner; the still-water measures are the stress report's.
+//! The cases run through the study pipeline (the stress task's
+//! `run_cached`: case folders in the shared `reports/cases/`, cached and
+//! claimed, one thread each); the still-water measures are the stress
+//! report's.
 
 mod measures;
 mod report;
@@ -33,6 +34,8 @@ pub const STUDY_FILE: &str = "studies/stabilisation.toml";
 pub struct StabilisationOptions {
     /// The quick spacings and end times, into `reports/stabilisation-quick/`.
     pub quick: bool,
+    /// Compute every case again, whether or not its folder exists.
+    pub force: bool,
 }
 
 /// What the task wrote.
@@ -175,15 +178,14 @@ pub fn run_stabilisation(
         jobs.len(),
         spec.variants.len()
     );
-    // Longest first: end time over dr^2.
-    let cost = |j: &Job| j.settings.end_time_s.unwrap_or(1.0) / j.settings.spacing_m.powi(2);
-    let log = |d: &Done| eprintln!("  {:<55} {:>7.1} s{}", d.job.label, d.wall_s, d.log_note());
-    let ran: Vec<Ran> = stress::fan_out_jobs(&jobs, (cpus, 1), cost, log)
+    // Through the case cache, one thread each.
+    let ran: Vec<Ran> = stress::run_cached(root, jobs, (cpus, 1), opts.force)
         .into_iter()
-        .map(|(i, d)| Ran {
-            case: keys[i].0,
-            dr: keys[i].1,
-            variant: keys[i].2,
+        .zip(&keys)
+        .map(|(d, k)| Ran {
+            case: k.0,
+            dr: k.1,
+            variant: k.2,
             done: d,
         })
         .collect();

@@ -90,8 +90,10 @@ fn header(
         md,
         "- solver source hash (built into the binary that ran): `{built}`{}\n\
          - solver version: `{}`\n- machine: {}\n\
-         - {} runs, fanned out over the CPUs with one thread each (`team::fan_out`), so a \
-         run's wall time is one thread's with another run beside it; total wall time {} s\n\
+         - {} runs, each a case folder of `reports/cases/` (the study pipeline's: \
+         computed once for a solver source, one thread each with another run beside it, \
+         and read back after), so a run's wall time is one thread's with another run beside \
+         it; this invocation's wall time {} s\n\
          - cubic kernel, h = 1.2 dr, every scene's numerics except the overrides listed\n",
         if on_disk == built {
             " (the same as the checkout's on disk when the report was written)".to_string()

@@ -17,7 +17,9 @@ pub(super) fn section_harder(
          runs to t = {} s (its scene's end time replaced: issue 10's target is 0.1 s), the other \
          scenes to their scene's end time{}. The fine column runs alone, after the other cases, so that the memory it adds to \
          the process (peak resident set, sampled every step, minus the resident set before \
-         it) is its own.\n",
+         it) is its own; it runs again each time for that. The other scenes are case folders \
+         of `reports/cases/`, read back when they exist (two run at once, so what one adds to \
+         the process is not its own): their memory is n/a.\n",
         plan.fine().map_or(f64::NAN, |c| c.spacing_m),
         f(plan.fine().and_then(|c| c.end_s).unwrap_or(f64::NAN), 3),
         plan.harder_cap

@@ -1,6 +1,6 @@
 //! `cargo xtask stress`: where the solver's numerics hold and where they
-//! fail, measured. Runs the stress cases with the solver directly (fanned
-//! out with `team::fan_out`, each case in its own rayon pool) and writes
+//! fail, measured. Runs the stress cases through the study pipeline (case
+//! folders in the shared `reports/cases/`, cached and claimed) and writes
 //! `reports/stress/` (`README.md`, `stress.csv`, figures) as one folder that
 //! appears complete or not at all.
 //!
@@ -44,7 +44,10 @@ use crate::plots::{line_panels, Line, Panel};
 use isph_harness::table::Table;
 use isph_solver::kernel::CubicSpline;
 use isph_solver::scene::PressureSensor;
+use isph_solver::Observer as _;
 use isph_solver::{KernelKind, ParticleKind, RunOutput, RunSettings, Scene, Snapshot};
+use isph_study::case::Case;
+use isph_study::runner::Outcome;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -57,6 +60,8 @@ pub struct StressOptions {
     pub quick: bool,
     /// The scheme preset(s) every case runs with.
     pub scheme: SchemeChoice,
+    /// Compute every case again, whether or not its folder exists.
+    pub force: bool,
 }
 
 /// Which presets `cargo xtask stress` runs (`--scheme`).

@@ -254,9 +254,11 @@ pub(super) fn write_report(
     );
     let _ = writeln!(
         md,
-        "Written by `cargo xtask stress{}` on {}{quick_note}. Every case runs \
-         the solver directly (cubic kernel, h = 1.2 dr, the scene's numerics unless \
-         stated) with the **{preset}** scheme preset (`numerics.scheme = \"{preset}\"` \
+        "Written by `cargo xtask stress{}` on {}{quick_note}. Every case is a \
+         case folder of `reports/cases/` (the study pipeline's, computed once for a \
+         solver source and read back after; the fine column alone runs again each time, \
+         for the memory it adds): cubic kernel, h = 1.2 dr, the scene's numerics unless \
+         stated, with the **{preset}** scheme preset (`numerics.scheme = \"{preset}\"` \
          added to every case); `stress.csv` holds every number below, `figures/` the plots.\n",
         if opts.quick { " --quick" } else { "" },
         utc_now()

@@ -1,5 +1,7 @@
-//! Running the stress cases: one solver run per job (fanned out over the
-//! cores with `team::fan_out`), and the whole task: plan, run, report, publish.
+//! Running the stress cases: each job a case of the study pipeline (its
+//! case folder in the shared `reports/cases/`, claimed, cached, fanned out
+//! by `isph_study::runner`), read back with the snapshot statistics
+//! replayed; and the whole task: plan, run, report, publish.
 
 use super::*;
 
@@ -65,45 +67,38 @@ pub(crate) fn settings(dr: f64, end: f64) -> RunSettings {
     }
 }
 
-pub(crate) fn run_job(job: Job) -> Done {
-    let start = Instant::now();
-    let mut done = Done {
-        out: Err(String::new()),
-        stats: Vec::new(),
-        last: None,
-        snapshots: Vec::new(),
-        wall_s: 0.0,
-        rss_added_mb: None,
-        job,
-    };
-    let mut scene = match &done.job.scene {
-        Ok(s) => s.clone(),
-        Err(e) => {
-            done.out = Err(e.clone());
-            return done;
-        }
-    };
-    let job = &done.job;
-    let dr = job.settings.spacing_m;
+/// The scene a job runs: its end time the scene's (so that snapshot times
+/// validate) and its snapshot times every `snapshot_interval`.
+fn scene_of(job: &Job) -> Result<Scene, String> {
+    let mut scene = job.scene.clone()?;
     let end = job.settings.end_time_s.unwrap_or(scene.end_time_s);
-    // The run's end time is the scene's, so that snapshot times validate.
     scene.end_time_s = end;
     if let Some(every) = job.snapshot_interval {
         let n = (end / every + 1e-9).floor() as usize;
         // k * every may round a hair past the end time: clamp it there.
         scene.snapshots.times_s = (0..=n).map(|k| (k as f64 * every).min(end)).collect();
     }
+    Ok(scene)
+}
+
+/// The observer of a job: per-snapshot statistics, specific energies (mass
+/// 1, scaled by the particle mass in `finish`).
+fn watcher(job: &Job, scene: &Scene) -> Watcher {
+    let mut w = Watcher::new(
+        job.settings.spacing_m,
+        scene.fluid.gravity_m_s2,
+        1.0,
+        job.disorder,
+    );
+    w.keep = job.keep_snapshots;
+    w
+}
+
+/// What the watcher kept, into `done`.
+fn finish(done: &mut Done, mut w: Watcher, scene: &Scene) {
+    let dr = done.job.settings.spacing_m;
     let h = scene.numerics.h_over_dr * dr;
     let mass = isph_solver::geometry::lattice_mass::<CubicSpline>(scene.fluid.density_kg_m3, dr, h);
-    // Specific energies (mass 1); scaled by the particle mass afterwards.
-    let mut w = Watcher::new(dr, scene.fluid.gravity_m_s2, 1.0, job.disorder);
-    w.keep = job.keep_snapshots;
-    let out = isph_solver::run(&scene, &job.settings, &mut w).map_err(|errs| {
-        errs.iter()
-            .map(|e| e.to_string())
-            .collect::<Vec<_>>()
-            .join("; ")
-    });
     done.stats = std::mem::take(&mut w.stats);
     for s in &mut done.stats {
         s.removed_energy *= mass;
@@ -111,32 +106,147 @@ pub(crate) fn run_job(job: Job) -> Done {
     done.rss_added_mb = w.rss_added_mb();
     done.last = w.last.take();
     done.snapshots = std::mem::take(&mut w.snapshots);
+}
+
+fn refused(job: Job, why: String) -> Done {
+    Done {
+        job,
+        out: Err(why),
+        stats: Vec::new(),
+        last: None,
+        snapshots: Vec::new(),
+        wall_s: 0.0,
+        rss_added_mb: None,
+    }
+}
+
+/// Run one job here and now, watched live (the resident memory it adds is
+/// measured only so; nothing is cached).
+pub(crate) fn run_job(job: Job) -> Done {
+    let start = Instant::now();
+    let scene = match scene_of(&job) {
+        Ok(s) => s,
+        Err(e) => return refused(job, e),
+    };
+    let mut w = watcher(&job, &scene);
+    let out = isph_solver::run(&scene, &job.settings, &mut w).map_err(|errs| {
+        errs.iter()
+            .map(|e| e.to_string())
+            .collect::<Vec<_>>()
+            .join("; ")
+    });
+    let mut done = refused(job, String::new());
+    finish(&mut done, w, &scene);
     done.out = out;
     done.wall_s = start.elapsed().as_secs_f64();
     done
 }
 
-pub(crate) use isph_harness::machine::logical_cpus as cpus;
-
-/// Run `jobs` over `workers` threads of `threads_each` rayon threads, the
-/// costliest first (by `cost`; ties in the jobs' order), each logged by
-/// `log` as it ends: (index in `jobs`, result) in the order they were run.
-pub(crate) fn fan_out_jobs(
-    jobs: &[Job],
-    (workers, threads_each): (usize, usize),
-    cost: impl Fn(&Job) -> f64,
-    log: impl Fn(&Done) + Sync,
-) -> Vec<(usize, Done)> {
-    let mut order: Vec<usize> = (0..jobs.len()).collect();
-    order.sort_by(|a, b| cost(&jobs[*b]).total_cmp(&cost(&jobs[*a])));
-    let ordered: Vec<&Job> = order.iter().map(|&i| &jobs[i]).collect();
-    let done = isph_solver::team::fan_out(&ordered, workers, threads_each, |j| {
-        let d = run_job((*j).clone());
-        log(&d);
-        d
-    });
-    order.into_iter().zip(done).collect()
+/// The study pipeline's case of a job (the same id for the same scene,
+/// spacing, kernel, end time and solver source, whichever task plans it).
+fn case_of(job: &Job, scene: Scene) -> Case {
+    let key = match job.preset {
+        Some(p) => format!("{p} {}", job.label),
+        None => job.label.clone(),
+    };
+    let end = scene.end_time_s;
+    Case::new(
+        0,
+        &key,
+        Vec::new(),
+        scene,
+        job.settings.spacing_m,
+        job.settings.kernel,
+        end,
+    )
 }
+
+/// A finished case folder read back as the job's result: the run output
+/// and the snapshots from the folder (bit for bit), the snapshot
+/// statistics replayed through the job's watcher.
+fn read_done(job: Job, scene: &Scene, dir: &Path) -> Done {
+    let read = || -> Result<(RunOutput, Vec<Snapshot>, f64), String> {
+        let out = isph_io::read_run_output(dir).map_err(|e| e.to_string())?;
+        let snaps = isph_io::read_snapshots(&dir.join("snapshots")).map_err(|e| e.to_string())?;
+        let record = isph_study::store::read_case(dir)
+            .map_err(|e| e.to_string())?
+            .record;
+        Ok((out, snaps, record.wall_s))
+    };
+    match read() {
+        Err(e) => refused(
+            job,
+            format!("cannot read the case folder {}: {e}", dir.display()),
+        ),
+        Ok((out, snaps, wall_s)) => {
+            let mut w = watcher(&job, scene);
+            for s in &snaps {
+                w.on_snapshot(s);
+            }
+            let mut done = refused(job, String::new());
+            finish(&mut done, w, scene);
+            // Measured only while a run is watched live (`run_job`).
+            done.rss_added_mb = None;
+            done.out = Ok(out);
+            done.wall_s = wall_s;
+            done
+        }
+    }
+}
+
+/// Run `jobs` through the study pipeline: each a case folder of the shared
+/// `reports/cases/` (computed once, claimed while it runs, reused by the
+/// next run at the same solver source), `workers` cases at a time with
+/// `threads_each` solver threads (`force`: computed again). The results in
+/// the jobs' order.
+pub(crate) fn run_cached(
+    root: &Path,
+    jobs: Vec<Job>,
+    (workers, threads_each): (usize, usize),
+    force: bool,
+) -> Vec<Done> {
+    let scenes: Vec<Result<Scene, String>> = jobs.iter().map(scene_of).collect();
+    let cases: Vec<Option<Case>> = jobs
+        .iter()
+        .zip(&scenes)
+        .map(|(j, s)| s.as_ref().ok().map(|s| case_of(j, s.clone())))
+        .collect();
+    let todo: Vec<Case> = cases.iter().flatten().cloned().collect();
+    let cases_root = isph_study::cases_root(root);
+    let results = isph_study::runner::run_cases(
+        &todo,
+        &cases_root,
+        force,
+        workers,
+        Some(threads_each),
+        &isph_solver::run,
+        true,
+    );
+    jobs.into_iter()
+        .zip(scenes)
+        .zip(cases)
+        .map(|((job, scene), case)| {
+            // No case: the scene was refused.
+            let (Ok(scene), Some(case)) = (scene, case) else {
+                let why = scene_of(&job).err().unwrap_or_default();
+                return refused(job, why);
+            };
+            match results.iter().find(|r| r.id == case.id).map(|r| &r.outcome) {
+                Some(Outcome::Failed(m) | Outcome::Environment(m) | Outcome::Busy(m)) => {
+                    refused(job, m.clone())
+                }
+                Some(Outcome::NotStarted) | None => refused(job, "not started".into()),
+                Some(Outcome::Cached | Outcome::Ran { .. }) => read_done(
+                    job,
+                    &scene,
+                    &isph_study::store::case_dir(&cases_root, &case.id),
+                ),
+            }
+        })
+        .collect()
+}
+
+pub(crate) use isph_harness::machine::logical_cpus as cpus;
 
 /// A stress job's log line.
 fn log_line(d: &Done) {
@@ -175,12 +285,20 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>
         rest.len(),
         presets.join(" and ")
     );
-    // One case per CPU, each on one thread (see `fan_out`); then the fine
-    // column alone, with every CPU.
-    let done: Vec<Done> = fan_out_jobs(&rest, (cpus, 1), cost, log_line)
+    // One case per CPU, each on one thread (see `fan_out`), through the
+    // case cache; longest first (their order in the report too). Then the
+    // fine column alone, with every CPU, watched live for the memory it adds.
+    let mut rest = rest;
+    rest.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
+    let fine: Vec<&Job> = fine.iter().collect();
+    let live = |j: &&Job| {
+        let d = run_job((*j).clone());
+        log_line(&d);
+        d
+    };
+    let done: Vec<Done> = run_cached(root, rest, (cpus, 1), opts.force)
         .into_iter()
-        .chain(fan_out_jobs(&fine, (1, cpus), cost, log_line))
-        .map(|(_, d)| d)
+        .chain(isph_solver::team::fan_out(&fine, 1, cpus, live))
         .collect();
     let out_dir = root
         .join("reports")

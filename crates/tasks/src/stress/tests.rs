@@ -837,3 +837,58 @@ fn a_measure_table_writes_every_row_and_only_keyed_values_to_the_csv() {
         "section,case,metric,value\nstill_water,tank,drift_pct,0.5\n"
     );
 }
+
+/// A job read back from its case folder (the study pipeline's cache) is
+/// the job run live, number for number: samples, steps, fault, the
+/// snapshot statistics and the snapshots kept; a second run reuses it.
+#[test]
+fn a_cached_job_reads_back_as_the_live_run() {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let root = isph_harness::testing::temp("stress-cached");
+    let job = |disorder: bool| Job {
+        section: Section::Study,
+        label: format!("dam break, disorder {disorder}"),
+        param: None,
+        scene: load(&repo.join("studies"), "scenes/koshizuka_oka_1996.toml", &[]),
+        settings: settings(0.012, 0.06),
+        snapshot_interval: Some(0.02),
+        disorder,
+        file: None,
+        keep_snapshots: true,
+        preset: Some("paper"),
+    };
+    let live = run_job(job(true));
+    let text = |d: &Done| {
+        let o = d.ok().expect("the run is accepted");
+        format!(
+            "{:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+            o.probe_names, o.samples, o.steps, o.fault, d.stats, d.snapshots, d.last
+        )
+    };
+    assert!(live.stats.len() == 4 && live.snapshots.len() == 4);
+    assert!(live.stats.iter().all(|s| s.nn_mean.is_finite()));
+    for pass in 0..2 {
+        let cached = run_cached(&root, vec![job(true)], (1, 1), false);
+        assert_eq!(text(&cached[0]), text(&live), "pass {pass}");
+        assert_eq!(
+            cached[0].ok().unwrap().summary.steps,
+            live.ok().unwrap().summary.steps
+        );
+        assert!(cached[0].rss_added_mb.is_none());
+    }
+    let folders = std::fs::read_dir(isph_study::cases_root(&root))
+        .unwrap()
+        .count();
+    assert_eq!(folders, 1, "the second pass computed the case again");
+    // The watcher's settings are not the case's: the same folder serves a
+    // job that measures no disorder.
+    let other = run_cached(&root, vec![job(false)], (1, 1), false);
+    assert!(other[0].stats.iter().all(|s| s.nn_mean.is_nan()));
+    assert_eq!(other[0].stats.len(), 4);
+    // A refused scene is refused, not run.
+    let mut bad = job(true);
+    bad.scene = Err("no such scene".into());
+    let r = run_cached(&root, vec![bad], (1, 1), false);
+    assert_eq!(r[0].out.as_ref().unwrap_err(), "no such scene");
+    std::fs::remove_dir_all(&root).unwrap();
+}
