@@ -13,8 +13,8 @@
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
 //!   cargo xtask bench [--quick] [--repetitions N] [--no-profile] [--before BIN]
 //!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
-//!   cargo xtask stress [--quick] [--force] [--scheme paper|stabilised|both]
-//!   cargo xtask stabilisation [--quick] [--force]
+//!   cargo xtask stress [--quick] [--force] [--shard K/N] [--scheme paper|stabilised|both]
+//!   cargo xtask stabilisation [--quick] [--force] [--shard K/N]
 //!
 //! Exit codes: 0 success; 1 a regression (nightly) or a flagged bench; 2 bad
 //! input (study or scene file, arguments, solver source not the binary's);
@@ -176,6 +176,9 @@ enum Task {
         /// Recompute cases whose folders exist (reports/cases/).
         #[arg(long)]
         force: bool,
+        /// Compute only shard K of N of the cases (as `study --shard`), no report.
+        #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+        shard: Option<(usize, usize)>,
     },
     /// The paper scheme, one stabilising option at a time and the stabilised
     /// preset (studies/stabilisation.toml) -> reports/stabilisation/
@@ -187,6 +190,9 @@ enum Task {
         /// Recompute cases whose folders exist (reports/cases/).
         #[arg(long)]
         force: bool,
+        /// Compute only shard K of N of the cases (as `study --shard`), no report.
+        #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+        shard: Option<(usize, usize)>,
     },
     /// The full convergence study, then the error thresholds; non-zero exit on regression.
     Nightly {
@@ -305,6 +311,7 @@ fn main() -> ExitCode {
             quick,
             scheme,
             force,
+            shard,
         } => {
             let scheme = match isph_tasks::stress::SchemeChoice::parse(&scheme) {
                 Ok(s) => s,
@@ -318,7 +325,7 @@ fn main() -> ExitCode {
                 &isph_tasks::stress::StressOptions {
                     quick,
                     scheme,
-                    force,
+                    run: isph_tasks::stress::CaseRun { force, shard },
                 },
             ) {
                 Ok(reports) => {
@@ -333,10 +340,17 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Task::Stabilisation { quick, force } => {
+        Task::Stabilisation {
+            quick,
+            force,
+            shard,
+        } => {
             match isph_tasks::stabilisation::run_stabilisation(
                 &root(),
-                &isph_tasks::stabilisation::StabilisationOptions { quick, force },
+                &isph_tasks::stabilisation::StabilisationOptions {
+                    quick,
+                    run: isph_tasks::stress::CaseRun { force, shard },
+                },
             ) {
                 Ok(report) => {
                     println!("{}", report.headline());

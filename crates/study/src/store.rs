@@ -220,15 +220,7 @@ pub fn read_case(dir: &Path) -> io::Result<CaseData> {
     let (header, mut cols) =
         isph_io::read_timeseries(&dir.join("timeseries.csv")).map_err(in_err)?;
     let t = cols.remove(0);
-    let mut snapshots: Vec<PathBuf> = std::fs::read_dir(dir.join("snapshots"))
-        .map(|rd| {
-            rd.flatten()
-                .map(|e| e.path())
-                .filter(|p| p.extension().is_some_and(|x| x == "csv"))
-                .collect()
-        })
-        .unwrap_or_default();
-    snapshots.sort();
+    let snapshots = isph_io::run_dir::snapshot_files(&dir.join("snapshots"));
     Ok(CaseData {
         dir: dir.to_path_buf(),
         record,

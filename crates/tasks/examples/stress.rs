@@ -24,7 +24,7 @@ fn main() -> std::process::ExitCode {
     let opts = isph_tasks::stress::StressOptions {
         quick,
         scheme,
-        force: false,
+        run: Default::default(),
     };
     match isph_tasks::stress::run_stress(&root, &opts) {
         Ok(reports) => {

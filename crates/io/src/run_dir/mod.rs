@@ -645,6 +645,18 @@ mod tests {
             written.push(s);
         }
         written.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+        let names: Vec<String> = snapshot_files(&snaps)
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "snapshot_t0.3000.csv",
+                "snapshot_t2.0000.csv",
+                "snapshot_t10.0000.csv"
+            ]
+        );
         // (Snapshot has no PartialEq: compared by its Debug text, which
         // prints every f64 in full.)
         let text = |v: &[Snapshot]| format!("{v:?}");

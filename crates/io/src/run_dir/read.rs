@@ -404,17 +404,34 @@ fn snapshot_time(csv: &Path) -> f64 {
     })
 }
 
-/// Every snapshot CSV of `dir` (a run folder's `snapshots/`; none if it
-/// does not exist), in time order.
-pub fn read_snapshots(dir: &Path) -> Result<Vec<Snapshot>, InputError> {
+/// The snapshot CSV files of `dir` (a run folder's `snapshots/`; none if
+/// it does not exist) in the order of the times in their names (by name,
+/// `snapshot_t10.0000` would come before `snapshot_t2.0000`).
+pub fn snapshot_files(dir: &Path) -> Vec<std::path::PathBuf> {
     let Ok(rd) = fs::read_dir(dir) else {
-        return Ok(Vec::new());
+        return Vec::new();
     };
-    let mut all = rd
+    let mut files: Vec<_> = rd
         .flatten()
         .map(|e| e.path())
         .filter(|p| p.extension().is_some_and(|x| x == "csv"))
-        .map(|p| read_snapshot(&p))
+        .collect();
+    let time = |p: &Path| {
+        p.file_stem()
+            .and_then(|s| s.to_str())
+            .and_then(|s| s.strip_prefix("snapshot_t"))
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    files.sort_by(|a, b| time(a).total_cmp(&time(b)).then_with(|| a.cmp(b)));
+    files
+}
+
+/// Every snapshot of `dir` (a run folder's `snapshots/`), in time order.
+pub fn read_snapshots(dir: &Path) -> Result<Vec<Snapshot>, InputError> {
+    let mut all = snapshot_files(dir)
+        .iter()
+        .map(|p| read_snapshot(p))
         .collect::<Result<Vec<_>, _>>()?;
     all.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     Ok(all)

@@ -34,14 +34,15 @@ pub const STUDY_FILE: &str = "studies/stabilisation.toml";
 pub struct StabilisationOptions {
     /// The quick spacings and end times, into `reports/stabilisation-quick/`.
     pub quick: bool,
-    /// Compute every case again, whether or not its folder exists.
-    pub force: bool,
+    /// `--force`, `--shard K/N` (a shard writes no report).
+    pub run: stress::CaseRun,
 }
 
 /// What the task wrote.
 #[derive(Clone, Debug)]
 pub struct StabilisationReport {
-    pub readme: PathBuf,
+    /// None: a shard's run, which writes no report.
+    pub readme: Option<PathBuf>,
     /// One line per target of issue 10 measured here.
     pub targets: Vec<String>,
     pub wall_s: f64,
@@ -50,7 +51,10 @@ pub struct StabilisationReport {
 impl StabilisationReport {
     /// The closing lines the task prints.
     pub fn headline(&self) -> String {
-        let mut s = format!("report: {}\n", self.readme.display());
+        let mut s = match &self.readme {
+            Some(r) => format!("report: {}\n", r.display()),
+            None => "no report (a shard's run)\n".to_string(),
+        };
         for t in &self.targets {
             let _ = writeln!(s, "  {t}");
         }
@@ -179,7 +183,19 @@ pub fn run_stabilisation(
         spec.variants.len()
     );
     // Through the case cache, one thread each.
-    let ran: Vec<Ran> = stress::run_cached(root, jobs, (cpus, 1), opts.force)
+    let done = stress::run_cached(root, jobs, (cpus, 1), opts.run);
+    if let Some((k, n)) = opts.run.shard {
+        let ran = done.iter().filter(|d| d.ok().is_some()).count();
+        return Ok(StabilisationReport {
+            readme: None,
+            targets: vec![format!(
+                "shard {k}/{n}: {ran} cases in reports/cases/; without --shard the task reads \
+                 every case and writes the report"
+            )],
+            wall_s: start.elapsed().as_secs_f64(),
+        });
+    }
+    let ran: Vec<Ran> = done
         .into_iter()
         .zip(&keys)
         .map(|(d, k)| Ran {
@@ -203,7 +219,7 @@ pub fn run_stabilisation(
     })
     .map_err(|e| format!("cannot write {}: {e}", out_dir.display()))?;
     Ok(StabilisationReport {
-        readme: out_dir.join("README.md"),
+        readme: Some(out_dir.join("README.md")),
         targets,
         wall_s: total,
     })

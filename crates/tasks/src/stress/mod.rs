@@ -60,8 +60,8 @@ pub struct StressOptions {
     pub quick: bool,
     /// The scheme preset(s) every case runs with.
     pub scheme: SchemeChoice,
-    /// Compute every case again, whether or not its folder exists.
-    pub force: bool,
+    /// `--force`, `--shard K/N`.
+    pub run: CaseRun,
 }
 
 /// Which presets `cargo xtask stress` runs (`--scheme`).

@@ -194,16 +194,24 @@ fn read_done(job: Job, scene: &Scene, dir: &Path) -> Done {
     }
 }
 
+/// How a task runs its cases: `force` computes them again, `shard` (K, N)
+/// only every N-th from the K-th (as `cargo xtask study --shard`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CaseRun {
+    pub force: bool,
+    pub shard: Option<(usize, usize)>,
+}
+
 /// Run `jobs` through the study pipeline: each a case folder of the shared
 /// `reports/cases/` (computed once, claimed while it runs, reused by the
 /// next run at the same solver source), `workers` cases at a time with
-/// `threads_each` solver threads (`force`: computed again). The results in
-/// the jobs' order.
+/// `threads_each` solver threads. The results in the jobs' order; a job of
+/// another shard is not run (`Done::out` says so).
 pub(crate) fn run_cached(
     root: &Path,
     jobs: Vec<Job>,
     (workers, threads_each): (usize, usize),
-    force: bool,
+    how: CaseRun,
 ) -> Vec<Done> {
     let scenes: Vec<Result<Scene, String>> = jobs.iter().map(scene_of).collect();
     let cases: Vec<Option<Case>> = jobs
@@ -211,12 +219,15 @@ pub(crate) fn run_cached(
         .zip(&scenes)
         .map(|(j, s)| s.as_ref().ok().map(|s| case_of(j, s.clone())))
         .collect();
-    let todo: Vec<Case> = cases.iter().flatten().cloned().collect();
+    let mut todo: Vec<Case> = cases.iter().flatten().cloned().collect();
+    if let Some((k, n)) = how.shard {
+        todo = isph_study::case::shard(&todo, k, n);
+    }
     let cases_root = isph_study::cases_root(root);
     let results = isph_study::runner::run_cases(
         &todo,
         &cases_root,
-        force,
+        how.force,
         workers,
         Some(threads_each),
         &isph_solver::run,
@@ -235,7 +246,8 @@ pub(crate) fn run_cached(
                 Some(Outcome::Failed(m) | Outcome::Environment(m) | Outcome::Busy(m)) => {
                     refused(job, m.clone())
                 }
-                Some(Outcome::NotStarted) | None => refused(job, "not started".into()),
+                Some(Outcome::NotStarted) => refused(job, "not started".into()),
+                None => refused(job, "in another shard".into()),
                 Some(Outcome::Cached | Outcome::Ran { .. }) => read_done(
                     job,
                     &scene,
@@ -296,7 +308,16 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>
         log_line(&d);
         d
     };
-    let done: Vec<Done> = run_cached(root, rest, (cpus, 1), opts.force)
+    if let Some((k, n)) = opts.run.shard {
+        let done = run_cached(root, rest, (cpus, 1), opts.run);
+        let ran = done.iter().filter(|d| d.ok().is_some()).count();
+        eprintln!(
+            "stress: shard {k}/{n}: {ran} cases in reports/cases/; no report written (without \
+             --shard, `cargo xtask stress` reads every case and writes it, with the fine column)"
+        );
+        return Ok(Vec::new());
+    }
+    let done: Vec<Done> = run_cached(root, rest, (cpus, 1), opts.run)
         .into_iter()
         .chain(isph_solver::team::fan_out(&fine, 1, cpus, live))
         .collect();

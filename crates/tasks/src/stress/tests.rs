@@ -868,7 +868,7 @@ fn a_cached_job_reads_back_as_the_live_run() {
     assert!(live.stats.len() == 4 && live.snapshots.len() == 4);
     assert!(live.stats.iter().all(|s| s.nn_mean.is_finite()));
     for pass in 0..2 {
-        let cached = run_cached(&root, vec![job(true)], (1, 1), false);
+        let cached = run_cached(&root, vec![job(true)], (1, 1), CaseRun::default());
         assert_eq!(text(&cached[0]), text(&live), "pass {pass}");
         assert_eq!(
             cached[0].ok().unwrap().summary.steps,
@@ -882,13 +882,23 @@ fn a_cached_job_reads_back_as_the_live_run() {
     assert_eq!(folders, 1, "the second pass computed the case again");
     // The watcher's settings are not the case's: the same folder serves a
     // job that measures no disorder.
-    let other = run_cached(&root, vec![job(false)], (1, 1), false);
+    let other = run_cached(&root, vec![job(false)], (1, 1), CaseRun::default());
     assert!(other[0].stats.iter().all(|s| s.nn_mean.is_nan()));
     assert_eq!(other[0].stats.len(), 4);
+    // A shard runs every N-th case from the K-th; the others are left.
+    let mut later = job(true);
+    later.settings = settings(0.012, 0.04);
+    let shard = CaseRun {
+        force: false,
+        shard: Some((2, 2)),
+    };
+    let r = run_cached(&root, vec![job(true), later], (1, 1), shard);
+    assert_eq!(r[0].out.as_ref().unwrap_err(), "in another shard");
+    assert!((r[1].ok().unwrap().samples.last().unwrap().t_s - 0.04).abs() < 1e-9);
     // A refused scene is refused, not run.
     let mut bad = job(true);
     bad.scene = Err("no such scene".into());
-    let r = run_cached(&root, vec![bad], (1, 1), false);
+    let r = run_cached(&root, vec![bad], (1, 1), CaseRun::default());
     assert_eq!(r[0].out.as_ref().unwrap_err(), "no such scene");
     std::fs::remove_dir_all(&root).unwrap();
 }
