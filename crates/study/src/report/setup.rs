@@ -165,7 +165,14 @@ pub(super) fn set_up(ctx: &Ctx, md: &mut String) {
             .iter()
             .map(|r| r.finished_unix_s as f64 - r.wall_s)
             .fold(f64::INFINITY, f64::min);
-        (end >= start).then_some(end - start)
+        // Case folders are shared between studies and runs: name how many
+        // processes computed these.
+        let runs = recs
+            .iter()
+            .map(|r| r.computed_by.as_str())
+            .collect::<std::collections::BTreeSet<_>>()
+            .len();
+        (end >= start).then_some((end - start, runs))
     };
     let case_wall: f64 = input
         .cases
@@ -193,7 +200,18 @@ pub(super) fn set_up(ctx: &Ctx, md: &mut String) {
     let _ = writeln!(
         md,
         "| sum of case wall times | {case_wall:.1} s (cases run concurrently) |\n| wall time of the cases, first start to last finish | {} |\n",
-        span.map_or("–".to_string(), |s| format!("{s:.0} s ({:.1} min)", s / 60.0))
+        span.map_or("–".to_string(), |(s, runs)| format!(
+            "{s:.0} s ({:.1} min){}",
+            s / 60.0,
+            if runs > 1 {
+                format!(
+                    "; the cases were computed by {runs} runs (`computed_by` in each case.json), \
+                     so this spans them and the time between them"
+                )
+            } else {
+                String::new()
+            }
+        ))
     );
 }
 
