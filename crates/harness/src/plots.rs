@@ -153,6 +153,25 @@ impl Panel {
     }
 }
 
+/// A point series' glyph in the legend, at (x + 9, y): the same in every chart.
+fn legend_glyph<DB: DrawingBackend>(
+    m: Marker,
+    c: RGBColor,
+    (x, y): (i32, i32),
+) -> DynElement<'static, DB, (i32, i32)> {
+    let at = (x + 9, y);
+    match m {
+        Marker::Circle => Circle::new(at, 4, c.filled()).into_dyn(),
+        Marker::Triangle => TriangleMarker::new(at, 6, c.filled()).into_dyn(),
+        Marker::Cross => Cross::new(at, 5, c.stroke_width(2)).into_dyn(),
+        Marker::Square => Rectangle::new(
+            [(at.0 - 4, at.1 - 4), (at.0 + 4, at.1 + 4)],
+            c.stroke_width(2),
+        )
+        .into_dyn(),
+    }
+}
+
 fn extent(p: &Panel) -> ((f64, f64), (f64, f64)) {
     let all = p
         .lines
@@ -251,19 +270,7 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, p: &Panel) -> PlotResult
             }))?,
         }
         .label(s.label.as_str())
-        .legend(move |(x, y)| -> DynElement<'_, _, (i32, i32)> {
-            let at = (x + 9, y);
-            match m {
-                Marker::Circle => Circle::new(at, 4, c.filled()).into_dyn(),
-                Marker::Triangle => TriangleMarker::new(at, 6, c.filled()).into_dyn(),
-                Marker::Cross => Cross::new(at, 5, c.stroke_width(2)).into_dyn(),
-                Marker::Square => Rectangle::new(
-                    [(at.0 - 4, at.1 - 4), (at.0 + 4, at.1 + 4)],
-                    c.stroke_width(2),
-                )
-                .into_dyn(),
-            }
-        });
+        .legend(move |xy| legend_glyph(m, c, xy));
     }
     if !(p.lines.is_empty() && p.points.is_empty()) {
         chart
@@ -503,19 +510,7 @@ pub fn loglog(
             }))?,
         }
         .label(s.label.as_str())
-        .legend(move |(x, y)| -> DynElement<'_, _, (i32, i32)> {
-            let at = (x + 9, y);
-            match m {
-                Marker::Circle => Circle::new(at, 4, c.filled()).into_dyn(),
-                Marker::Triangle => TriangleMarker::new(at, 6, c.filled()).into_dyn(),
-                Marker::Cross => Cross::new(at, 5, c.stroke_width(2)).into_dyn(),
-                Marker::Square => Rectangle::new(
-                    [(at.0 - 4, at.1 - 4), (at.0 + 4, at.1 + 4)],
-                    c.stroke_width(2),
-                )
-                .into_dyn(),
-            }
-        });
+        .legend(move |xy| legend_glyph(m, c, xy));
     }
     chart
         .configure_series_labels()

@@ -275,7 +275,7 @@ pub fn run_study_with(
                 .map(|s| s.as_str())
                 .collect::<Vec<_>>()
                 .join("\n  "),
-            out_dir.display()
+            opts.root.join("reports").display()
         ))));
     }
     let outcome = |report, rows, results| StudyOutcome {

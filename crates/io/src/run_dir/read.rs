@@ -124,13 +124,7 @@ pub fn read_snapshot_points(path: &Path) -> std::io::Result<(f64, SnapshotPoints
         let num = |k: usize| c[k].parse::<f64>().unwrap_or(f64::NAN);
         pts.push((num(cx), num(cy), num(cp), c[ck] == "fluid"));
     }
-    let t = path
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .and_then(|s| s.rsplit("_t").next())
-        .and_then(|s| s.parse::<f64>().ok())
-        .unwrap_or(f64::NAN);
-    Ok((t, pts))
+    Ok((time_in_name(path), pts))
 }
 
 /// `steps.csv` -> the step records.
@@ -395,13 +389,17 @@ fn snapshot_time(csv: &Path) -> f64 {
             let rest = &v[v.find(tag)? + tag.len()..];
             rest[..rest.find('<')?].trim().parse::<f64>().ok()
         });
-    from_vtu.unwrap_or_else(|| {
-        csv.file_stem()
-            .and_then(|s| s.to_str())
-            .and_then(|s| s.rsplit("_t").next())
-            .and_then(|s| s.parse::<f64>().ok())
-            .unwrap_or(f64::NAN)
-    })
+    from_vtu.unwrap_or_else(|| time_in_name(csv))
+}
+
+/// The time in a snapshot file's name (`snapshot_t0.0860.csv`: 0.086, to
+/// the name's 4 decimals), NaN if it has none.
+fn time_in_name(path: &Path) -> f64 {
+    path.file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.rsplit("_t").next())
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or(f64::NAN)
 }
 
 /// The snapshot CSV files of `dir` (a run folder's `snapshots/`; none if
@@ -416,14 +414,11 @@ pub fn snapshot_files(dir: &Path) -> Vec<std::path::PathBuf> {
         .map(|e| e.path())
         .filter(|p| p.extension().is_some_and(|x| x == "csv"))
         .collect();
-    let time = |p: &Path| {
-        p.file_stem()
-            .and_then(|s| s.to_str())
-            .and_then(|s| s.strip_prefix("snapshot_t"))
-            .and_then(|s| s.parse::<f64>().ok())
-            .unwrap_or(f64::NAN)
-    };
-    files.sort_by(|a, b| time(a).total_cmp(&time(b)).then_with(|| a.cmp(b)));
+    files.sort_by(|a, b| {
+        time_in_name(a)
+            .total_cmp(&time_in_name(b))
+            .then_with(|| a.cmp(b))
+    });
     files
 }
 
