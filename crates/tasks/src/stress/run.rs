@@ -69,7 +69,7 @@ pub(crate) fn settings(dr: f64, end: f64) -> RunSettings {
 
 /// The scene a job runs: its end time the scene's (so that snapshot times
 /// validate) and its snapshot times every `snapshot_interval`.
-fn scene_of(job: &Job) -> Result<Scene, String> {
+pub(super) fn scene_of(job: &Job) -> Result<Scene, String> {
     let mut scene = job.scene.clone()?;
     let end = job.settings.end_time_s.unwrap_or(scene.end_time_s);
     scene.end_time_s = end;
@@ -144,7 +144,7 @@ pub(crate) fn run_job(job: Job) -> Done {
 
 /// The study pipeline's case of a job (the same id for the same scene,
 /// spacing, kernel, end time and solver source, whichever task plans it).
-fn case_of(job: &Job, scene: Scene) -> Case {
+pub(super) fn case_of(job: &Job, scene: Scene) -> Case {
     let key = match job.preset {
         Some(p) => format!("{p} {}", job.label),
         None => job.label.clone(),
@@ -224,15 +224,43 @@ pub(crate) fn run_cached(
         todo = isph_study::case::shard(&todo, k, n);
     }
     let cases_root = isph_study::cases_root(root);
-    let results = isph_study::runner::run_cases(
-        &todo,
-        &cases_root,
-        how.force,
-        workers,
-        Some(threads_each),
-        &isph_solver::run,
-        true,
-    );
+    let run = |cases: &[Case], force: bool| {
+        isph_study::runner::run_cases(
+            cases,
+            &cases_root,
+            force,
+            workers,
+            Some(threads_each),
+            &isph_solver::run,
+            true,
+        )
+    };
+    let mut results = run(&todo, how.force);
+    // A case another live run has claimed (the other task, a study) is
+    // waited for: read once that run has written it, or computed here once
+    // its claim is stale (that run ended without it).
+    loop {
+        let busy: Vec<Case> = todo
+            .iter()
+            .filter(|c| {
+                results
+                    .iter()
+                    .any(|r| r.id == c.id && matches!(r.outcome, Outcome::Busy(_)))
+            })
+            .cloned()
+            .collect();
+        if busy.is_empty() {
+            break;
+        }
+        eprintln!(
+            "{} case(s) claimed by another run: waiting for them",
+            busy.len()
+        );
+        std::thread::sleep(std::time::Duration::from_secs(2));
+        let again = run(&busy, false);
+        results.retain(|r| !busy.iter().any(|c| c.id == r.id));
+        results.extend(again);
+    }
     jobs.into_iter()
         .zip(scenes)
         .zip(cases)

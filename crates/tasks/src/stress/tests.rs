@@ -838,14 +838,10 @@ fn a_measure_table_writes_every_row_and_only_keyed_values_to_the_csv() {
     );
 }
 
-/// A job read back from its case folder (the study pipeline's cache) is
-/// the job run live, number for number: samples, steps, fault, the
-/// snapshot statistics and the snapshots kept; a second run reuses it.
-#[test]
-fn a_cached_job_reads_back_as_the_live_run() {
+/// A dam-break job small enough for a test (dr 0.012 m to 0.06 s).
+fn small_job(disorder: bool) -> Job {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let root = isph_harness::testing::temp("stress-cached");
-    let job = |disorder: bool| Job {
+    Job {
         section: Section::Study,
         label: format!("dam break, disorder {disorder}"),
         param: None,
@@ -856,7 +852,45 @@ fn a_cached_job_reads_back_as_the_live_run() {
         file: None,
         keep_snapshots: true,
         preset: Some("paper"),
+    }
+}
+
+/// A case that another live run has claimed is waited for, then computed
+/// here once that claim is released without the case written.
+#[test]
+fn a_case_claimed_by_another_run_is_waited_for() {
+    use isph_study::claim::{acquire, Acquired, Heartbeat};
+    let root = isph_harness::testing::temp("stress-claimed");
+    let job = small_job(false);
+    let case = case_of(&job, scene_of(&job).unwrap());
+    let cases_root = isph_study::cases_root(&root);
+    std::fs::create_dir_all(&cases_root).unwrap();
+    let Acquired::Mine(held) = acquire(&cases_root, &case.id, &Heartbeat::default()).unwrap()
+    else {
+        panic!("a fresh folder has no claim");
     };
+    let start = Instant::now();
+    let release = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_secs(3));
+        drop(held);
+    });
+    let done = run_cached(&root, vec![job], (1, 1), CaseRun::default());
+    release.join().unwrap();
+    assert!(done[0].ok().is_some(), "{:?}", done[0].out.as_ref().err());
+    assert!(
+        start.elapsed().as_secs_f64() >= 3.0,
+        "did not wait for the claim"
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// A job read back from its case folder (the study pipeline's cache) is
+/// the job run live, number for number: samples, steps, fault, the
+/// snapshot statistics and the snapshots kept; a second run reuses it.
+#[test]
+fn a_cached_job_reads_back_as_the_live_run() {
+    let root = isph_harness::testing::temp("stress-cached");
+    let job = small_job;
     let live = run_job(job(true));
     let text = |d: &Done| {
         let o = d.ok().expect("the run is accepted");
