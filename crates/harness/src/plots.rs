@@ -172,6 +172,25 @@ fn legend_glyph<DB: DrawingBackend>(
     }
 }
 
+/// The legend box of a one-chart figure, then the file written.
+fn legend_and_write<'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
+    root: &DrawingArea<BitMapBackend<'a>, Shift>,
+    position: SeriesLabelPosition,
+    path: &Path,
+) -> PlotResult {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()
+        .map_err(|e| format!("{}: cannot write the figure: {e}", path.display()))?;
+    Ok(())
+}
+
 fn extent(p: &Panel) -> ((f64, f64), (f64, f64)) {
     let all = p
         .lines
@@ -358,16 +377,7 @@ pub fn bar_chart(
             .label(name.as_str())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
-    root.present()
-        .map_err(|e| format!("{}: cannot write the figure: {e}", path.display()))?;
-    Ok(())
+    legend_and_write(&mut chart, &root, SeriesLabelPosition::UpperRight, path)
 }
 
 /// Scatter on log-log axes (run time against error).
@@ -512,16 +522,7 @@ pub fn loglog(
         .label(s.label.as_str())
         .legend(move |xy| legend_glyph(m, c, xy));
     }
-    chart
-        .configure_series_labels()
-        .position(how.legend.clone())
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
-    root.present()
-        .map_err(|e| format!("{}: cannot write the figure: {e}", path.display()))?;
-    Ok(())
+    legend_and_write(&mut chart, &root, how.legend.clone(), path)
 }
 
 /// Blue - cyan - yellow - red colour map of s in [0, 1].
