@@ -211,9 +211,14 @@ fn bad(p: &Path, m: impl std::fmt::Display) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidData, format!("{}: {m}", p.display()))
 }
 
+/// A case folder's case.json alone.
+pub fn read_record(dir: &Path) -> io::Result<CaseRecord> {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("case.json"))?)
+        .map_err(|e| bad(&dir.join("case.json"), e))
+}
+
 pub fn read_case(dir: &Path) -> io::Result<CaseData> {
-    let record: CaseRecord = serde_json::from_str(&std::fs::read_to_string(dir.join("case.json"))?)
-        .map_err(|e| bad(&dir.join("case.json"), e))?;
+    let record = read_record(dir)?;
     let in_err = |e: isph_io::InputError| io::Error::new(io::ErrorKind::InvalidData, e.to_string());
     // A NaN written as null (a faulted run) reads as 0.
     let summary = isph_io::read_summary_lenient(&dir.join("summary.json")).map_err(in_err)?;

@@ -168,9 +168,7 @@ fn read_done(job: Job, scene: &Scene, dir: &Path) -> Done {
     let read = || -> Result<(RunOutput, Vec<Snapshot>, f64), String> {
         let out = isph_io::read_run_output(dir).map_err(|e| e.to_string())?;
         let snaps = isph_io::read_snapshots(&dir.join("snapshots")).map_err(|e| e.to_string())?;
-        let record = isph_study::store::read_case(dir)
-            .map_err(|e| e.to_string())?
-            .record;
+        let record = isph_study::store::read_record(dir).map_err(|e| e.to_string())?;
         Ok((out, snaps, record.wall_s))
     };
     match read() {
@@ -213,13 +211,12 @@ pub(crate) fn run_cached(
     (workers, threads_each): (usize, usize),
     how: CaseRun,
 ) -> Vec<Done> {
-    let scenes: Vec<Result<Scene, String>> = jobs.iter().map(scene_of).collect();
-    let cases: Vec<Option<Case>> = jobs
+    // Each job's scene and case, or why its scene was refused.
+    let planned: Vec<Result<(Scene, Case), String>> = jobs
         .iter()
-        .zip(&scenes)
-        .map(|(j, s)| s.as_ref().ok().map(|s| case_of(j, s.clone())))
+        .map(|j| scene_of(j).map(|s| (s.clone(), case_of(j, s))))
         .collect();
-    let mut todo: Vec<Case> = cases.iter().flatten().cloned().collect();
+    let mut todo: Vec<Case> = planned.iter().flatten().map(|(_, c)| c.clone()).collect();
     if let Some((k, n)) = how.shard {
         todo = isph_study::case::shard(&todo, k, n);
     }
@@ -262,13 +259,11 @@ pub(crate) fn run_cached(
         results.extend(again);
     }
     jobs.into_iter()
-        .zip(scenes)
-        .zip(cases)
-        .map(|((job, scene), case)| {
-            // No case: the scene was refused.
-            let (Ok(scene), Some(case)) = (scene, case) else {
-                let why = scene_of(&job).err().unwrap_or_default();
-                return refused(job, why);
+        .zip(planned)
+        .map(|(job, planned)| {
+            let (scene, case) = match planned {
+                Ok(p) => p,
+                Err(why) => return refused(job, why),
             };
             match results.iter().find(|r| r.id == case.id).map(|r| &r.outcome) {
                 Some(Outcome::Failed(m) | Outcome::Environment(m) | Outcome::Busy(m)) => {
