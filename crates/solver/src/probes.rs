@@ -42,13 +42,18 @@ impl Probe {
     pub fn name(&self) -> String {
         match self {
             Probe::Front => "front_x_m".to_string(),
-            Probe::Gauge { x_m } => crate::scene::gauge_name(*x_m),
+            Probe::Gauge { x_m } => gauge_name(*x_m),
             Probe::LeftWallHeight => "left_wall_height_m".to_string(),
             Probe::Pressure { name, .. } => format!("pressure_{name}_pa"),
             Probe::KineticEnergy => "kinetic_energy_j_per_m".to_string(),
             Probe::PotentialEnergy => "potential_energy_j_per_m".to_string(),
         }
     }
+}
+
+/// Column name of a gauge probe.
+pub fn gauge_name(x_m: f64) -> String {
+    format!("gauge_x{x_m:.3}_height_m")
 }
 
 /// Union-find with path halving.

@@ -29,7 +29,9 @@ const FILES: &[(&str, &[u8])] = &[
         include_bytes!("pressure_poisson.rs"),
     ),
     ("src/probes.rs", include_bytes!("probes.rs")),
-    ("src/scene.rs", include_bytes!("scene.rs")),
+    ("src/scene/mod.rs", include_bytes!("scene/mod.rs")),
+    ("src/scene/numerics.rs", include_bytes!("scene/numerics.rs")),
+    ("src/scene/validate.rs", include_bytes!("scene/validate.rs")),
     (
         "src/scheme/boundary.rs",
         include_bytes!("scheme/boundary.rs"),
