@@ -21,6 +21,8 @@ pub mod scheme;
 pub mod solver;
 pub mod source;
 pub mod team;
+#[cfg(test)]
+pub(crate) mod test_support;
 
 pub use kernel::KernelKind;
 pub use output::{

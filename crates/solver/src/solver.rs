@@ -1331,15 +1331,12 @@ mod tests {
                 let out = crate::run(&scene, &settings, &mut crate::output::Quiet).unwrap();
                 assert!(out.fault.is_none(), "{pc:?} {laplacian:?}: {:?}", out.fault);
                 assert_eq!(out.steps.len(), 10, "{pc:?} {laplacian:?}");
-                for st in &out.steps {
-                    assert!(
-                        st.ppe_converged && st.ppe_residual <= scene.numerics.ppe_tolerance,
-                        "{pc:?} {laplacian:?}, step {}: {} iterations, residual {:e}",
-                        st.step,
-                        st.ppe_iterations,
-                        st.ppe_residual
-                    );
-                }
+                crate::test_support::assert_each_ppe_solve_converged(
+                    &out.steps,
+                    scene.numerics.ppe_tolerance,
+                    None,
+                    &format!("{pc:?} {laplacian:?}"),
+                );
                 out.steps
                     .iter()
                     .map(|st| st.ppe_iterations as f64)

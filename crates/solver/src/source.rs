@@ -15,12 +15,49 @@ use std::sync::OnceLock;
 /// Every file hashed, in the order `source_hash_on_disk` sorts them.
 const FILES: &[(&str, &[u8])] = &[
     ("Cargo.toml", include_bytes!("../Cargo.toml")),
-    ("src/amg.rs", include_bytes!("amg.rs")),
+    (
+        "src/amg/aggregation.rs",
+        include_bytes!("amg/aggregation.rs"),
+    ),
+    ("src/amg/bicgstab.rs", include_bytes!("amg/bicgstab.rs")),
+    ("src/amg/coarsest.rs", include_bytes!("amg/coarsest.rs")),
+    ("src/amg/csr.rs", include_bytes!("amg/csr.rs")),
+    ("src/amg/cycle.rs", include_bytes!("amg/cycle.rs")),
+    ("src/amg/galerkin.rs", include_bytes!("amg/galerkin.rs")),
+    ("src/amg/hierarchy.rs", include_bytes!("amg/hierarchy.rs")),
+    ("src/amg/mod.rs", include_bytes!("amg/mod.rs")),
     ("src/geometry.rs", include_bytes!("geometry.rs")),
     ("src/ilu.rs", include_bytes!("ilu.rs")),
     ("src/kernel.rs", include_bytes!("kernel.rs")),
     ("src/lib.rs", include_bytes!("lib.rs")),
-    ("src/linear_solver.rs", include_bytes!("linear_solver.rs")),
+    (
+        "src/linear_solver/bicgstab.rs",
+        include_bytes!("linear_solver/bicgstab.rs"),
+    ),
+    (
+        "src/linear_solver/fused.rs",
+        include_bytes!("linear_solver/fused.rs"),
+    ),
+    (
+        "src/linear_solver/jacobi.rs",
+        include_bytes!("linear_solver/jacobi.rs"),
+    ),
+    (
+        "src/linear_solver/mod.rs",
+        include_bytes!("linear_solver/mod.rs"),
+    ),
+    (
+        "src/linear_solver/ssor.rs",
+        include_bytes!("linear_solver/ssor.rs"),
+    ),
+    (
+        "src/linear_solver/sweeps.rs",
+        include_bytes!("linear_solver/sweeps.rs"),
+    ),
+    (
+        "src/linear_solver/vector.rs",
+        include_bytes!("linear_solver/vector.rs"),
+    ),
     ("src/neighbours.rs", include_bytes!("neighbours.rs")),
     ("src/output.rs", include_bytes!("output.rs")),
     ("src/particles.rs", include_bytes!("particles.rs")),
@@ -67,6 +104,7 @@ const FILES: &[(&str, &[u8])] = &[
     ("src/solver.rs", include_bytes!("solver.rs")),
     ("src/source.rs", include_bytes!("source.rs")),
     ("src/team.rs", include_bytes!("team.rs")),
+    ("src/test_support.rs", include_bytes!("test_support.rs")),
 ];
 
 fn fnv1a64<'a>(files: impl Iterator<Item = (String, std::borrow::Cow<'a, [u8]>)>) -> u64 {
