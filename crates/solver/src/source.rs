@@ -64,7 +64,20 @@ const FILES: &[(&str, &[u8])] = &[
         "src/scheme/viscosity.rs",
         include_bytes!("scheme/viscosity.rs"),
     ),
-    ("src/solver.rs", include_bytes!("solver.rs")),
+    ("src/solver/checks.rs", include_bytes!("solver/checks.rs")),
+    ("src/solver/mod.rs", include_bytes!("solver/mod.rs")),
+    (
+        "src/solver/pressure.rs",
+        include_bytes!("solver/pressure.rs"),
+    ),
+    (
+        "src/solver/run_loop.rs",
+        include_bytes!("solver/run_loop.rs"),
+    ),
+    (
+        "src/solver/time_step.rs",
+        include_bytes!("solver/time_step.rs"),
+    ),
     ("src/source.rs", include_bytes!("source.rs")),
     ("src/team.rs", include_bytes!("team.rs")),
 ];

@@ -4,7 +4,7 @@
 //!
 //! Every stage is a plain function that reads the step's constants
 //! (`Constants`), the pairs and the particle arrays it names, and writes its
-//! own outputs; `solver.rs` lists the stages of a step in order. The
+//! own outputs; `solver/mod.rs` lists the stages of a step in order. The
 //! formulas, constants and sources are in docs/stabilisation.md.
 
 pub mod boundary;

@@ -12,23 +12,38 @@
 //! 4. PPE assembly (eq. 7, 14) over fluid, wall and gate particles and solve;
 //! 5. corrector (eq. 6, 13, 15-16): u^{n+1} = u* - dt (grad p / rho*),
 //!    r^{n+1} = r^n + (u^n + u^{n+1}) dt / 2; checks, outflow and the gate.
+//!
+//! Here: the state, `new`, `step` and the stages around the PPE (neighbour
+//! search, shifting, predictor, free surface, kernel correction,
+//! corrector). Elsewhere: `pressure` (PPE source, assembly and solve),
+//! `time_step` (the time-step rule), `checks` (faults, outflow, the gate)
+//! and `run_loop` (`run` and the step loop with sampling and snapshots).
+
+mod checks;
+mod pressure;
+mod run_loop;
+mod time_step;
+
+pub use run_loop::run;
 
 use crate::amg::AmgBiCgStab;
 use crate::geometry;
-use crate::kernel::{CubicSpline, Kernel, KernelKind, QuarticSpline, QuinticSpline, WendlandC2};
+#[cfg(test)]
+use crate::kernel::CubicSpline;
+use crate::kernel::{Kernel, KernelKind};
 use crate::linear_solver::{BiCgStab, SsorBiCgStab};
 use crate::neighbours::{pairs_and_density, CellGrid, Pair, Period};
 use crate::output::*;
 use crate::particles::{ParticleKind, Particles, PermuteScratch};
-use crate::pressure_poisson::{PpeInput, PressurePoisson, NOT_UNKNOWN};
-use crate::probes::{self, Probe};
-use crate::scene::{
-    AmgReuse, FreeSurfaceGradient, Outflow, PpePreconditioner, Sampling, Scene, SceneError,
-};
+use crate::pressure_poisson::PressurePoisson;
+use crate::probes::Probe;
+#[cfg(test)]
+use crate::scene::Sampling;
+use crate::scene::{FreeSurfaceGradient, Scene};
 use crate::scheme::shifting::ShiftScratch;
 use crate::scheme::{
-    boundary, density, free_surface, kernel_correction, ppe_laplacian, ppe_source,
-    pressure_gradient, shifting, viscosity, Constants, PpeSource, Scheme, Shifting,
+    boundary, density, free_surface, kernel_correction, pressure_gradient, shifting, viscosity,
+    Constants, PpeSource, Scheme, Shifting,
 };
 use crate::team::Team;
 use nalgebra::Matrix2;
@@ -40,33 +55,6 @@ struct SolveReport {
     relative_residual: f64,
     converged: bool,
     unknowns: usize,
-}
-
-/// Run one case to its end time (or until a fault, recorded in the output).
-/// Errors are problems of the input, found before any step is taken.
-pub fn run(
-    scene: &Scene,
-    settings: &RunSettings,
-    observer: &mut dyn Observer,
-) -> Result<RunOutput, Vec<SceneError>> {
-    scene.validate()?;
-    scene
-        .validate_spacing(settings.spacing_m)
-        .map_err(|e| vec![e])?;
-    if let Some(t) = settings.end_time_s {
-        if !(t.is_finite() && t > 0.0 && t <= 100.0) {
-            return Err(vec![SceneError {
-                field: "end_time".into(),
-                message: format!("is {t}; allowed: 0 < end time <= 100 s"),
-            }]);
-        }
-    }
-    Ok(match settings.kernel {
-        KernelKind::Cubic => Simulation::<CubicSpline>::new(scene, settings).run(observer),
-        KernelKind::Beta => Simulation::<QuarticSpline>::new(scene, settings).run(observer),
-        KernelKind::Quintic => Simulation::<QuinticSpline>::new(scene, settings).run(observer),
-        KernelKind::Wendland => Simulation::<WendlandC2>::new(scene, settings).run(observer),
-    })
 }
 
 /// Neighbour search state: the cell grid, the candidate lists (with a
@@ -103,33 +91,6 @@ struct PressureSolve {
     density_rhs: Vec<f64>,
     density_solution: Vec<f64>,
     density_pressure: Vec<f64>,
-}
-
-impl PressureSolve {
-    /// One Krylov solve of A x = b with the chosen preconditioner (an AMG
-    /// hierarchy must be set up for A).
-    fn krylov(
-        &mut self,
-        team: &Team,
-        preconditioner: PpePreconditioner,
-        a: &sprs::CsMat<f64>,
-        rhs: &[f64],
-        x: &mut [f64],
-        n: &crate::scene::Numerics,
-    ) -> crate::linear_solver::SolveReport {
-        let (tol, max_iter) = (n.ppe_tolerance, n.ppe_max_iterations);
-        match preconditioner {
-            PpePreconditioner::Ssor => {
-                self.ssor
-                    .solve(team, a, rhs, x, tol, max_iter, n.ppe_ssor_omega)
-            }
-            PpePreconditioner::Ilu0 => self.ilu.solve(a, rhs, x, tol, max_iter),
-            PpePreconditioner::Jacobi => self.krylov.solve(a, rhs, x, tol, max_iter),
-            PpePreconditioner::Amg | PpePreconditioner::Auto => {
-                self.amg.solve(team, rhs, x, tol, max_iter)
-            }
-        }
-    }
 }
 
 /// Per-step work arrays of the optional stages.
@@ -447,46 +408,6 @@ impl<K: Kernel> Simulation<K> {
         self.tally.shift_capped += tally.capped;
     }
 
-    /// The time step for the next step: CFL, viscous and force bounds.
-    pub fn time_step(&self) -> f64 {
-        self.time_step_and_bound().0
-    }
-
-    /// The time step of the rule and the bound that set it (the smallest;
-    /// on a tie the first of dt_max, CFL, viscous, force).
-    pub fn time_step_and_bound(&self) -> (f64, DtBound) {
-        let ps = &self.particles;
-        let mut umax2: f64 = self.gate_speed * self.gate_speed;
-        for i in 0..ps.len() {
-            if ps.kind[i] == ParticleKind::Fluid {
-                umax2 = umax2.max(ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]);
-            }
-        }
-        let n = &self.scene.numerics;
-        let h = self.c.h;
-        let (mut dt, mut bound) = (n.dt_max_s, DtBound::DtMax);
-        let mut bound_by = |candidate: f64, b: DtBound| {
-            if candidate < dt {
-                (dt, bound) = (candidate, b);
-            }
-        };
-        if umax2 > 0.0 {
-            bound_by(n.cfl_number() * h / umax2.sqrt(), DtBound::Cfl);
-        }
-        if self.c.nu > 0.0 {
-            bound_by(n.viscous_number * h * h / self.c.nu, DtBound::Viscous);
-        }
-        let a = self.max_accel.max(self.c.g);
-        if a > 0.0 {
-            bound_by(n.force_number * (h / a).sqrt(), DtBound::Force);
-        }
-        if let Some(c) = n.gravity_wave_bound() {
-            let wave = (self.c.g * self.scene.column.height_m).sqrt();
-            bound_by(c * self.c.dr / wave, DtBound::GravityWave);
-        }
-        (dt, bound)
-    }
-
     /// Predictor, eq. 8 and 11-12. Walls and dummies are at rest; the gate
     /// moves at its lift speed.
     fn predictor(&mut self, dt: f64) {
@@ -529,20 +450,6 @@ impl<K: Kernel> Simulation<K> {
         }
     }
 
-    fn fastest_fluid_particle(&self) -> (Option<usize>, f64) {
-        let ps = &self.particles;
-        let mut best = (None, 0.0);
-        for i in 0..ps.len() {
-            if ps.kind[i] == ParticleKind::Fluid {
-                let u = ps.vx[i].hypot(ps.vy[i]);
-                if u > best.1 {
-                    best = (Some(i), u);
-                }
-            }
-        }
-        best
-    }
-
     /// The candidate lists hold every pair within the kernel support while
     /// no particle has moved half the skin since the search: a pair outside
     /// the search radius then is still outside the support.
@@ -581,238 +488,6 @@ impl<K: Kernel> Simulation<K> {
             self.c.period,
             &mut self.work.l,
         );
-    }
-
-    fn ppe_source(&mut self, dt: f64) {
-        if !self.scheme.kernel_correction {
-            self.work.l.clear();
-        }
-        ppe_source::source(
-            &self.team,
-            self.scheme.ppe_source,
-            self.scheme.wall_source,
-            self.c.rho0,
-            dt,
-            &self.particles,
-            &self.nb.pairs,
-            &self.work.l,
-            &mut self.pp.source,
-        );
-        if let PpeSource::Split { relaxation } = self.scheme.ppe_source {
-            ppe_source::density_source(
-                relaxation,
-                self.scheme.wall_source,
-                self.c.rho0,
-                dt,
-                &self.particles,
-                &mut self.pp.density_source,
-            );
-        }
-        if self.c.period.is_some() {
-            // A periodic box's PPE is pure Neumann: A 1 = 0 and A is
-            // symmetric (equal masses), so A p = b has a solution only when
-            // the sources sum to zero. Remove their mean.
-            for source in [&mut self.pp.source, &mut self.pp.density_source] {
-                let mean = source.iter().sum::<f64>() / source.len().max(1) as f64;
-                source.iter_mut().for_each(|b| *b -= mean);
-            }
-        }
-    }
-
-    fn assemble(&mut self) -> sprs::CsMat<f64> {
-        self.work.laplacian_correction.clear();
-        if !self.scheme.ppe_laplacian.is_shao_lo() {
-            ppe_laplacian::correction_vectors(
-                &self.team,
-                self.scheme.ppe_laplacian,
-                &self.particles,
-                &self.nb.pairs,
-                self.c.period,
-                &mut self.work.laplacian_correction,
-            );
-        }
-        let mut a = self.pp.ppe.assemble(
-            &self.team,
-            &PpeInput {
-                kind: &self.particles.kind,
-                mass: &self.particles.mass,
-                rho: &self.particles.rho,
-                mirror: &self.particles.mirror,
-                free_surface: &self.particles.free_surface,
-                p_old: &self.particles.p,
-                pairs: &self.nb.pairs,
-                source: &self.pp.source,
-                air_diagonal: self.scheme.air_ghost().then_some(self.air_diagonal),
-                rho0: self.c.rho0,
-                laplacian_correction: &self.work.laplacian_correction,
-            },
-        );
-        let corrected = self
-            .work
-            .laplacian_correction
-            .iter()
-            .any(|&w| w != (0.0, 0.0));
-        if self.c.period.is_some() && corrected {
-            pin_first_unknown(&mut a, &mut self.pp.ppe.rhs, &self.pp.ppe.solution);
-        }
-        a
-    }
-
-    /// The PPE solve, then every particle's pressure (free surface 0,
-    /// dummies their wall particle's); with the split source a second solve
-    /// of the same matrix for the density correction's pressure.
-    fn solve(&mut self, a: sprs::CsMat<f64>) -> Result<SolveReport, RunFault> {
-        let pp = &mut self.pp;
-        let warm_start = self.keep_system.then(|| pp.ppe.solution.clone());
-        let preconditioner = match self.scheme.ppe_preconditioner {
-            PpePreconditioner::Auto if a.rows() >= crate::amg::AUTO_AMG_UNKNOWNS => {
-                PpePreconditioner::Amg
-            }
-            PpePreconditioner::Auto => PpePreconditioner::Ssor,
-            chosen => chosen,
-        };
-        if preconditioner == PpePreconditioner::Amg {
-            // A hierarchy serves later steps, its aggregates found by
-            // particle id, up to ppe_amg_reuse_steps steps and while at
-            // most 1/16 of the rows are particles it did not have.
-            let reuse = self.scheme.ppe_amg_reuse;
-            let keep = reuse != AmgReuse::None;
-            if keep {
-                pp.amg_keys.clear();
-                let ids = &self.particles.id;
-                pp.amg_keys
-                    .extend(pp.ppe.particle_of.iter().map(|&i| ids[i as usize]));
-            }
-            let reusable = keep
-                && pp.amg_age < self.scene.numerics.ppe_amg_reuse_steps
-                && pp.amg.rows() > 0
-                && 16 * pp.amg.new_keys(&pp.amg_keys) <= a.rows();
-            if reusable {
-                let recompute = reuse == AmgReuse::Aggregates;
-                pp.amg.reuse(&a, &pp.amg_keys, recompute);
-                pp.amg_age += 1;
-                self.tally.amg_reuses += 1;
-            } else {
-                pp.amg.setup(&a);
-                if keep {
-                    pp.amg.remember_keys(&pp.amg_keys);
-                }
-                pp.amg_age = 1;
-                self.tally.amg_setups += 1;
-            }
-        }
-        let n = &self.scene.numerics;
-        let (rhs, mut x) = (
-            std::mem::take(&mut pp.ppe.rhs),
-            std::mem::take(&mut pp.ppe.solution),
-        );
-        let mut report = pp.krylov(&self.team, preconditioner, &a, &rhs, &mut x, n);
-        (pp.ppe.rhs, pp.ppe.solution) = (rhs, x);
-        if let PpeSource::Split { .. } = self.scheme.ppe_source {
-            // The density correction's system: the same rows, its own
-            // right-hand side, from zero (its pressure is a new one each
-            // step, not the last step's).
-            let (mut rhs, mut x) = (
-                std::mem::take(&mut pp.density_rhs),
-                std::mem::take(&mut pp.density_solution),
-            );
-            rhs.clear();
-            rhs.extend(
-                pp.ppe
-                    .particle_of
-                    .iter()
-                    .map(|&i| pp.density_source[i as usize]),
-            );
-            x.clear();
-            x.resize(rhs.len(), 0.0);
-            let second = pp.krylov(&self.team, preconditioner, &a, &rhs, &mut x, n);
-            report.iterations += second.iterations;
-            report.relative_residual = report.relative_residual.max(second.relative_residual);
-            report.converged &= second.converged;
-            (pp.density_rhs, pp.density_solution) = (rhs, x);
-        }
-        let unknowns = a.rows();
-        if self.keep_system {
-            self.last_system = Some((a.clone(), pp.ppe.rhs.clone(), warm_start.unwrap()));
-        }
-        pp.ppe.recycle(a);
-        if !report.relative_residual.is_finite() {
-            // Name the particle: the first with a non-finite PPE source or
-            // pressure, else the one with the largest |source|.
-            let (rhs, x) = (&pp.ppe.rhs, &pp.ppe.solution);
-            let row = (0..rhs.len())
-                .find(|&r| !rhs[r].is_finite() || !x[r].is_finite())
-                .or_else(|| (0..rhs.len()).max_by(|&a, &b| rhs[a].abs().total_cmp(&rhs[b].abs())));
-            let particle = row.map(|r| self.particles.id[pp.ppe.particle_of[r] as usize]);
-            let what = match row {
-                Some(r) if !rhs[r].is_finite() => format!("its PPE source is {}", rhs[r]),
-                Some(r) if !x[r].is_finite() => format!("its pressure is {}", x[r]),
-                Some(r) => format!("the largest |PPE source|, {:.3e} Pa/m^2", rhs[r]),
-                None => "no unknown".into(),
-            };
-            return Err(self.fault(
-                particle,
-                format!("the PPE solve diverged (residual is not finite); particle: {what}"),
-            ));
-        }
-        self.scatter_pressure();
-        if let PpeSource::Split { .. } = self.scheme.ppe_source {
-            self.scatter_density_pressure();
-        }
-        Ok(SolveReport {
-            iterations: report.iterations,
-            relative_residual: report.relative_residual,
-            converged: report.converged,
-            unknowns,
-        })
-    }
-
-    fn scatter_pressure(&mut self) {
-        let ps = &mut self.particles;
-        let ppe = &self.pp.ppe;
-        for i in 0..ps.len() {
-            let u = ppe.unknown_of[i];
-            ps.p[i] = if u == NOT_UNKNOWN {
-                0.0
-            } else {
-                ppe.solution[u as usize]
-            };
-        }
-        if self.c.period.is_some() {
-            // The level of a pure-Neumann solution is free: fix its mean at
-            // `numerics.periodic_pressure_level_pa` (0: the Taylor-Green
-            // pressure's), which also keeps the warm start from drifting.
-            let mean = ps.p.iter().sum::<f64>() / ps.len().max(1) as f64;
-            let shift = mean - self.scene.numerics.periodic_pressure_level_pa;
-            ps.p.iter_mut().for_each(|p| *p -= shift);
-        }
-        if self.scheme.clamp_negative_pressure {
-            boundary::clamp_negative_pressure(ps);
-        }
-        boundary::copy_pressure_to_dummies(ps);
-    }
-
-    /// The split source's density-correction pressure on every particle,
-    /// as `scatter_pressure` does (mean zero in a periodic box, no clamp).
-    fn scatter_density_pressure(&mut self) {
-        let ps = &mut self.particles;
-        let pp = &mut self.pp;
-        std::mem::swap(&mut ps.p, &mut pp.density_pressure);
-        ps.p.resize(ps.len(), 0.0);
-        for i in 0..ps.len() {
-            let u = pp.ppe.unknown_of[i];
-            ps.p[i] = if u == NOT_UNKNOWN {
-                0.0
-            } else {
-                pp.density_solution[u as usize]
-            };
-        }
-        if self.c.period.is_some() {
-            let mean = ps.p.iter().sum::<f64>() / ps.len().max(1) as f64;
-            ps.p.iter_mut().for_each(|p| *p -= mean);
-        }
-        boundary::copy_pressure_to_dummies(ps);
-        std::mem::swap(&mut ps.p, &mut pp.density_pressure);
     }
 
     /// The corrector's pressure gradient on the velocities (u -= dt grad p
@@ -892,386 +567,6 @@ impl<K: Kernel> Simulation<K> {
                         self.tally.max_wall_penetration = self.tally.max_wall_penetration.max(d);
                     }
                 }
-            }
-        }
-    }
-
-    fn fault(&self, particle: Option<u32>, cause: String) -> RunFault {
-        RunFault {
-            step: self.steps,
-            t_s: self.t,
-            particle,
-            cause,
-        }
-    }
-
-    /// NaN/Inf, wall crossings and water leaving the tank, every step; then
-    /// the gate, once clear.
-    fn check_and_remove(&mut self) -> Result<(), RunFault> {
-        let ps = &self.particles;
-        let dr = self.c.dr;
-        let outer = (self.dummy_rows as f64 + 0.5) * dr;
-        let mut leaving = Vec::new();
-        for i in 0..ps.len() {
-            let vals = [ps.x[i], ps.y[i], ps.vx[i], ps.vy[i], ps.p[i], ps.rho[i]];
-            if vals.iter().any(|v| !v.is_finite()) {
-                let names = ["x", "y", "vx", "vy", "pressure", "density"];
-                let which = names
-                    .iter()
-                    .zip(vals)
-                    .filter(|(_, v)| !v.is_finite())
-                    .map(|(n, _)| *n)
-                    .collect::<Vec<_>>()
-                    .join(", ");
-                return Err(self.fault(
-                    Some(ps.id[i]),
-                    format!("non-finite {which} on a {} particle", ps.kind[i].name()),
-                ));
-            }
-            if ps.kind[i] != ParticleKind::Fluid || self.c.period.is_some() {
-                continue;
-            }
-            let (x, y) = (ps.x[i], ps.y[i]);
-            let outside = x < -outer || x > self.c.tank_length + outer || y < -outer;
-            if outside {
-                leaving.push(i);
-                continue;
-            }
-            // Past a side wall row near its top: water overtopping the wall,
-            // which leaves the tank. Lower down, or through the bottom row:
-            // a particle that crossed a wall, a fault.
-            // A particle that has passed the whole wall row (its outer edge,
-            // one spacing behind the face) has crossed the wall.
-            let beyond_side = x < -dr || x > self.c.tank_length + dr;
-            if beyond_side && y >= self.c.wall_height - 2.0 * dr {
-                leaving.push(i);
-                continue;
-            }
-            if beyond_side || y < -dr {
-                return Err(self.fault(
-                    Some(ps.id[i]),
-                    format!(
-                        "fluid particle crossed the wall row at ({x:.5}, {y:.5}) m \
-                         (tank 0 .. {:.4} m, bottom at 0)",
-                        self.c.tank_length
-                    ),
-                ));
-            }
-        }
-        if !leaving.is_empty() {
-            if self.scene.tank.outflow == Outflow::Error {
-                let i = leaving[0];
-                return Err(self.fault(
-                    Some(ps.id[i]),
-                    format!(
-                        "water left the tank at ({:.5}, {:.5}) m and the scene's tank.outflow is \"error\"",
-                        ps.x[i], ps.y[i]
-                    ),
-                ));
-            }
-            let mut drop = vec![false; ps.len()];
-            for &i in &leaving {
-                drop[i] = true;
-                self.tally.mass_left += ps.mass[i];
-            }
-            self.tally.left_tank += leaving.len();
-            self.particles.retain(&drop);
-            // Index-based lists are stale now; rebuilt at the next step.
-            self.sort_and_search();
-        }
-        if self.gate_present && self.scene.numerics.drop_clear_gate {
-            self.drop_gate_if_clear();
-        }
-        Ok(())
-    }
-
-    /// Drop the gate (and its dummies) once no fluid particle is within the
-    /// kernel support of any gate particle.
-    fn drop_gate_if_clear(&mut self) {
-        let ps = &self.particles;
-        let reach2 = (K::SUPPORT * self.c.h).powi(2);
-        let gates: Vec<usize> = (0..ps.len())
-            .filter(|&i| ps.kind[i] == ParticleKind::Gate)
-            .collect();
-        let touching = gates.iter().any(|&g| {
-            self.nb.candidates[g].iter().any(|&j| {
-                let j = j as usize;
-                ps.kind[j] == ParticleKind::Fluid
-                    && (ps.x[g] - ps.x[j]).powi(2) + (ps.y[g] - ps.y[j]).powi(2) < reach2
-            })
-        });
-        if touching {
-            return;
-        }
-        let drop: Vec<bool> = (0..ps.len())
-            .map(|i| {
-                ps.kind[i] == ParticleKind::Gate
-                    || (ps.kind[i] == ParticleKind::Dummy
-                        && ps.kind[ps.mirror[i] as usize] == ParticleKind::Gate)
-            })
-            .collect();
-        self.particles.retain(&drop);
-        self.gate_present = false;
-        self.tally.gate_dropped_at = Some(self.t);
-        self.sort_and_search();
-    }
-
-    fn sample(&mut self) -> Sample {
-        let ps = &self.particles;
-        let body = probes::main_body(
-            &ps.kind,
-            &ps.x,
-            &ps.y,
-            &self.nb.candidates,
-            self.c.dr,
-            self.c.period,
-        );
-        // Kinetic and potential energy come from one pass, made only if asked.
-        let mut energy: Option<(f64, f64)> = None;
-        let mut energies = || {
-            *energy.get_or_insert_with(|| {
-                let (mut kinetic, mut potential) = (0.0, 0.0);
-                for i in 0..ps.len() {
-                    if ps.kind[i] == ParticleKind::Fluid {
-                        kinetic += 0.5 * ps.mass[i] * (ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]);
-                        potential += ps.mass[i] * self.c.g * ps.y[i];
-                    }
-                }
-                (kinetic, potential)
-            })
-        };
-        let values = self
-            .probe_list
-            .iter()
-            .map(|probe| match probe {
-                Probe::Front => probes::front(&ps.x, &body, self.c.dr),
-                Probe::Gauge { x_m } => probes::height_at(&ps.x, &ps.y, &body, *x_m, self.c.dr),
-                Probe::LeftWallHeight => probes::height_at(&ps.x, &ps.y, &body, 0.0, self.c.dr),
-                Probe::Pressure { x_m, y_m, .. } => probes::pressure_at(
-                    self.kernel_kind,
-                    self.c.h,
-                    &ps.kind,
-                    &ps.x,
-                    &ps.y,
-                    &ps.mass,
-                    &ps.rho,
-                    &ps.p,
-                    *x_m,
-                    *y_m,
-                ),
-                Probe::KineticEnergy => energies().0,
-                Probe::PotentialEnergy => energies().1,
-            })
-            .collect();
-        Sample {
-            t_s: self.t + self.scene.numerics.time_shift_s,
-            values,
-        }
-    }
-
-    pub fn snapshot(&self) -> Snapshot {
-        let ps = &self.particles;
-        Snapshot {
-            t_s: self.t,
-            id: ps.id.clone(),
-            kind: ps.kind.clone(),
-            x: ps.x.clone(),
-            y: ps.y.clone(),
-            vx: ps.vx.clone(),
-            vy: ps.vy.clone(),
-            pressure: ps.p.clone(),
-            density: ps.rho.clone(),
-            free_surface: ps.free_surface.clone(),
-        }
-    }
-
-    fn counts(&self) -> ParticleCounts {
-        let ps = &self.particles;
-        ParticleCounts {
-            fluid: ps.count(ParticleKind::Fluid),
-            wall: ps.count(ParticleKind::Wall),
-            dummy: ps.count(ParticleKind::Dummy),
-            gate: ps.count(ParticleKind::Gate),
-            total: ps.len(),
-        }
-    }
-
-    /// Step to the end time, sampling probes and writing snapshots on the way.
-    pub fn run(mut self, observer: &mut dyn Observer) -> RunOutput {
-        let initial_counts = self.counts();
-        let interval = self.scene.probes.sample_interval_s;
-        let end = self.end_time;
-        let n_samples = (end / interval + 1e-9).floor() as usize;
-        let mut snap_times: Vec<f64> = self
-            .scene
-            .snapshots
-            .times_s
-            .iter()
-            .copied()
-            .filter(|t| *t <= end)
-            .collect();
-        snap_times.sort_by(f64::total_cmp);
-        let mut next_sample = 0usize;
-        let mut next_snap = 0usize;
-        let mut samples = Vec::new();
-        let mut steps = Vec::new();
-        let mut fault = None;
-        // The lists the probes need exist from the first sort on.
-        self.sort_and_search();
-        loop {
-            let eps = 1e-9 * interval;
-            while next_sample <= n_samples && (next_sample as f64 * interval) <= self.t + eps {
-                let mut s = self.sample();
-                // The sample's own time (a landing step ends on it exactly).
-                s.t_s = next_sample as f64 * interval + self.scene.numerics.time_shift_s;
-                observer.on_sample(&s);
-                samples.push(s);
-                next_sample += 1;
-            }
-            while next_snap < snap_times.len() && snap_times[next_snap] <= self.t + eps {
-                observer.on_snapshot(&self.snapshot());
-                next_snap += 1;
-            }
-            if self.t >= end - eps {
-                break;
-            }
-            let (dt_rule, mut bound) = self.time_step_and_bound();
-            if dt_rule < self.scene.numerics.dt_min_s {
-                let (fastest, speed) = self.fastest_fluid_particle();
-                fault = Some(self.fault(
-                    fastest.map(|i| self.particles.id[i]),
-                    format!(
-                        "time step collapsed to {dt_rule:.3e} s, below the floor numerics.dt_min_s = {:.3e} s \
-                         (fastest particle: {speed:.3e} m/s at ({:.4}, {:.4}) m)",
-                        self.scene.numerics.dt_min_s,
-                        fastest.map_or(f64::NAN, |i| self.particles.x[i]),
-                        fastest.map_or(f64::NAN, |i| self.particles.y[i]),
-                    ),
-                ));
-                break;
-            }
-            // Land exactly on the end time and, when landing, on the next
-            // sample and snapshot time.
-            let land = self.scheme.sampling == Sampling::Land;
-            let mut target = end;
-            if land && next_sample <= n_samples {
-                target = target.min(next_sample as f64 * interval);
-            }
-            if land && next_snap < snap_times.len() {
-                target = target.min(snap_times[next_snap]);
-            }
-            let remaining = target - self.t;
-            let mut dt = dt_rule;
-            let mut landing = false;
-            if remaining <= dt * (1.0 + 1e-9) {
-                // Cut short to land (not when the rule's dt lands by itself).
-                if remaining < dt * (1.0 - 1e-9) {
-                    bound = DtBound::Landing;
-                }
-                dt = remaining;
-                landing = true;
-            } else if remaining < 2.0 * dt {
-                dt = 0.5 * remaining;
-                bound = DtBound::Landing;
-            }
-            // Sample times strictly inside this step are interpolated
-            // between the probes at its two ends.
-            let t_before = self.t;
-            let inside = |k: usize| k <= n_samples && (k as f64 * interval) < t_before + dt - eps;
-            let before = (!land && inside(next_sample)).then(|| self.sample());
-            match self.step(dt) {
-                Ok(mut rec) => {
-                    rec.dt_bound = bound;
-                    if landing {
-                        self.t = target;
-                    }
-                    observer.on_step(&rec, end);
-                    steps.push(rec);
-                    if let Some(before) = before {
-                        let after = self.sample();
-                        while next_sample <= n_samples
-                            && (next_sample as f64 * interval) < self.t - eps
-                        {
-                            let w =
-                                (next_sample as f64 * interval - t_before) / (self.t - t_before);
-                            let mut s = before.towards(&after, w);
-                            // the time the landing run would have written
-                            s.t_s =
-                                next_sample as f64 * interval + self.scene.numerics.time_shift_s;
-                            observer.on_sample(&s);
-                            samples.push(s);
-                            next_sample += 1;
-                        }
-                    }
-                }
-                Err(f) => {
-                    fault = Some(f);
-                    break;
-                }
-            }
-        }
-        let summary = Summary {
-            scene: self.scene.name.clone(),
-            kernel: self.kernel_kind,
-            spacing_m: self.c.dr,
-            h_m: self.c.h,
-            end_time_s: end,
-            t_reached_s: self.t,
-            particles: initial_counts,
-            steps: self.steps,
-            dt_s: Stat::of(steps.iter().map(|s| s.dt_s)),
-            steps_by_dt_bound: StepsByBound::of(&steps),
-            ppe_iterations: Stat::of(steps.iter().map(|s| s.ppe_iterations as f64)),
-            ppe_worst_residual: steps.iter().map(|s| s.ppe_residual).fold(0.0, f64::max),
-            ppe_unconverged_steps: steps.iter().filter(|s| !s.ppe_converged).count(),
-            particles_left_tank: self.tally.left_tank,
-            mass_left_tank_kg_per_m: self.tally.mass_left,
-            gate_dropped_at_s: self.tally.gate_dropped_at,
-            wall_reflections: self.tally.wall_reflections,
-            max_wall_penetration_m: self.tally.max_wall_penetration,
-            wall_time: self.times,
-            scheme: self.scheme,
-            kernel_correction_fallbacks: self.tally.kernel_correction_fallbacks,
-            shift_largest_m: self.tally.shift_largest,
-            shift_capped: self.tally.shift_capped,
-            ppe_amg_setups: self.tally.amg_setups,
-            ppe_amg_reuses: self.tally.amg_reuses,
-            threads: self.team.threads(),
-            solver_version: crate::SOLVER_VERSION.to_string(),
-        };
-        RunOutput {
-            probe_names: self.probe_list.iter().map(Probe::name).collect(),
-            samples,
-            steps,
-            summary,
-            fault,
-        }
-    }
-}
-
-/// Dirichlet p = p_old at the first unknown of a periodic box's corrected
-/// PPE (where any row is corrected: eq. 7's rows are left as they are). Eq. 7 in a periodic box is pure Neumann and symmetric (A 1 = 0 and
-/// 1^T A = 0), so the mean-free source is in its range; the corrected rows
-/// (`scheme::ppe_laplacian`) keep A 1 = 0 but not 1^T A = 0, so the
-/// mean-free source is not, and BiCGSTAB diverged (residual 3e29 at the
-/// first step of Taylor-Green). Pinned, the system is regular and the other
-/// rows hold exactly; pinned at the warm start's value (not 0), the solve
-/// need not shift the whole field's level through one row (with p = 0 it
-/// took 16 SSOR iterations a step against eq. 7's 10). The level is set
-/// after the solve as before (`scatter_pressure`).
-fn pin_first_unknown(a: &mut sprs::CsMat<f64>, rhs: &mut [f64], warm_start: &[f64]) {
-    let Some(&value) = warm_start.first() else {
-        return;
-    };
-    for (row, mut vec) in a.outer_iterator_mut().enumerate() {
-        for (col, v) in vec.iter_mut() {
-            if row == 0 && col == 0 {
-                rhs[0] = *v * value;
-            } else if row == 0 || col == 0 {
-                if col == 0 {
-                    rhs[row] -= *v * value;
-                }
-                *v = 0.0;
             }
         }
     }
