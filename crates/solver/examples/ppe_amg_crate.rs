@@ -1,4 +1,4 @@
-//! An existing AMG crate against `amg.rs` on the same real PPE systems:
+//! An existing AMG crate against `amg/` on the same real PPE systems:
 //! `nalgebra-sparse-linalg` (0.1.10, MIT, feature `amg`: Ruge-Stueben-style
 //! coarsening, V-cycle with Gauss-Seidel, 50 Jacobi sweeps on the coarsest
 //! level), used as the crate offers it (stand-alone V-cycles) and as
@@ -54,7 +54,7 @@ fn cycles(
 }
 
 /// BiCGSTAB right-preconditioned by the crate's cycle (van der Vorst 1992),
-/// stopping on the true residual as `amg.rs` does.
+/// stopping on the true residual as `amg/` does.
 fn bicgstab(
     h: &Hierarchy<f64>,
     a: &CsrMatrix<f64>,
@@ -177,16 +177,16 @@ fn main() {
             let name = "BiCGSTAB + nalgebra-sparse-linalg V(1,1), 1 thread";
             let v = median(krylov);
             row(start, name, its(krylov_its.0, krylov_its.1), s, v, shape);
-            // amg.rs W(1,1) on one thread and on the team.
+            // amg/ W(1,1) on one thread and on the team.
             for (label, team_of) in [("1 thread", &one), ("team", &team)] {
                 let mut amg = AmgBiCgStab::new(Cycle::W, 1);
                 let (set, sol, rep_its) =
                     time_amg(&mut amg, team_of, a, b, &x0, tol, MAX_CYCLES, reps);
                 let info = amg.info();
                 let label = if label == "team" {
-                    format!("amg.rs W(1,1), {threads} threads")
+                    format!("amg/ W(1,1), {threads} threads")
                 } else {
-                    format!("amg.rs W(1,1), {label}")
+                    format!("amg/ W(1,1), {label}")
                 };
                 row(
                     start,

@@ -16,13 +16,14 @@ impl<K: Kernel> Simulation<K> {
         }
     }
 
-    /// NaN/Inf, wall crossings and water leaving the tank, every step; then
-    /// the gate, once clear.
+    /// NaN/Inf, a runaway kinetic energy, wall crossings and water leaving
+    /// the tank, every step; then the gate, once clear.
     pub(super) fn check_and_remove(&mut self) -> Result<(), RunFault> {
         let ps = &self.particles;
         let dr = self.c.dr;
         let outer = (self.dummy_rows as f64 + 0.5) * dr;
         let mut leaving = Vec::new();
+        let mut kinetic = 0.0;
         for i in 0..ps.len() {
             let vals = [ps.x[i], ps.y[i], ps.vx[i], ps.vy[i], ps.p[i], ps.rho[i]];
             if vals.iter().any(|v| !v.is_finite()) {
@@ -39,7 +40,11 @@ impl<K: Kernel> Simulation<K> {
                     format!("non-finite {which} on a {} particle", ps.kind[i].name()),
                 ));
             }
-            if ps.kind[i] != ParticleKind::Fluid || self.c.period.is_some() {
+            if ps.kind[i] != ParticleKind::Fluid {
+                continue;
+            }
+            kinetic += 0.5 * ps.mass[i] * (ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]);
+            if self.c.period.is_some() {
                 continue;
             }
             let (x, y) = (ps.x[i], ps.y[i]);
@@ -68,6 +73,18 @@ impl<K: Kernel> Simulation<K> {
                     ),
                 ));
             }
+        }
+        if kinetic > self.energy_ceiling {
+            let (fastest, speed) = self.fastest_fluid_particle();
+            return Err(self.fault(
+                fastest.map(|i| ps.id[i]),
+                format!(
+                    "runaway: the fluid's kinetic energy {kinetic:.3e} J/m is more than {} times \
+                     its energy at the start ({:.3e} J/m; fastest particle {speed:.3e} m/s)",
+                    super::RUNAWAY_ENERGY_FACTOR,
+                    self.energy_ceiling / super::RUNAWAY_ENERGY_FACTOR
+                ),
+            ));
         }
         if !leaving.is_empty() {
             if self.scene.tank.outflow == Outflow::Error {

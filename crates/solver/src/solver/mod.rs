@@ -152,6 +152,9 @@ pub struct Simulation<K: Kernel> {
     /// The threads of this run's parallel loops (rayon's current count).
     team: Team,
     max_accel: f64,
+    /// A run faults once the fluid's kinetic energy exceeds this
+    /// (`runaway_energy_ceiling`); infinite when the scene holds no energy.
+    energy_ceiling: f64,
     times: PhaseTimes,
     tally: Tallies,
     /// When set, every step keeps a copy of its PPE system in
@@ -160,6 +163,32 @@ pub struct Simulation<K: Kernel> {
     pub keep_system: bool,
     pub last_system: Option<(sprs::CsMat<f64>, Vec<f64>, Vec<f64>)>,
     _kernel: std::marker::PhantomData<K>,
+}
+
+/// How far the fluid's kinetic energy may grow before a run is a runaway:
+/// twice the energy the scene starts with (kinetic, plus potential above
+/// the lowest fluid particle or the tank floor). A closed tank with no inflow
+/// cannot gain energy (a gate's work is far below the column's potential
+/// energy), so a run past this bound is a numerical blow-up, stopped before
+/// its speeds reach 1e5 m/s and its time step collapses.
+pub(crate) const RUNAWAY_ENERGY_FACTOR: f64 = 2.0;
+
+/// `RUNAWAY_ENERGY_FACTOR` times the fluid's energy at the start (J per
+/// metre of depth); infinite for fluid at rest with no gravity.
+fn runaway_energy_ceiling(ps: &Particles, g: f64) -> f64 {
+    let fluid = (0..ps.len()).filter(|&i| ps.kind[i] == ParticleKind::Fluid);
+    let floor = fluid.clone().map(|i| ps.y[i]).fold(0.0_f64, f64::min);
+    let energy: f64 = fluid
+        .map(|i| {
+            let speed2 = ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i];
+            ps.mass[i] * (0.5 * speed2 + g * (ps.y[i] - floor))
+        })
+        .sum();
+    if energy > 0.0 {
+        RUNAWAY_ENERGY_FACTOR * energy
+    } else {
+        f64::INFINITY
+    }
 }
 
 impl<K: Kernel> Simulation<K> {
@@ -173,6 +202,7 @@ impl<K: Kernel> Simulation<K> {
         let skin = scene.numerics.neighbour_skin() * h;
         // The regulariser of the Laplacian and viscous sums, eta = 0.1 h (docs/method.md, eq. 7).
         let eta2 = (0.1 * h) * (0.1 * h);
+        let energy_ceiling = runaway_energy_ceiling(&layout.particles, scene.fluid.gravity_m_s2);
         Simulation {
             particles: layout.particles,
             probe_list: scene.probe_list(),
@@ -212,6 +242,7 @@ impl<K: Kernel> Simulation<K> {
             work: SchemeWork::default(),
             team: Team::new(rayon::current_num_threads()),
             max_accel: scene.fluid.gravity_m_s2,
+            energy_ceiling,
             times: PhaseTimes::default(),
             tally: Tallies::default(),
             keep_system: false,
@@ -579,7 +610,7 @@ mod tests {
     use crate::scene::SchemePreset;
 
     /// Experiment 1 (the paper's scene) at dr = 0.008 m, cubic spline.
-    fn experiment1_at_0_008() -> (Scene, RunSettings, Simulation<CubicSpline>) {
+    pub(super) fn experiment1_at_0_008() -> (Scene, RunSettings, Simulation<CubicSpline>) {
         let path = concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../studies/scenes/koshizuka_oka_1996.toml"
@@ -960,5 +991,64 @@ mod gate_tests {
             assert_eq!(a.t_s.to_bits(), b.t_s.to_bits());
             assert_eq!(a.values, b.values, "t = {} s", a.t_s);
         }
+    }
+
+    /// The runaway bound is twice the scene's energy at the start: for a
+    /// column at rest, rho g W H^2 (its potential energy rho g W H^2 / 2,
+    /// doubled); one fluid particle given a little more than that kinetic
+    /// energy faults the next check, naming it, and a little less does not.
+    #[test]
+    fn a_runaway_kinetic_energy_faults_the_run() {
+        let (scene, _, mut sim) = super::tests::experiment1_at_0_008();
+        let (w, h) = (scene.column.width_m, scene.column.height_m);
+        let expected = scene.fluid.density_kg_m3 * scene.fluid.gravity_m_s2 * w * h * h;
+        let ceiling = sim.energy_ceiling;
+        assert!(
+            (ceiling / expected - 1.0).abs() < 0.02,
+            "ceiling {ceiling} J/m, rho g W H^2 = {expected} J/m"
+        );
+        sim.sort_and_search();
+        assert!(sim.check_and_remove().is_ok());
+        let i = (0..sim.particles.len())
+            .find(|&i| sim.particles.kind[i] == ParticleKind::Fluid)
+            .unwrap();
+        let mass = sim.particles.mass[i];
+        let speed_at = |factor: f64| (2.0 * factor * ceiling / mass).sqrt();
+        sim.particles.vx[i] = speed_at(0.99);
+        assert!(sim.check_and_remove().is_ok());
+        sim.particles.vx[i] = speed_at(1.01);
+        let fault = sim.check_and_remove().unwrap_err();
+        assert!(fault.cause.starts_with("runaway"), "{}", fault.cause);
+        assert_eq!(fault.particle, Some(sim.particles.id[i]));
+    }
+
+    /// With no gravity the bound is twice the flow's kinetic energy at the
+    /// start (Taylor-Green: rho U^2 L^2 / 4 in a box of side L, doubled).
+    #[test]
+    fn the_runaway_bound_of_a_flow_without_gravity_is_its_kinetic_energy() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../studies/scenes/taylor_green.toml"
+        );
+        let scene: Scene = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        assert_eq!(scene.fluid.gravity_m_s2, 0.0);
+        let settings = RunSettings {
+            spacing_m: 0.02,
+            kernel: KernelKind::Cubic,
+            end_time_s: None,
+        };
+        let sim = Simulation::<CubicSpline>::new(&scene, &settings);
+        let ps = &sim.particles;
+        let kinetic: f64 = (0..ps.len())
+            .filter(|&i| ps.kind[i] == ParticleKind::Fluid)
+            .map(|i| 0.5 * ps.mass[i] * (ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i]))
+            .sum();
+        let (l, u) = (scene.tank.length_m, 1.0);
+        let analytic = scene.fluid.density_kg_m3 * u * u * l * l / 4.0;
+        assert!(
+            (kinetic / analytic - 1.0).abs() < 0.01,
+            "{kinetic} against {analytic}"
+        );
+        assert!((sim.energy_ceiling / (2.0 * kinetic) - 1.0).abs() < 1e-12);
     }
 }

@@ -102,12 +102,15 @@ impl<K: Kernel> Simulation<K> {
                 laplacian_correction: &self.work.laplacian_correction,
             },
         );
-        let corrected = self
-            .work
-            .laplacian_correction
-            .iter()
-            .any(|&w| w != (0.0, 0.0));
-        if self.c.period.is_some() && corrected {
+        // Only a periodic box is pinned: the scan of the corrections is
+        // skipped in a tank.
+        let pin = self.c.period.is_some()
+            && self
+                .work
+                .laplacian_correction
+                .iter()
+                .any(|&w| w != (0.0, 0.0));
+        if pin {
             pin_first_unknown(&mut a, &mut self.pp.ppe.rhs, &self.pp.ppe.solution);
         }
         a
@@ -272,7 +275,8 @@ impl<K: Kernel> Simulation<K> {
 }
 
 /// Dirichlet p = p_old at the first unknown of a periodic box's corrected
-/// PPE (where any row is corrected: eq. 7's rows are left as they are). Eq. 7 in a periodic box is pure Neumann and symmetric (A 1 = 0 and
+/// PPE (where any row is corrected: eq. 7's rows are left as they are).
+/// Eq. 7 in a periodic box is pure Neumann and symmetric (A 1 = 0 and
 /// 1^T A = 0), so the mean-free source is in its range; the corrected rows
 /// (`scheme::ppe_laplacian`) keep A 1 = 0 but not 1^T A = 0, so the
 /// mean-free source is not, and BiCGSTAB diverged (residual 3e29 at the
