@@ -14,7 +14,11 @@
 # 4. Submit again: every task finds its case complete and computes nothing
 #    (no "done in" in its log, case folders untouched); the report is
 #    written again.
-# 5. A task past its time limit (a small study in a temp copy of the
+# 5. A task on the study pipeline (`cargo xtask stress --quick --scheme
+#    paper --slurm`): every array task and the report job end with exit 0;
+#    the tasks compute every planned case, the report job none of them
+#    (only the fine column, live), and the report is written.
+# 6. A task past its time limit (a small study in a temp copy of the
 #    layout: two short cases, then two long ones, one task, a 1-minute
 #    limit): Slurm ends it (TIMEOUT); at SIGTERM the task releases the claim
 #    of the case it was running and names it; the short cases are kept, the
@@ -141,6 +145,37 @@ skipped=$(cat "$out"/slurm/logs/task-"$array_id"_*.out | grep -c '^0 cases to ru
 numbers "$out/results.csv" >"$work/slurm2.txt"
 diff -q "$work/plain.txt" "$work/slurm2.txt" >/dev/null || fail "results.csv changed on the second submission"
 echo "second submission: $tasks tasks, 0 cases computed, case folders untouched"
+
+echo "== slurm: a task on the study pipeline (cargo xtask stress --quick --scheme paper --slurm)"
+task_out=reports/stress-quick
+# a task replaces its report folder whole, so its scripts and logs live apart
+task_slurm=reports/slurm/stress-quick
+rm -rf "$task_out"
+text=$(cargo xtask stress --quick --scheme paper --slurm --time 00:20:00)
+echo "$text"
+array_id=$(echo "$text" | sed -nE 's/^submitted: array job ([0-9]+).*/\1/p')
+report_id=$(echo "$text" | sed -nE 's/.*report job ([0-9]+).*/\1/p')
+[ -n "$array_id" ] && [ -n "$report_id" ] || fail "stress --slurm: no job ids in its output"
+planned=$(echo "$text" | sed -nE 's/^([0-9]+) cases planned, ([0-9]+) complete already.*/\1/p')
+already=$(echo "$text" | sed -nE 's/^([0-9]+) cases planned, ([0-9]+) complete already.*/\2/p')
+[ -n "$planned" ] && [ "$planned" -gt 0 ] || fail "stress --slurm: no planned cases in its output"
+wait_jobs "$array_id,$report_id" 1800
+bad=$(job_states "$array_id" | grep -vc '^COMPLETED 0:0$' || true)
+[ "$bad" = 0 ] || { job_states "$array_id"; tail -n 20 "$task_slurm"/logs/task-"$array_id"_*.out; fail "stress: $bad array task(s) did not complete with exit 0"; }
+[ "$(job_states "$report_id")" = "COMPLETED 0:0" ] || { cat "$task_slurm/logs/report-$report_id.out"; fail "stress report job: $(job_states "$report_id")"; }
+# a case ends "done in" or, where the scheme fails on purpose, "FAULT after"
+finished() { cat "$@" | grep -cE ': (done in|FAULT after) ' || true; }
+by_tasks=$(finished "$task_slurm"/logs/task-"$array_id"_*.out)
+by_report=$(finished "$task_slurm/logs/report-$report_id.out")
+[ "$by_tasks" = "$((planned - already))" ] || fail "stress: the array tasks computed $by_tasks cases, expected $((planned - already)) ($planned planned, $already complete before)"
+[ "$by_report" = 0 ] || { cat "$task_slurm/logs/report-$report_id.out"; fail "stress: the report job computed $by_report case(s) the array had computed"; }
+grep -q 'fine_column' "$task_slurm/logs/report-$report_id.out" || fail "stress: the report job did not run the fine column"
+# each task shares only its allocation (--cpus-per-task 1), which this cluster does not enforce
+[ "$(cat "$task_slurm"/logs/task-"$array_id"_*.out | grep -c 'cases (paper) on 1 threads')" = "$(job_states "$array_id" | wc -l)" ] \
+    || fail "stress: an array task did not keep to its one CPU: $(grep -h 'cases (paper) on' "$task_slurm"/logs/task-"$array_id"_*.out | sort | uniq -c)"
+test -s "$task_out/README.md" || fail "stress: no report at $task_out/README.md"
+grep -q '^# Stress tests' "$task_out/README.md" || fail "stress: $task_out/README.md is not the stress report"
+echo "stress through Slurm: $(job_states "$array_id" | wc -l) array tasks computed $by_tasks of $planned cases, the report job none; $task_out/README.md written"
 
 echo "== slurm: a task past its time limit"
 tl=$SLURM_CI_DIR/timelimit

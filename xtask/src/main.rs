@@ -13,8 +13,9 @@
 //!   cargo xtask nightly [--force] [--jobs N] [--thresholds FILE]
 //!   cargo xtask bench [--quick] [--repetitions N] [--no-profile] [--before BIN]
 //!   cargo xtask efficiency [--report-only] [--force] [--jobs N]   (= cargo xtask study efficiency)
-//!   cargo xtask stress [--quick] [--force] [--shard K/N] [--scheme paper|stabilised|both]
-//!   cargo xtask stabilisation [--quick] [--force] [--shard K/N]
+//!   cargo xtask stress [--quick] [--force] [--shard K/N|slurm] [--scheme paper|stabilised|both]
+//!   cargo xtask stabilisation [--quick] [--force] [--shard K/N|slurm]
+//!   cargo xtask stress|stabilisation ... --slurm [the study's Slurm options]
 //!
 //! Exit codes: 0 success; 1 a regression (nightly) or a flagged bench; 2 bad
 //! input (study or scene file, arguments, solver source not the binary's);
@@ -58,8 +59,9 @@ struct RunArgs {
 
 #[derive(clap::Args, Clone)]
 struct SlurmArgs {
-    /// Run as a Slurm job array: write reports/<name>/slurm/ (array.sh,
-    /// report.sh, a copy of this binary) and submit both with sbatch.
+    /// Run as a Slurm job array: write reports/<name>/slurm/ (a task's:
+    /// reports/slurm/<name>/; array.sh, report.sh, a copy of this binary)
+    /// and submit both with sbatch.
     #[arg(long)]
     slurm: bool,
     /// Array tasks, one shard of cases each (default: one per case, at most 1000).
@@ -176,9 +178,12 @@ enum Task {
         /// Recompute cases whose folders exist (reports/cases/).
         #[arg(long)]
         force: bool,
-        /// Compute only shard K of N of the cases (as `study --shard`), no report.
-        #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+        /// Compute only shard K of N of the cases (as `study --shard`), no report;
+        /// `slurm`: SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT.
+        #[arg(long, value_name = "K/N|slurm", value_parser = parse_shard)]
         shard: Option<(usize, usize)>,
+        #[command(flatten)]
+        slurm: SlurmArgs,
     },
     /// The paper scheme, one stabilising option at a time and the stabilised
     /// preset (studies/stabilisation.toml) -> reports/stabilisation/
@@ -190,9 +195,12 @@ enum Task {
         /// Recompute cases whose folders exist (reports/cases/).
         #[arg(long)]
         force: bool,
-        /// Compute only shard K of N of the cases (as `study --shard`), no report.
-        #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+        /// Compute only shard K of N of the cases (as `study --shard`), no report;
+        /// `slurm`: SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT.
+        #[arg(long, value_name = "K/N|slurm", value_parser = parse_shard)]
         shard: Option<(usize, usize)>,
+        #[command(flatten)]
+        slurm: SlurmArgs,
     },
     /// The full convergence study, then the error thresholds; non-zero exit on regression.
     Nightly {
@@ -287,7 +295,10 @@ fn main() -> ExitCode {
         } => {
             let mut opts = options(name, quick, &run);
             if slurm.slurm {
-                return submit(opts, &slurm);
+                return submit(
+                    isph_study::slurm::study_work(&opts.root, &opts.name, quick),
+                    &slurm,
+                );
             }
             opts.run_cases = !report_only;
             opts.write_report = !no_report;
@@ -309,25 +320,41 @@ fn main() -> ExitCode {
         Task::Reports { check, regenerate } => reports_status(check, regenerate),
         Task::Stress {
             quick,
-            scheme,
+            scheme: scheme_name,
             force,
             shard,
+            slurm,
         } => {
-            let scheme = match isph_tasks::stress::SchemeChoice::parse(&scheme) {
+            let scheme = match isph_tasks::stress::SchemeChoice::parse(&scheme_name) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("stress: {e}");
                     return ExitCode::from(2);
                 }
             };
-            match isph_tasks::stress::run_stress(
-                &root(),
-                &isph_tasks::stress::StressOptions {
-                    quick,
-                    scheme,
-                    run: isph_tasks::stress::CaseRun { force, shard },
-                },
-            ) {
+            let opts = isph_tasks::stress::StressOptions {
+                quick,
+                scheme,
+                run: isph_tasks::stress::CaseRun { force, shard },
+            };
+            if slurm.slurm {
+                let q = if quick { " --quick" } else { "" };
+                let args = format!("stress --scheme {scheme_name}{q}");
+                let work =
+                    isph_tasks::stress::planned_cases(&root(), &opts).map(|cases| {
+                        task_work(
+                        format!("stress{}", if quick { "-quick" } else { "" }),
+                        &args,
+                        cases,
+                        root().join("reports").join(if quick { "stress-quick" } else { "stress" }),
+                        "the paper preset's report here and the stabilised one's in stabilised/, \
+                         from the case folders present; a case no array task finished is computed \
+                         here, and the fine column runs here, live, for the memory it adds",
+                    )
+                    });
+                return submit(work.map_err(Into::into), &slurm);
+            }
+            match isph_tasks::stress::run_stress(&root(), &opts) {
                 Ok(reports) => {
                     for r in reports {
                         println!("{}", r.headline());
@@ -344,7 +371,26 @@ fn main() -> ExitCode {
             quick,
             force,
             shard,
+            slurm,
         } => {
+            if slurm.slurm {
+                let q = if quick { " --quick" } else { "" };
+                let work = isph_tasks::stabilisation::planned_cases(&root(), quick).map(|cases| {
+                    task_work(
+                        format!("stabilisation{}", if quick { "-quick" } else { "" }),
+                        &format!("stabilisation{q}"),
+                        cases,
+                        root().join("reports").join(if quick {
+                            "stabilisation-quick"
+                        } else {
+                            "stabilisation"
+                        }),
+                        "the report from the case folders present; a case no array task \
+                             finished is computed here",
+                    )
+                });
+                return submit(work.map_err(Into::into), &slurm);
+            }
             match isph_tasks::stabilisation::run_stabilisation(
                 &root(),
                 &isph_tasks::stabilisation::StabilisationOptions {
@@ -422,8 +468,42 @@ fn main() -> ExitCode {
     }
 }
 
+/// A task's Slurm work: array tasks run `<args> --shard slurm` (no report),
+/// the report job `<args>`, which reads the cases the array computed.
+fn task_work(
+    tag: String,
+    args: &str,
+    cases: Vec<isph_study::case::Case>,
+    out_dir: PathBuf,
+    report_does: &str,
+) -> isph_study::slurm::SlurmWork {
+    isph_study::slurm::SlurmWork {
+        title: format!("task `{args}`"),
+        slurm_dir: root().join("reports/slurm").join(&tag),
+        tag,
+        cases,
+        out_dir,
+        task_args: args.to_string(),
+        task_tail: String::new(),
+        report_args: args.to_string(),
+        command: format!("cargo xtask {args}"),
+        report_does: report_does.to_string(),
+        report_computes: true,
+    }
+}
+
 /// `--slurm`: write the scripts and submit them (or, `--dry-run`, print them).
-fn submit(study: isph_study::StudyOptions, a: &SlurmArgs) -> ExitCode {
+fn submit(
+    work: Result<isph_study::slurm::SlurmWork, Box<dyn std::error::Error>>,
+    a: &SlurmArgs,
+) -> ExitCode {
+    let work = match work {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("{e}");
+            return error_code(e.as_ref());
+        }
+    };
     let binary = match std::env::current_exe() {
         Ok(b) => b,
         Err(e) => {
@@ -431,9 +511,9 @@ fn submit(study: isph_study::StudyOptions, a: &SlurmArgs) -> ExitCode {
             return ExitCode::from(3);
         }
     };
-    let root = study.root.clone();
+    let root = root();
     let opts = isph_study::slurm::SlurmOptions {
-        study,
+        root: root.clone(),
         array_size: a.array_size,
         partition: a.partition.clone(),
         time: a.time.clone(),
@@ -441,7 +521,7 @@ fn submit(study: isph_study::StudyOptions, a: &SlurmArgs) -> ExitCode {
         dry_run: a.dry_run,
         binary,
     };
-    let plan = match isph_study::slurm::prepare(&opts) {
+    let plan = match isph_study::slurm::prepare(&opts, &work) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("{e}");

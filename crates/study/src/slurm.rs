@@ -1,22 +1,27 @@
-//! A study as a Slurm job array (`cargo xtask study <name> --slurm`).
+//! A study, or a task on the study pipeline, as a Slurm job array
+//! (`cargo xtask study <name> --slurm`, `cargo xtask stress --slurm`,
+//! `cargo xtask stabilisation --slurm`).
 //!
-//! `reports/<study>/slurm/` receives
+//! `reports/<study or task>/slurm/` receives
 //!
 //! - `bin/xtask-<sha256>`: a copy of the study binary that wrote the scripts
 //!   (a later `cargo build` cannot change what queued tasks run);
 //! - `array.sh`: one array task per shard of the planned cases; a task
 //!   checks that the binary is the one named (sha256) and built from the
 //!   solver source named (`xtask source-hash`), then runs
-//!   `xtask study <name> --shard slurm --no-report`: its shard is
+//!   `xtask study <name> --shard slurm --no-report` (a task: `xtask stress
+//!   --shard slurm`, which writes no report either): its shard is
 //!   `SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT`, each case is claimed
 //!   before it runs and finished cases are skipped;
 //! - `report.sh`: the dependent job (`--dependency=afterany:<array>`) that
-//!   writes the report from the case folders present (`--report-only`),
-//!   listing the cases no task finished;
+//!   writes the report from the case folders present (a study:
+//!   `--report-only`, listing the cases no task finished; a task: the task
+//!   itself, which reads every case its tasks computed and computes what
+//!   they left);
 //! - `logs/`: the jobs' output; `jobs.txt`: one line per submission.
 
 use crate::case::Case;
-use crate::{store, StudyOptions};
+use crate::store;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -27,8 +32,8 @@ pub const MAX_ARRAY_SIZE: usize = 1000;
 /// What `--slurm` was asked.
 #[derive(Clone, Debug)]
 pub struct SlurmOptions {
-    /// root, name and quick are used (the rest is the array tasks' business).
-    pub study: StudyOptions,
+    /// The checkout: studies/, reports/.
+    pub root: PathBuf,
     /// Array tasks (default: one per planned case, at most 1000).
     pub array_size: Option<usize>,
     pub partition: Option<String>,
@@ -39,6 +44,65 @@ pub struct SlurmOptions {
     pub dry_run: bool,
     /// The study binary to run on the compute nodes (this one).
     pub binary: PathBuf,
+}
+
+/// What a submission runs: a study's cases, or a task's (`stress`,
+/// `stabilisation`), and the commands that compute and report them.
+#[derive(Clone, Debug)]
+pub struct SlurmWork {
+    /// The job names' stem: `convergence`, `convergence-quick`, `stress`.
+    pub tag: String,
+    /// How the scripts name it: "study `convergence` (quick)".
+    pub title: String,
+    /// The planned cases (the array's shards split them in this order).
+    pub cases: Vec<Case>,
+    /// The report's folder.
+    pub out_dir: PathBuf,
+    /// The scripts' folder: a study's `<out_dir>/slurm/`; a task's
+    /// `reports/slurm/<tag>/`, since a task replaces its report folder
+    /// whole (`publish_dir`), which would take the logs and binary along.
+    pub slurm_dir: PathBuf,
+    /// The xtask command words of an array task, before `--shard slurm`.
+    pub task_args: String,
+    /// Words after `--shard slurm` (a study: one case at a time, no report).
+    pub task_tail: String,
+    /// The xtask command words of the report job.
+    pub report_args: String,
+    /// The command that wrote the scripts, without the Slurm options.
+    pub command: String,
+    /// What the report job does, for its script's head.
+    pub report_does: String,
+    /// The report job computes cases too (a task's: what its array left,
+    /// and the stress task's fine column, live): it gets the array tasks'
+    /// CPUs; a study's report job reads cases only and gets one.
+    pub report_computes: bool,
+}
+
+/// A study's work: its planned cases; array tasks run `study <name>
+/// --shard slurm --no-report`, the report job `study <name> --report-only`.
+pub fn study_work(
+    root: &Path,
+    name: &str,
+    quick: bool,
+) -> Result<SlurmWork, Box<dyn std::error::Error>> {
+    let study = crate::load_study(root, name)?;
+    let cases: Vec<Case> = crate::case::plan(&study, quick)?;
+    let q = if quick { " --quick" } else { "" };
+    Ok(SlurmWork {
+        tag: format!("{}{}", study.name, if quick { "-quick" } else { "" }),
+        title: format!("study `{}`{}", study.name, if quick { " (quick)" } else { "" }),
+        out_dir: crate::output_dir(root, &study.name, quick),
+        slurm_dir: crate::output_dir(root, &study.name, quick).join("slurm"),
+        task_args: format!("study {}{q}", study.name),
+        task_tail: r#" --jobs 1 --threads "${SLURM_CPUS_PER_TASK:-1}" --no-report"#.into(),
+        report_args: format!("study {}{q} --report-only --jobs 1", study.name),
+        command: format!("cargo xtask study {}{q}", study.name),
+        report_does: "results.csv/.parquet, figures and README.md from the case folders present. \
+                      Cases no task finished are listed under \"Cases not finished\"; no case is run here"
+            .into(),
+        report_computes: false,
+        cases,
+    })
 }
 
 /// The scripts written for one submission.
@@ -54,6 +118,8 @@ pub struct SlurmPlan {
     pub planned: usize,
     pub complete: usize,
     pub logs: PathBuf,
+    /// The report the report job writes.
+    pub readme: PathBuf,
 }
 
 /// Job ids of a submission.
@@ -140,6 +206,14 @@ fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
+/// The text with its first letter upper-case (a sentence's head).
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map(|f| f.to_uppercase().chain(c).collect())
+        .unwrap_or_default()
+}
+
 /// Single-quoted for bash.
 fn sh(p: &Path) -> String {
     format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
@@ -151,7 +225,7 @@ fn env_err(path: &Path, what: &str, e: impl std::fmt::Display) -> crate::Environ
 
 /// The common head of both scripts: which binary, which source, and the
 /// checks that refuse another.
-fn checks(study: &str, plan: &SlurmPlan, root: &Path, resubmit: &str) -> String {
+fn checks(plan: &SlurmPlan, root: &Path, resubmit: &str) -> String {
     format!(
         r#"set -euo pipefail
 
@@ -164,7 +238,6 @@ ROOT={root}   # the checkout: studies/, reference_data/, reports/
 BIN={bin}
 BIN_SHA256={sha}
 SOURCE_HASH={source}   # isph_solver::source hash the binary was built from
-STUDY={study}
 RESUBMIT={resubmit}
 
 # Refuse to run another binary, or one built from another solver source (exit 3,
@@ -193,14 +266,16 @@ cd "$ROOT"
     )
 }
 
-/// Write `reports/<study>/slurm/` (binary copy, array.sh, report.sh, logs/).
-pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Error>> {
-    let so = &opts.study;
-    crate::check_solver_hash(&so.root)?;
-    let study = crate::load_study(&so.root, &so.name)?;
-    let cases: Vec<Case> = crate::case::plan(&study, so.quick)?;
-    let out_dir = crate::output_dir(&so.root, &study.name, so.quick);
-    let cases_root = crate::cases_root(&so.root);
+/// Write the work's `slurm_dir` (binary copy, array.sh, report.sh, logs/).
+pub fn prepare(
+    opts: &SlurmOptions,
+    work: &SlurmWork,
+) -> Result<SlurmPlan, Box<dyn std::error::Error>> {
+    let root = &opts.root;
+    crate::check_solver_hash(root)?;
+    let cases = &work.cases;
+    let out_dir = &work.out_dir;
+    let cases_root = crate::cases_root(root);
     crate::store::adopt_own_cases(&out_dir.join("cases"), &cases_root).map_err(|e| {
         env_err(
             &cases_root,
@@ -216,7 +291,7 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
         .array_size
         .unwrap_or(cases.len())
         .clamp(1, cases.len().clamp(1, MAX_ARRAY_SIZE));
-    let dir = out_dir.join("slurm");
+    let dir = work.slurm_dir.clone();
     let logs = dir.join("logs");
     for d in [&cases_root, &logs, &dir.join("bin")] {
         std::fs::create_dir_all(d).map_err(|e| env_err(d, "cannot create folder", e))?;
@@ -234,8 +309,7 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
                 env_err(&bin, "cannot copy the study binary", e)
             })?;
     }
-    let quick = if so.quick { " --quick" } else { "" };
-    let mut resubmit = format!("cargo xtask study {}{quick} --slurm", study.name);
+    let mut resubmit = format!("{} --slurm", work.command);
     if let Some(n) = opts.array_size {
         let _ = write!(resubmit, " --array-size {n}");
     }
@@ -258,27 +332,23 @@ pub fn prepare(opts: &SlurmOptions) -> Result<SlurmPlan, Box<dyn std::error::Err
         planned: cases.len(),
         complete,
         logs: logs.clone(),
+        readme: out_dir.join("README.md"),
     };
-    let tag = format!("{}{}", study.name, if so.quick { "-quick" } else { "" });
     let partition = opts
         .partition
         .as_ref()
         .map(|p| format!("#SBATCH --partition={p}\n"))
         .unwrap_or_default();
     let scripts = Scripts {
-        study_name: &study.name,
-        quick_title: if so.quick { " (quick)" } else { "" },
-        quick,
+        work,
         n_cases: cases.len(),
         array_size,
         resubmit: &resubmit,
         plan: &plan,
         cases_root: &cases_root,
         logs: &logs,
-        out_dir: &out_dir,
-        tag: &tag,
         partition: &partition,
-        root: &so.root,
+        root,
         opts,
     };
     let (a, r) = (array_sh(scripts), report_sh(scripts));
@@ -306,11 +376,7 @@ const SITE: &str =
 /// What the two job scripts say.
 #[derive(Clone, Copy)]
 struct Scripts<'a> {
-    study_name: &'a str,
-    /// " (quick)" or "".
-    quick_title: &'a str,
-    /// " --quick" or "".
-    quick: &'a str,
+    work: &'a SlurmWork,
     n_cases: usize,
     array_size: usize,
     /// The command that writes and submits the scripts again.
@@ -318,8 +384,6 @@ struct Scripts<'a> {
     plan: &'a SlurmPlan,
     cases_root: &'a Path,
     logs: &'a Path,
-    out_dir: &'a Path,
-    tag: &'a str,
     partition: &'a str,
     root: &'a Path,
     opts: &'a SlurmOptions,
@@ -329,7 +393,7 @@ struct Scripts<'a> {
 fn array_sh(x: Scripts) -> String {
     format!(
         r#"#!/bin/bash
-# Study `{study}`{quick_title}: {n_cases} cases in {array_size} array tasks, one shard each (task K runs every
+# {title_head}: {n_cases} cases in {array_size} array tasks, one shard each (task K runs every
 # {array_size}-th case from the K-th, in plan order). Written by `{resubmit}`,
 # which submits it with `sbatch --parsable {script}`.
 #
@@ -349,25 +413,25 @@ fn array_sh(x: Scripts) -> String {
 {partition}#SBATCH --output={logs}/task-%A_%a.out
 {SITE}
 {checks}
-echo "isph study $STUDY: array task ${{SLURM_ARRAY_TASK_ID}} of ${{SLURM_ARRAY_TASK_COUNT}}, job ${{SLURM_JOB_ID}}, on $(hostname), $(date -u '+%F %T') UTC"
-# --shard slurm: this task's shard is SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT.
-# --no-report: the report job writes the report once every task has ended.
-exec "$BIN" study "$STUDY"{quick} --shard slurm --jobs 1 --threads "${{SLURM_CPUS_PER_TASK:-1}}" --no-report
+echo "isph {tag}: array task ${{SLURM_ARRAY_TASK_ID}} of ${{SLURM_ARRAY_TASK_COUNT}}, job ${{SLURM_JOB_ID}}, on $(hostname), $(date -u '+%F %T') UTC"
+# --shard slurm: this task's shard is SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT;
+# it writes no report: the report job does, once every task has ended.
+exec "$BIN" {task_args} --shard slurm{task_tail}
 "#,
-        study = x.study_name,
-        quick_title = x.quick_title,
+        title_head = capitalised(&x.work.title),
         n_cases = x.n_cases,
         array_size = x.array_size,
         resubmit = x.resubmit,
         script = x.plan.array_script.display(),
         cases_root = x.cases_root.display(),
-        tag = x.tag,
+        tag = x.work.tag,
         cpus = x.opts.cpus_per_task,
         time = x.opts.time,
         partition = x.partition,
         logs = x.logs.display(),
-        checks = checks(x.study_name, x.plan, x.root, x.resubmit),
-        quick = x.quick,
+        checks = checks(x.plan, x.root, x.resubmit),
+        task_args = x.work.task_args,
+        task_tail = x.work.task_tail,
     )
 }
 
@@ -375,28 +439,36 @@ exec "$BIN" study "$STUDY"{quick} --shard slurm --jobs 1 --threads "${{SLURM_CPU
 fn report_sh(x: Scripts) -> String {
     format!(
         r#"#!/bin/bash
-# The report of study `{study}`{quick_title}, once every task of its array has ended
+# The report of {title}, once every task of its array has ended
 # (submitted with --dependency=afterany:<array job>, so it runs after failed or
-# timed-out tasks too): results.csv/.parquet, figures and README.md in
-# {out_dir}/, from the case folders present. Cases no task finished are
-# listed under "Cases not finished"; no case is run here.
+# timed-out tasks too), in {out_dir}/: {report_does}.
 #SBATCH --job-name=isph-{tag}-report
 #SBATCH --ntasks=1
-#SBATCH --cpus-per-task=1
-#SBATCH --time=00:30:00
+#SBATCH --cpus-per-task={cpus}
+#SBATCH --time={time}
 {partition}#SBATCH --output={logs}/report-%j.out
 {SITE}
 {checks}
-exec "$BIN" study "$STUDY"{quick} --report-only --jobs 1
+exec "$BIN" {report_args}
 "#,
-        study = x.study_name,
-        quick_title = x.quick_title,
-        out_dir = x.out_dir.display(),
-        tag = x.tag,
+        title = x.work.title,
+        out_dir = x.work.out_dir.display(),
+        report_does = x.work.report_does,
+        tag = x.work.tag,
+        cpus = if x.work.report_computes {
+            x.opts.cpus_per_task
+        } else {
+            1
+        },
+        time = if x.work.report_computes {
+            &x.opts.time
+        } else {
+            "00:30:00"
+        },
         partition = x.partition,
         logs = x.logs.display(),
-        checks = checks(x.study_name, x.plan, x.root, x.resubmit),
-        quick = x.quick,
+        checks = checks(x.plan, x.root, x.resubmit),
+        report_args = x.work.report_args,
     )
 }
 
@@ -481,7 +553,7 @@ binary:  {} (sha256 {}, solver source {})
     match sub {
         Some(j) => {
             let (a, r, logs) = (&j.array_job, &j.report_job, rel(&plan.logs));
-            let readme = rel(&plan.dir.parent().unwrap_or(&plan.dir).join("README.md"));
+            let readme = rel(&plan.readme);
             let _ = write!(
                 s,
                 "submitted: array job {a} ({} tasks), report job {r} (runs after the array: afterany)
@@ -574,6 +646,7 @@ mod tests {
             planned: 6,
             complete: 2,
             logs: dir.join("logs"),
+            readme: root.join("reports/s/README.md"),
             dir,
         };
         let head = "6 cases planned, 2 complete already (skipped by the tasks); 4 array tasks\n\
@@ -601,6 +674,78 @@ mod tests {
                  cancel:  scancel 11 12\n"
             )
         );
+    }
+
+    /// A task's scripts run the task on a shard and then the task itself
+    /// (which computes what the array left and its live cases, so its
+    /// report job gets the tasks' CPUs and time); a study's report job
+    /// reads cases only: one CPU, 30 minutes.
+    #[test]
+    fn a_task_and_a_study_get_their_own_job_commands() {
+        let root = std::env::temp_dir().join(format!("isph-slurm-work-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let opts = SlurmOptions {
+            root: root.clone(),
+            array_size: None,
+            partition: Some("cpu".into()),
+            time: "02:00:00".into(),
+            cpus_per_task: 4,
+            dry_run: true,
+            binary: std::env::current_exe().unwrap(),
+        };
+        let work = |tag: &str, args: &str, computes: bool| SlurmWork {
+            tag: tag.into(),
+            title: format!("task `{args}`"),
+            cases: Vec::new(),
+            out_dir: root.join("reports").join(tag),
+            slurm_dir: root.join("reports/slurm").join(tag),
+            task_args: args.into(),
+            task_tail: if computes {
+                String::new()
+            } else {
+                " --no-report".into()
+            },
+            report_args: if computes {
+                args.into()
+            } else {
+                format!("{args} --report-only")
+            },
+            command: format!("cargo xtask {args}"),
+            report_does: "the report".into(),
+            report_computes: computes,
+        };
+        let read = |p: &Path| std::fs::read_to_string(p).unwrap();
+        let task = prepare(&opts, &work("stress", "stress --scheme both", true)).unwrap();
+        let (a, r) = (read(&task.array_script), read(&task.report_script));
+        assert!(
+            a.starts_with("#!/bin/bash\n# Task `stress --scheme both`: 0 cases in 1 array tasks"),
+            "{a}"
+        );
+        assert!(
+            a.contains("\nexec \"$BIN\" stress --scheme both --shard slurm\n"),
+            "{a}"
+        );
+        assert!(a.contains("#SBATCH --job-name=isph-stress\n"), "{a}");
+        assert!(a.contains("RESUBMIT='cargo xtask stress --scheme both --slurm --partition cpu --time 02:00:00 --cpus-per-task 4'"), "{a}");
+        assert!(r.contains("\nexec \"$BIN\" stress --scheme both\n"), "{r}");
+        assert!(
+            r.contains("#SBATCH --cpus-per-task=4\n#SBATCH --time=02:00:00\n"),
+            "{r}"
+        );
+        assert!(task.dir.ends_with("reports/slurm/stress") && task.binary.is_file());
+        assert!(task.readme.ends_with("reports/stress/README.md"));
+        let study = prepare(&opts, &work("s", "study s", false)).unwrap();
+        let (a, r) = (read(&study.array_script), read(&study.report_script));
+        assert!(
+            a.contains("\nexec \"$BIN\" study s --shard slurm --no-report\n"),
+            "{a}"
+        );
+        assert!(r.contains("\nexec \"$BIN\" study s --report-only\n"), "{r}");
+        assert!(
+            r.contains("#SBATCH --cpus-per-task=1\n#SBATCH --time=00:30:00\n"),
+            "{r}"
+        );
+        let _ = std::fs::remove_dir_all(&root);
     }
 
     #[test]

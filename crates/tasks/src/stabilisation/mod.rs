@@ -110,22 +110,26 @@ struct Ran {
     done: Done,
 }
 
-/// Run every case of `studies/stabilisation.toml` and write the report.
-pub fn run_stabilisation(
-    root: &Path,
-    opts: &StabilisationOptions,
-) -> Result<StabilisationReport, String> {
-    let start = Instant::now();
+/// The study file's cases, planned: every case x spacing x variant as a
+/// job, with its (case, spacing, variant) key.
+struct Planned {
+    spec: StudySpec,
+    here: std::path::PathBuf,
+    jobs: Vec<Job>,
+    keys: Vec<(usize, f64, usize)>,
+}
+
+/// Every scene with every variant's overrides, checked before any run.
+fn plan_jobs(root: &Path, quick: bool) -> Result<Planned, String> {
     let file = root.join(STUDY_FILE);
     let spec = load_spec(root, STUDY_FILE)?;
     let here = file.parent().unwrap_or(root).to_path_buf();
-    // Every scene with every variant's overrides, checked before any run.
     let mut jobs = Vec::new();
     let mut keys = Vec::new();
     let mut errs = Vec::new();
     for (ci, c) in spec.cases.iter().enumerate() {
-        let end = c.end(opts.quick);
-        for dr in c.spacings(opts.quick) {
+        let end = c.end(quick);
+        for dr in c.spacings(quick) {
             for (vi, v) in spec.variants.iter().enumerate() {
                 let mut sets = c.overrides.clone();
                 sets.extend(v.overrides.iter().cloned());
@@ -163,6 +167,31 @@ pub fn run_stabilisation(
     if !errs.is_empty() {
         return Err(format!("{}:\n  {}", file.display(), errs.join("\n  ")));
     }
+    Ok(Planned {
+        spec,
+        here,
+        jobs,
+        keys,
+    })
+}
+
+/// The cases the task's shards split, for `cargo xtask stabilisation --slurm`.
+pub fn planned_cases(root: &Path, quick: bool) -> Result<Vec<isph_study::case::Case>, String> {
+    Ok(stress::cases_of(&plan_jobs(root, quick)?.jobs))
+}
+
+/// Run every case of `studies/stabilisation.toml` and write the report.
+pub fn run_stabilisation(
+    root: &Path,
+    opts: &StabilisationOptions,
+) -> Result<StabilisationReport, String> {
+    let start = Instant::now();
+    let Planned {
+        spec,
+        here,
+        jobs,
+        keys,
+    } = plan_jobs(root, opts.quick)?;
     let mut references = HashMap::new();
     for (ci, c) in spec.cases.iter().enumerate() {
         if let Some(rel) = &c.front_reference {

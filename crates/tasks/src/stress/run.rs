@@ -200,6 +200,23 @@ pub struct CaseRun {
     pub shard: Option<(usize, usize)>,
 }
 
+/// Each job's scene and case, or why its scene was refused.
+fn plan_cases(jobs: &[Job]) -> Vec<Result<(Scene, Case), String>> {
+    jobs.iter()
+        .map(|j| scene_of(j).map(|s| (s.clone(), case_of(j, s))))
+        .collect()
+}
+
+/// The cases `run_cached` would run for `jobs`, in its order (the order
+/// its shards split); the jobs whose scene is refused have none.
+pub(crate) fn cases_of(jobs: &[Job]) -> Vec<Case> {
+    plan_cases(jobs)
+        .into_iter()
+        .flatten()
+        .map(|(_, c)| c)
+        .collect()
+}
+
 /// Run `jobs` through the study pipeline: each a case folder of the shared
 /// `reports/cases/` (computed once, claimed while it runs, reused by the
 /// next run at the same solver source), `workers` cases at a time with
@@ -211,11 +228,7 @@ pub(crate) fn run_cached(
     (workers, threads_each): (usize, usize),
     how: CaseRun,
 ) -> Vec<Done> {
-    // Each job's scene and case, or why its scene was refused.
-    let planned: Vec<Result<(Scene, Case), String>> = jobs
-        .iter()
-        .map(|j| scene_of(j).map(|s| (s.clone(), case_of(j, s))))
-        .collect();
+    let planned = plan_cases(&jobs);
     let mut todo: Vec<Case> = planned.iter().flatten().map(|(_, c)| c.clone()).collect();
     if let Some((k, n)) = how.shard {
         todo = isph_study::case::shard(&todo, k, n);
@@ -281,7 +294,17 @@ pub(crate) fn run_cached(
         .collect()
 }
 
-pub(crate) use isph_harness::machine::logical_cpus as cpus;
+/// The CPUs a task's cases share: a Slurm job's allocation
+/// (`SLURM_CPUS_PER_TASK`, which a cluster without CPU binding does not
+/// enforce), else the machine's.
+pub(crate) fn cpus() -> usize {
+    std::env::var("SLURM_CPUS_PER_TASK")
+        .ok()
+        .filter(|_| std::env::var_os("SLURM_JOB_ID").is_some())
+        .and_then(|v| v.trim().parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(isph_harness::machine::logical_cpus)
+}
 
 /// A stress job's log line.
 fn log_line(d: &Done) {
@@ -294,19 +317,19 @@ fn log_line(d: &Done) {
     );
 }
 
-/// Run every stress case, for each preset asked, and write the reports:
-/// the paper preset's in `reports/stress/` (with the "Both presets" table
-/// at its top when both ran), the stabilised one's in its `stabilised/`.
-pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>, String> {
-    let start = Instant::now();
+/// The study, the cached jobs (longest first: their order in the report
+/// and the order shards split) and the fine column (run live, alone).
+fn plan_jobs(root: &Path, opts: &StressOptions) -> Result<(Plan, Vec<Job>, Vec<Job>), String> {
     let plan = Plan::load(root, opts.quick).map_err(|e| e.to_string())?;
-    let presets = opts.scheme.presets();
-    let all: Vec<Job> = presets.iter().flat_map(|p| jobs(root, &plan, p)).collect();
-    let (fine, rest): (Vec<Job>, Vec<Job>) = all
+    let all: Vec<Job> = opts
+        .scheme
+        .presets()
+        .iter()
+        .flat_map(|p| jobs(root, &plan, p))
+        .collect();
+    let (fine, mut rest): (Vec<Job>, Vec<Job>) = all
         .into_iter()
         .partition(|j| j.section == Section::Harder && j.label == "fine_column");
-    let cpus = cpus();
-    // Longest first, for a better balance.
     let cost = |j: &Job| {
         let end = j.settings.end_time_s.unwrap_or(1.0);
         let cfl = match &j.param {
@@ -315,16 +338,32 @@ pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>
         };
         end * cfl / j.settings.spacing_m.powi(2)
     };
+    rest.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
+    Ok((plan, rest, fine))
+}
+
+/// The cases a `--shard` run of the task splits (every cached job's: the
+/// fine column runs live in the run that writes the report), for
+/// `cargo xtask stress --slurm`.
+pub fn planned_cases(root: &Path, opts: &StressOptions) -> Result<Vec<Case>, String> {
+    Ok(cases_of(&plan_jobs(root, opts)?.1))
+}
+
+/// Run every stress case, for each preset asked, and write the reports:
+/// the paper preset's in `reports/stress/` (with the "Both presets" table
+/// at its top when both ran), the stabilised one's in its `stabilised/`.
+pub fn run_stress(root: &Path, opts: &StressOptions) -> Result<Vec<StressReport>, String> {
+    let start = Instant::now();
+    let (plan, rest, fine) = plan_jobs(root, opts)?;
+    let cpus = cpus();
     eprintln!(
         "stress: {} cases ({}) on {cpus} threads, then the fine column alone",
         rest.len(),
-        presets.join(" and ")
+        opts.scheme.presets().join(" and ")
     );
     // One case per CPU, each on one thread (see `fan_out`), through the
     // case cache; longest first (their order in the report too). Then the
     // fine column alone, with every CPU, watched live for the memory it adds.
-    let mut rest = rest;
-    rest.sort_by(|a, b| cost(b).total_cmp(&cost(a)));
     let fine: Vec<&Job> = fine.iter().collect();
     let live = |j: &&Job| {
         let d = run_job((*j).clone());
