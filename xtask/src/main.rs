@@ -57,6 +57,27 @@ struct RunArgs {
     quiet: bool,
 }
 
+/// The case options of the stress and stabilisation tasks.
+#[derive(clap::Args, Clone)]
+struct TaskCaseArgs {
+    /// Recompute cases whose folders exist (reports/cases/).
+    #[arg(long)]
+    force: bool,
+    /// Compute only shard K of N of the cases (as `study --shard`), no report;
+    /// `slurm`: SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT.
+    #[arg(long, value_name = "K/N|slurm", value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+}
+
+impl TaskCaseArgs {
+    fn case_run(&self) -> isph_tasks::stress::CaseRun {
+        isph_tasks::stress::CaseRun {
+            force: self.force,
+            shard: self.shard,
+        }
+    }
+}
+
 #[derive(clap::Args, Clone)]
 struct SlurmArgs {
     /// Run as a Slurm job array: write reports/<name>/slurm/ (a task's:
@@ -175,13 +196,8 @@ enum Task {
         /// The scheme preset(s) every case runs with (numerics.scheme).
         #[arg(long, default_value = "both", value_parser = ["paper", "stabilised", "both"])]
         scheme: String,
-        /// Recompute cases whose folders exist (reports/cases/).
-        #[arg(long)]
-        force: bool,
-        /// Compute only shard K of N of the cases (as `study --shard`), no report;
-        /// `slurm`: SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT.
-        #[arg(long, value_name = "K/N|slurm", value_parser = parse_shard)]
-        shard: Option<(usize, usize)>,
+        #[command(flatten)]
+        cases: TaskCaseArgs,
         #[command(flatten)]
         slurm: SlurmArgs,
     },
@@ -192,13 +208,8 @@ enum Task {
         /// The quick spacings and end times of the study file.
         #[arg(long)]
         quick: bool,
-        /// Recompute cases whose folders exist (reports/cases/).
-        #[arg(long)]
-        force: bool,
-        /// Compute only shard K of N of the cases (as `study --shard`), no report;
-        /// `slurm`: SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT.
-        #[arg(long, value_name = "K/N|slurm", value_parser = parse_shard)]
-        shard: Option<(usize, usize)>,
+        #[command(flatten)]
+        cases: TaskCaseArgs,
         #[command(flatten)]
         slurm: SlurmArgs,
     },
@@ -268,8 +279,7 @@ fn main() -> ExitCode {
     if let Some(code) = isph_bench::child_main_from_args() {
         return code;
     }
-    let cli = Cli::parse();
-    match cli.task {
+    match Cli::parse().task {
         // The efficiency "study" is three study files (a study file is one
         // cartesian product, and each factor is swept on its own).
         Task::Study {
@@ -292,27 +302,7 @@ fn main() -> ExitCode {
             report_only,
             no_report,
             slurm,
-        } => {
-            let mut opts = options(name, quick, &run);
-            if slurm.slurm {
-                return submit(
-                    isph_study::slurm::study_work(&opts.root, &opts.name, quick),
-                    &slurm,
-                );
-            }
-            opts.run_cases = !report_only;
-            opts.write_report = !no_report;
-            match isph_study::run_study(&opts) {
-                Ok(o) => {
-                    print_outcome(&o);
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    error_code(e.as_ref())
-                }
-            }
-        }
+        } => study(options(name, quick, &run), report_only, no_report, &slurm),
         Task::SourceHash => {
             println!("{}", isph_study::case::solver_source_hash());
             ExitCode::SUCCESS
@@ -320,112 +310,21 @@ fn main() -> ExitCode {
         Task::Reports { check, regenerate } => reports_status(check, regenerate),
         Task::Stress {
             quick,
-            scheme: scheme_name,
-            force,
-            shard,
+            scheme,
+            cases,
             slurm,
-        } => {
-            let scheme = match isph_tasks::stress::SchemeChoice::parse(&scheme_name) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("stress: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            let opts = isph_tasks::stress::StressOptions {
-                quick,
-                scheme,
-                run: isph_tasks::stress::CaseRun { force, shard },
-            };
-            if slurm.slurm {
-                let q = if quick { " --quick" } else { "" };
-                let args = format!("stress --scheme {scheme_name}{q}");
-                let work =
-                    isph_tasks::stress::planned_cases(&root(), &opts).map(|cases| {
-                        task_work(
-                        format!("stress{}", if quick { "-quick" } else { "" }),
-                        &args,
-                        cases,
-                        root().join("reports").join(if quick { "stress-quick" } else { "stress" }),
-                        "the paper preset's report here and the stabilised one's in stabilised/, \
-                         from the case folders present; a case no array task finished is computed \
-                         here, and the fine column runs here, live, for the memory it adds",
-                    )
-                    });
-                return submit(work.map_err(Into::into), &slurm);
-            }
-            match isph_tasks::stress::run_stress(&root(), &opts) {
-                Ok(reports) => {
-                    for r in reports {
-                        println!("{}", r.headline());
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("stress: {e}");
-                    ExitCode::FAILURE
-                }
-            }
-        }
+        } => stress(quick, &scheme, &cases, &slurm),
         Task::Stabilisation {
             quick,
-            force,
-            shard,
+            cases,
             slurm,
-        } => {
-            if slurm.slurm {
-                let q = if quick { " --quick" } else { "" };
-                let work = isph_tasks::stabilisation::planned_cases(&root(), quick).map(|cases| {
-                    task_work(
-                        format!("stabilisation{}", if quick { "-quick" } else { "" }),
-                        &format!("stabilisation{q}"),
-                        cases,
-                        root().join("reports").join(if quick {
-                            "stabilisation-quick"
-                        } else {
-                            "stabilisation"
-                        }),
-                        "the report from the case folders present; a case no array task \
-                             finished is computed here",
-                    )
-                });
-                return submit(work.map_err(Into::into), &slurm);
-            }
-            match isph_tasks::stabilisation::run_stabilisation(
-                &root(),
-                &isph_tasks::stabilisation::StabilisationOptions {
-                    quick,
-                    run: isph_tasks::stress::CaseRun { force, shard },
-                },
-            ) {
-                Ok(report) => {
-                    println!("{}", report.headline());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("stabilisation: {e}");
-                    ExitCode::FAILURE
-                }
-            }
-        }
+        } => stabilisation(quick, &cases, &slurm),
         Task::Bench {
             quick,
             repetitions,
             scaling: true,
             ..
-        } => match isph_bench::scaling::run_scaling(&root(), quick, repetitions) {
-            Ok(_) => {
-                println!(
-                    "report: {}",
-                    root().join("reports/bench/scaling.md").display()
-                );
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("scaling: {e}");
-                ExitCode::from(2)
-            }
-        },
+        } => scaling(quick, repetitions),
         Task::Bench {
             quick,
             repetitions,
@@ -443,27 +342,158 @@ fn main() -> ExitCode {
             isph_bench::bench_exit_code(isph_bench::run_bench(&root(), &opts))
         }
         Task::Efficiency { report_only, run } => efficiency(report_only, run),
-        Task::Nightly { thresholds, run } => {
-            let opts = options("convergence".into(), false, &run);
-            let file =
-                thresholds.unwrap_or_else(|| opts.root.join("studies/nightly_thresholds.toml"));
-            match isph_study::nightly(&opts, &file) {
-                Ok((pass, table, o)) => {
-                    print_outcome(&o);
-                    println!("\n{table}");
-                    if pass {
-                        println!("nightly: every check passed");
-                        ExitCode::SUCCESS
-                    } else {
-                        println!("nightly: REGRESSION (thresholds in {})", file.display());
-                        ExitCode::from(1)
-                    }
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    error_code(e.as_ref())
-                }
+        Task::Nightly { thresholds, run } => nightly(thresholds, &run),
+    }
+}
+
+/// `cargo xtask study <name>`: run it, or submit it to Slurm.
+fn study(
+    mut opts: isph_study::StudyOptions,
+    report_only: bool,
+    no_report: bool,
+    slurm: &SlurmArgs,
+) -> ExitCode {
+    if slurm.slurm {
+        let work = isph_study::slurm::study_work(&opts.root, &opts.name, opts.quick);
+        return submit(work, slurm);
+    }
+    opts.run_cases = !report_only;
+    opts.write_report = !no_report;
+    match isph_study::run_study(&opts) {
+        Ok(o) => {
+            print_outcome(&o);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            error_code(e.as_ref())
+        }
+    }
+}
+
+/// `quick` as a folder suffix: "-quick" or "".
+fn quick_suffix(quick: bool) -> &'static str {
+    if quick {
+        "-quick"
+    } else {
+        ""
+    }
+}
+
+/// `cargo xtask stress`: run the cases and write both presets' reports, or
+/// submit them to Slurm.
+fn stress(quick: bool, scheme_name: &str, cases: &TaskCaseArgs, slurm: &SlurmArgs) -> ExitCode {
+    let scheme = match isph_tasks::stress::SchemeChoice::parse(scheme_name) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("stress: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let opts = isph_tasks::stress::StressOptions {
+        quick,
+        scheme,
+        run: cases.case_run(),
+    };
+    if slurm.slurm {
+        let q = if quick { " --quick" } else { "" };
+        let args = format!("stress --scheme {scheme_name}{q}");
+        let tag = format!("stress{}", quick_suffix(quick));
+        let work = isph_tasks::stress::planned_cases(&root(), &opts).map(|planned| {
+            task_work(
+                tag.clone(),
+                &args,
+                planned,
+                root().join("reports").join(&tag),
+                "the paper preset's report here and the stabilised one's in stabilised/, \
+                 from the case folders present; a case no array task finished is computed \
+                 here, and the fine column runs here, live, for the memory it adds",
+            )
+        });
+        return submit(work.map_err(Into::into), slurm);
+    }
+    match isph_tasks::stress::run_stress(&root(), &opts) {
+        Ok(reports) => {
+            for r in reports {
+                println!("{}", r.headline());
             }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("stress: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// `cargo xtask stabilisation`: run the cases and write the report, or
+/// submit them to Slurm.
+fn stabilisation(quick: bool, cases: &TaskCaseArgs, slurm: &SlurmArgs) -> ExitCode {
+    if slurm.slurm {
+        let q = if quick { " --quick" } else { "" };
+        let tag = format!("stabilisation{}", quick_suffix(quick));
+        let work = isph_tasks::stabilisation::planned_cases(&root(), quick).map(|planned| {
+            task_work(
+                tag.clone(),
+                &format!("stabilisation{q}"),
+                planned,
+                root().join("reports").join(&tag),
+                "the report from the case folders present; a case no array task \
+                 finished is computed here",
+            )
+        });
+        return submit(work.map_err(Into::into), slurm);
+    }
+    let opts = isph_tasks::stabilisation::StabilisationOptions {
+        quick,
+        run: cases.case_run(),
+    };
+    match isph_tasks::stabilisation::run_stabilisation(&root(), &opts) {
+        Ok(report) => {
+            println!("{}", report.headline());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("stabilisation: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// `cargo xtask bench --scaling`.
+fn scaling(quick: bool, repetitions: usize) -> ExitCode {
+    match isph_bench::scaling::run_scaling(&root(), quick, repetitions) {
+        Ok(_) => {
+            let report = root().join("reports/bench/scaling.md");
+            println!("report: {}", report.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("scaling: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// `cargo xtask nightly`: the convergence study, then its thresholds.
+fn nightly(thresholds: Option<PathBuf>, run: &RunArgs) -> ExitCode {
+    let opts = options("convergence".into(), false, run);
+    let file = thresholds.unwrap_or_else(|| opts.root.join("studies/nightly_thresholds.toml"));
+    match isph_study::nightly(&opts, &file) {
+        Ok((pass, table, o)) => {
+            print_outcome(&o);
+            println!("\n{table}");
+            if pass {
+                println!("nightly: every check passed");
+                ExitCode::SUCCESS
+            } else {
+                println!("nightly: REGRESSION (thresholds in {})", file.display());
+                ExitCode::from(1)
+            }
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            error_code(e.as_ref())
         }
     }
 }

@@ -228,7 +228,9 @@ fn markdown(
             format!("{:.1}", r.ppe_iterations),
             format!("{:.0} %", 100.0 * r.solve_share),
             format!("{:.1}", r.peak_rss_mb),
-            r.fault.clone().unwrap_or("-".into()),
+            r.fault
+                .clone()
+                .unwrap_or(isph_harness::format::NO_VALUE.into()),
         ]);
     }
     t.write_to(&mut s);
@@ -256,7 +258,7 @@ fn markdown(
                 f.ppe_iterations,
                 c.ppe_iterations
             ),
-            _ => "-".into(),
+            _ => isph_harness::format::NO_VALUE.into(),
         };
         let slope = |f: &Measure| format!("{:.2}", loglog_slope(&pts(f)));
         t.row([

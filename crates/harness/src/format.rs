@@ -1,12 +1,73 @@
-//! Numbers in report tables, one way for every report: a fixed number of
-//! decimals, "–" where there is no finite value.
+//! Numbers in report tables, one way for every report (study, verification,
+//! stress, stabilisation, bench): fixed decimals, three significant digits
+//! or scientific notation, and [`NO_VALUE`] wherever there is no finite value.
 
-/// `v` with `prec` decimals; "–" for NaN or an infinity.
+/// The cell of a number that is not there (NaN, an infinity, `None`).
+pub const NO_VALUE: &str = "–";
+
+/// `v` with `prec` decimals; [`NO_VALUE`] for NaN or an infinity.
 pub fn fixed(v: f64, prec: usize) -> String {
     if v.is_finite() {
         format!("{v:.prec$}")
     } else {
-        "–".into()
+        NO_VALUE.into()
+    }
+}
+
+/// Three significant digits in scientific notation ("1.23e-4").
+pub fn sci3(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.2e}")
+    } else {
+        NO_VALUE.into()
+    }
+}
+
+/// Three significant digits, plain between 0.001 and 1e5 ("0.0123", "123",
+/// "1.23e5" beyond).
+pub fn sig3(v: f64) -> String {
+    if !v.is_finite() {
+        return NO_VALUE.into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e5).contains(&a) {
+        return sci3(v);
+    }
+    let digits = (2 - a.log10().floor() as i64).max(0) as usize;
+    format!("{v:.digits$}")
+}
+
+/// `prec` decimals, or `prec` decimals of scientific notation where fixed
+/// ones would hide the value (|v| < 1e-3 or >= 1e5).
+pub fn fixed_or_sci(v: Option<f64>, prec: usize) -> String {
+    match v {
+        Some(v) if v.is_finite() => {
+            if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e5) {
+                format!("{v:.prec$e}")
+            } else {
+                format!("{v:.prec$}")
+            }
+        }
+        _ => NO_VALUE.into(),
+    }
+}
+
+/// A fraction as a percentage with three decimals ("1.234 %"; "1.2e-3 %"
+/// below 0.01 %).
+pub fn percent(fraction: Option<f64>) -> String {
+    match fraction {
+        Some(v) if v.is_finite() => {
+            let p = 100.0 * v;
+            if p.abs() < 0.01 && p != 0.0 {
+                format!("{p:.1e} %")
+            } else {
+                format!("{p:.3} %")
+            }
+        }
+        _ => NO_VALUE.into(),
     }
 }
 
@@ -33,5 +94,23 @@ mod tests {
         assert_eq!(fixed_unsigned_zero(-0.001, 2), "0.00");
         assert_eq!(fixed_unsigned_zero(-0.5, 2), "-0.50");
         assert_eq!(fixed_unsigned_zero(f64::NAN, 2), "–");
+    }
+
+    #[test]
+    fn significant_digits_scientific_and_percent() {
+        assert_eq!(sig3(0.012345), "0.0123");
+        assert_eq!(sig3(123.45), "123");
+        assert_eq!(sig3(1.5), "1.50");
+        assert_eq!(sig3(0.0), "0");
+        assert_eq!(sig3(123456.0), "1.23e5");
+        assert_eq!(sig3(f64::NAN), NO_VALUE);
+        assert_eq!(sci3(0.000123456), "1.23e-4");
+        assert_eq!(sci3(f64::INFINITY), NO_VALUE);
+        assert_eq!(fixed_or_sci(Some(0.5), 3), "0.500");
+        assert_eq!(fixed_or_sci(Some(2.5e-4), 2), "2.50e-4");
+        assert_eq!(fixed_or_sci(None, 2), NO_VALUE);
+        assert_eq!(percent(Some(0.01234)), "1.234 %");
+        assert_eq!(percent(Some(2e-5)), "2.0e-3 %");
+        assert_eq!(percent(Some(f64::NAN)), NO_VALUE);
     }
 }

@@ -286,13 +286,7 @@ pub fn compare(committed: &Committed, rows: &[ResultRow], tol: f64, file: &str) 
 
 /// A plain-text table of the checks.
 pub fn render(lines: &[CheckLine]) -> String {
-    let f = |v: f64| {
-        if v.is_finite() {
-            format!("{v:.2}")
-        } else {
-            "-".into()
-        }
-    };
+    let f = |v: f64| isph_harness::format::fixed(v, 2);
     let mut rows = vec![[
         "check".to_string(),
         "rows".into(),

@@ -46,12 +46,11 @@ pub struct ReportInput<'a> {
     pub jobs: usize,
 }
 
-pub(super) fn f(v: f64, prec: usize) -> String {
-    isph_harness::format::fixed_unsigned_zero(v, prec)
-}
+pub(super) use isph_harness::format::fixed_unsigned_zero as f;
 
+/// [`f`] of a value that may be missing.
 pub(super) fn fo(v: Option<f64>, prec: usize) -> String {
-    v.map_or("–".into(), |v| f(v, prec))
+    v.map_or(isph_harness::format::NO_VALUE.into(), |v| f(v, prec))
 }
 
 pub(super) fn kernel_key(k: KernelKind) -> String {

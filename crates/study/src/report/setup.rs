@@ -148,8 +148,15 @@ pub(super) fn set_up(ctx: &Ctx, md: &mut String) {
             );
         }
     }
-    // First start to last finish of the case folders used (they may come from
-    // earlier invocations or other shards).
+    md.push('\n');
+    machine_table(&study.root, md);
+    timing_rows(input, md);
+}
+
+/// The machine table's timing rows: this invocation, the sum of the case
+/// walls, and first start to last finish of the case folders used (they may
+/// come from earlier invocations or other shards).
+fn timing_rows(input: &ReportInput, md: &mut String) {
     let span = {
         let recs: Vec<_> = input
             .cases
@@ -180,8 +187,6 @@ pub(super) fn set_up(ctx: &Ctx, md: &mut String) {
         .filter_map(|c| input.data.get(&c.id))
         .map(|d| d.record.wall_s)
         .sum();
-    md.push('\n');
-    machine_table(&study.root, md);
     let ran = input
         .results
         .iter()

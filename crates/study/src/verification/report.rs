@@ -47,32 +47,7 @@ fn reference_length(exact: &Exact, scene: &Scene) -> (f64, &'static str) {
     }
 }
 
-fn fmt(v: Option<f64>, prec: usize) -> String {
-    match v {
-        Some(v) if v.is_finite() => {
-            if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e5) {
-                format!("{v:.prec$e}")
-            } else {
-                format!("{v:.prec$}")
-            }
-        }
-        _ => "-".into(),
-    }
-}
-
-fn pct(v: Option<f64>) -> String {
-    match v {
-        Some(v) if v.is_finite() => {
-            let p = 100.0 * v;
-            if p.abs() < 0.01 && p != 0.0 {
-                format!("{p:.1e} %")
-            } else {
-                format!("{p:.3} %")
-            }
-        }
-        _ => "-".into(),
-    }
-}
+use isph_harness::format::{fixed_or_sci as fmt, percent as pct};
 
 /// A series key: (variant, kernel name).
 type SeriesKey = (String, String);
@@ -189,7 +164,8 @@ fn preamble(inp: &VerificationInput) -> String {
             Outcome::Ran { wall_s, .. } => Some(*wall_s),
             _ => None,
         })
-        .sum();
+        // not .sum(): the sum of no f64 is -0.0 ("-0 s" for a --report-only run)
+        .fold(0.0, |a, b| a + b);
     let _ = writeln!(
         md,
         "{} cases planned, {} complete; the sum of their run times is {:.0} s ({:.1} min); \
@@ -299,7 +275,12 @@ fn measure_section(
                 fmt(Some(g.asymptotic_ratio), 3),
                 fmt(Some(g.extrapolated), 5),
             ),
-            Err(f) => (f.to_string(), "-".into(), "-".into(), "-".into()),
+            Err(f) => (
+                f.to_string(),
+                isph_harness::format::NO_VALUE.into(),
+                isph_harness::format::NO_VALUE.into(),
+                isph_harness::format::NO_VALUE.into(),
+            ),
         };
         let v = verdict(pts, &o);
         let _ = writeln!(
@@ -307,7 +288,9 @@ fn measure_section(
             "| {} | {kernel} | {} | {} | {pw} | {gp} | {gf} | {gr} | {gx} | {v} |",
             short_variant(variant),
             o.slope
-                .map_or("-".into(), |(s, r2)| format!("{s:.2} ({r2:.2})")),
+                .map_or(isph_harness::format::NO_VALUE.into(), |(s, r2)| format!(
+                    "{s:.2} ({r2:.2})"
+                )),
             fmt(o.slope_fine3, 2),
         );
         let _ = writeln!(
@@ -316,7 +299,10 @@ fn measure_section(
             exp.key,
             d.key,
             short_variant(variant),
-            o.slope.map_or("-".into(), |(s, _)| format!("{s:.2}")),
+            o.slope
+                .map_or(isph_harness::format::NO_VALUE.into(), |(s, _)| format!(
+                    "{s:.2}"
+                )),
             fmt(o.slope_fine3, 2),
             if o.asymptotic { "yes" } else { "no" },
         );

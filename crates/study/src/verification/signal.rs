@@ -97,7 +97,10 @@ pub fn wave_measures(
         format!(
             "{} crossings; fit: T {} s",
             c.len(),
-            fit.map_or("-".into(), |f| format!("{:.5}", 2.0 * PI / f.0))
+            fit.map_or(isph_harness::format::NO_VALUE.into(), |f| format!(
+                "{:.5}",
+                2.0 * PI / f.0
+            ))
         ),
     )
 }

@@ -20,7 +20,7 @@ use report::*;
 pub use spec::*;
 use tables::*;
 
-use crate::stress::{self, f, load, settings, Done, Job, Section};
+use crate::stress::{self, load, settings, Done, Job, Section};
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -72,21 +72,7 @@ enum Bound {
     AtLeast(f64),
 }
 
-/// Three significant digits (plain notation between 0.001 and 1e5).
-pub fn g3(v: f64) -> String {
-    if !v.is_finite() {
-        return f(v, 0);
-    }
-    if v == 0.0 {
-        return "0".into();
-    }
-    let a = v.abs();
-    if !(1e-3..1e5).contains(&a) {
-        return format!("{v:.2e}");
-    }
-    let digits = (2 - a.log10().floor() as i64).max(0) as usize;
-    format!("{v:.digits$}")
-}
+pub use isph_harness::format::sig3 as g3;
 
 fn verdict(v: f64, b: Bound) -> String {
     if !v.is_finite() {
@@ -414,7 +400,7 @@ mod tests {
         assert_eq!(g3(0.0123456), "0.0123");
         assert_eq!(g3(123.456), "123");
         assert_eq!(g3(1.5e-5), "1.50e-5");
-        assert_eq!(g3(f64::NAN), "n/a");
+        assert_eq!(g3(f64::NAN), "–");
     }
 
     #[test]

@@ -48,7 +48,7 @@ pub(super) fn fmt_val(c: &Col, v: f64) -> String {
 
 pub(super) fn fmt_effect(c: &Col, v: f64, base: f64) -> String {
     if !v.is_finite() || !base.is_finite() {
-        return "n/a".into();
+        return isph_harness::format::NO_VALUE.into();
     }
     match c.cmp {
         Cmp::Ratio if base == 0.0 && v == 0.0 => "x1".into(),

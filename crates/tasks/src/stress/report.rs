@@ -7,31 +7,7 @@ use super::*;
 // ---------------------------------------------------------------------------
 // Formatting.
 
-pub(crate) fn f(v: f64, digits: usize) -> String {
-    if v.is_nan() {
-        return "n/a".into();
-    }
-    if v.is_infinite() {
-        return if v > 0.0 { "inf".into() } else { "-inf".into() };
-    }
-    let s = format!("{v:.digits$}");
-    if s.trim_start_matches('-')
-        .chars()
-        .all(|c| c == '0' || c == '.')
-    {
-        s.trim_start_matches('-').to_string()
-    } else {
-        s
-    }
-}
-
-pub(crate) fn e3(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.2e}")
-    } else {
-        f(v, 0)
-    }
-}
+pub(crate) use isph_harness::format::{fixed_unsigned_zero as f, sci3 as e3};
 
 pub(super) fn yes(b: bool) -> &'static str {
     if b {
