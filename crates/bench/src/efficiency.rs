@@ -447,6 +447,38 @@ fn best_line(s: &mut String, what: &str, sel: &[&Point], err: &dyn Fn(&Point) ->
     );
 }
 
+/// The solver these numbers come from: the source hash that the studies'
+/// READMEs name (`cargo xtask reports` reads it here, so this summary is
+/// flagged stale with them); each study's own hash where they differ.
+fn solver_line(root: &Path, study_names: &[&str]) -> String {
+    let hashes: Vec<(String, Option<String>)> = study_names
+        .iter()
+        .map(|n| {
+            let readme = root.join("reports").join(n).join("README.md");
+            let text = std::fs::read_to_string(readme).unwrap_or_default();
+            (
+                n.to_string(),
+                isph_harness::report_status::written_at(&text),
+            )
+        })
+        .collect();
+    let first = hashes.first().and_then(|(_, h)| h.clone());
+    match first {
+        Some(h) if hashes.iter().all(|(_, x)| x.as_deref() == Some(h.as_str())) => {
+            format!("Solver: source hash `{h}`, the one every study read here names in its README.")
+        }
+        _ => format!(
+            "Solver: the studies were written at different solvers or name none ({}): \
+             regenerate them (`cargo xtask efficiency`) before reading their numbers together.",
+            hashes
+                .iter()
+                .map(|(n, h)| format!("`{n}` {}", h.as_deref().unwrap_or("none")))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
 pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String> {
     let mut points = Vec::new();
     for s in study_names {
@@ -478,6 +510,7 @@ pub fn efficiency_report(root: &Path, study_names: &[&str]) -> Result<(), String
         DEFAULT_CFL,
         DEFAULT_TOLERANCE
     );
+    let _ = writeln!(s, "{}\n", solver_line(root, study_names));
     s.push_str(
         "Two errors of the surge front: the MRE % (docs/method.md eq. 20) against the experiment \
          (the primary reference of the study file, inside its valid window), and the RMS \
@@ -653,6 +686,32 @@ mod tests {
         std::fs::write(dir.join("results.csv"), "case_id,status\n").unwrap();
         let e = read_study(&root, "s").unwrap_err();
         assert!(e.ends_with("no column experiment"), "{e}");
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    #[test]
+    fn the_summary_names_its_studies_solver_or_says_they_differ() {
+        use isph_harness::report_status::written_at;
+        let root = isph_harness::testing::temp("efficiency-solver");
+        let put = |n: &str, h: &str| {
+            let dir = root.join("reports").join(n);
+            std::fs::create_dir_all(&dir).unwrap();
+            let text = format!("# {n}\n\n| solver | isph-solver 0.1.0 (source hash {h}, part of every case id) |\n");
+            std::fs::write(dir.join("README.md"), text).unwrap();
+        };
+        put("a", "0123456789abcdef");
+        put("b", "0123456789abcdef");
+        let same = solver_line(&root, &["a", "b"]);
+        assert_eq!(
+            written_at(&same).as_deref(),
+            Some("0123456789abcdef"),
+            "{same}"
+        );
+        put("b", "fedcba9876543210");
+        let mixed = solver_line(&root, &["a", "b", "missing"]);
+        // no single hash: `cargo xtask reports` cannot take it for current
+        assert_eq!(written_at(&mixed), None, "{mixed}");
+        assert!(mixed.contains("`b` fedcba9876543210") && mixed.contains("`missing` none"));
         let _ = std::fs::remove_dir_all(&root);
     }
 
