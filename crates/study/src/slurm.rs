@@ -88,11 +88,12 @@ pub fn study_work(
     let study = crate::load_study(root, name)?;
     let cases: Vec<Case> = crate::case::plan(&study, quick)?;
     let q = if quick { " --quick" } else { "" };
+    let out_dir = crate::output_dir(root, &study.name, quick);
     Ok(SlurmWork {
         tag: format!("{}{}", study.name, if quick { "-quick" } else { "" }),
         title: format!("study `{}`{}", study.name, if quick { " (quick)" } else { "" }),
-        out_dir: crate::output_dir(root, &study.name, quick),
-        slurm_dir: crate::output_dir(root, &study.name, quick).join("slurm"),
+        slurm_dir: out_dir.join("slurm"),
+        out_dir,
         task_args: format!("study {}{q}", study.name),
         task_tail: r#" --jobs 1 --threads "${SLURM_CPUS_PER_TASK:-1}" --no-report"#.into(),
         report_args: format!("study {}{q} --report-only --jobs 1", study.name),
